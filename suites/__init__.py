@@ -1,0 +1,1 @@
+"""Evaluation protocols as data (YAML) and the code that runs them."""
