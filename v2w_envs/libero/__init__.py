@@ -1,0 +1,1 @@
+"""LIBERO on robosuite + MuJoCo, with the paper's task ids and regimes."""
