@@ -44,6 +44,7 @@ object 280, goal 300, long 520; ``"lerobot"`` uses 280 for spatial).
 
 from __future__ import annotations
 
+import zlib
 from typing import Any
 
 import gymnasium as gym
@@ -140,8 +141,7 @@ class LiberoEnv(gym.Env):
         # Created on first reset: building a MuJoCo/EGL context before a fork breaks the child.
         self._env = None
         self._renderer = None
-        self._scratch = None  # MjData for rendering an observation after the env moved on
-        self._generation = 0
+        self._scratch = None  # MjData that rendering rebuilds kinematics in
         self.render_count = 0
         self.trial: int | None = None
         self.steps = 0
@@ -192,39 +192,41 @@ class LiberoEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def _render_camera(self, camera: str, snapshot: tuple | None = None) -> np.ndarray:
+        """Render ``camera`` for ``snapshot`` (qpos, mocap) or, if None, the current state.
+
+        Rendering always goes through a scratch MjData rebuilt with ``mj_forward``: the live
+        data after ``mj_step`` holds the kinematics of the *previous* substep, and a late
+        read must give the same pixels as an immediate one. The live physics state
+        (incl. solver warm-start) is never touched.
+        """
         import mujoco
 
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-        data = self.data
-        if snapshot is not None:
-            # The env has stepped on: rebuild that step's kinematics in a scratch MjData
-            # so the live physics state (incl. solver warm-start) is never touched.
-            if self._scratch is None:
-                self._scratch = mujoco.MjData(self.model)
-            qpos, mocap_pos, mocap_quat = snapshot
-            self._scratch.qpos[:] = qpos
-            self._scratch.mocap_pos[:] = mocap_pos
-            self._scratch.mocap_quat[:] = mocap_quat
-            mujoco.mj_forward(self.model, self._scratch)
-            data = self._scratch
-        self._renderer.update_scene(data, camera=CAMERAS[camera])
+            self._scratch = mujoco.MjData(self.model)
+        if snapshot is None:
+            snapshot = self._snapshot()
+        qpos, mocap_pos, mocap_quat = snapshot
+        self._scratch.qpos[:] = qpos
+        self._scratch.mocap_pos[:] = mocap_pos
+        self._scratch.mocap_quat[:] = mocap_quat
+        mujoco.mj_forward(self.model, self._scratch)
+        self._renderer.update_scene(self._scratch, camera=CAMERAS[camera])
         self.render_count += 1
         # mujoco.Renderer returns rows top-down; robosuite's raw frame is the same image
         # bottom-up. Upright = robosuite raw rotated 180 degrees = a left-right flip of ours.
         return np.ascontiguousarray(self._renderer.render()[:, ::-1])
 
+    def _snapshot(self) -> tuple:
+        return self.data.qpos.copy(), self.data.mocap_pos.copy(), self.data.mocap_quat.copy()
+
     def _observation(self) -> LazyObservation:
-        self._generation += 1
-        generation = self._generation
-        snapshot = (self.data.qpos.copy(), self.data.mocap_pos.copy(), self.data.mocap_quat.copy())
+        snapshot = self._snapshot()
         step = self.steps
 
         def lazy(camera):
             def render():
-                stale = generation != self._generation
-                image = self._render_camera(camera, snapshot if stale else None)
-                return self._postprocess_image(camera, image, step)
+                return self._postprocess_image(camera, self._render_camera(camera, snapshot), step)
 
             return render
 
@@ -250,6 +252,21 @@ class LiberoEnv(gym.Env):
         """Put the simulator in the trial's start state (subclasses perturb it)."""
         self.raw_obs = self._env.set_init_state(libero_tasks.init_states(self.suite, self.task_id)[trial])
 
+    def _trial_seed(self, trial: int) -> int:
+        return int(zlib.crc32(f"libero/{self.suite}/{self.task_id}/{trial}".encode()))
+
+    def _reset_sim_seeded(self, trial: int) -> None:
+        # LIBERO re-samples fixture positions (cabinets, stoves, racks move by ~1 cm) at
+        # every reset from NumPy's *global* RNG, and the official init states do not record
+        # them. Seeding that draw per (suite, task, trial) makes a trial identical on every
+        # run and machine; the caller's global RNG state is restored afterwards.
+        saved = np.random.get_state()
+        np.random.seed(self._trial_seed(trial))
+        try:
+            self._env.reset()
+        finally:
+            np.random.set_state(saved)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
@@ -266,7 +283,7 @@ class LiberoEnv(gym.Env):
 
         if self._env is None:
             self._make_sim()
-        self._env.reset()
+        self._reset_sim_seeded(self.trial)
         # robosuite grippers integrate their command in `current_action`, which survives a
         # soft reset; zero it as a fresh (hard-reset) sim would, or trial k's second episode
         # would start with the fingers commanded differently from its first.
