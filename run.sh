@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# One entry point for a fresh clone: installs what is missing, then runs.
+#   bash run.sh quickstart   the main job (v2w quickstart)
+#   bash run.sh test         the test suite
+#   bash run.sh v2w ARGS...  any v2w command inside the project's .venv
+# Creates or reuses .venv/ at the repo root; installs Debian's headless-GL packages
+# (EGL, OSMesa) when they are missing, and the package with pinned dependencies.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+PY=${PYTHON:-python3.11}
+command -v "$PY" >/dev/null 2>&1 || PY=python3
+
+need_debs=()
+have_lib() { ldconfig -p 2>/dev/null | grep -q "$1"; }
+have_lib libEGL.so.1 || need_debs+=(libegl1 libegl-mesa0)
+have_lib libGL.so.1 || need_debs+=(libgl1 libgl1-mesa-dri)
+have_lib libOSMesa.so || need_debs+=(libosmesa6)
+have_lib libglib-2.0.so.0 || need_debs+=(libglib2.0-0)
+if [ ${#need_debs[@]} -gt 0 ]; then
+  echo "[run.sh] installing Debian packages for headless rendering: ${need_debs[*]}"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need_debs[@]}"
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "[run.sh] creating .venv with $($PY --version)"
+  "$PY" -m venv .venv
+fi
+# Reinstall only when the dependency list changed.
+stamp=.venv/.vid2wam-installed
+want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  echo "[run.sh] installing vid2wam and its pinned dependencies into .venv (a few minutes the first time)"
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -e ".[test]"
+  echo "$want" > "$stamp"
+fi
+
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+export PYOPENGL_PLATFORM=${PYOPENGL_PLATFORM:-$MUJOCO_GL}
+cmd=${1:-quickstart}; shift || true
+case "$cmd" in
+  quickstart) exec .venv/bin/v2w quickstart "$@" ;;
+  test) exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@" ;;
+  v2w) exec .venv/bin/v2w "$@" ;;
+  *) echo "usage: bash run.sh quickstart|test|v2w ARGS..." >&2; exit 2 ;;
+esac
