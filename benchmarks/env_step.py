@@ -54,7 +54,7 @@ def time_raw(suite, task_id, size, steps) -> float:
 
 def time_ours(suite, task_id, size, steps, read_every: int | None) -> float:
     env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id, image_size=size,
-                   max_episode_steps=10 * steps, disable_env_checker=True)
+                   max_steps=10 * steps, disable_env_checker=True)
     env.reset(options={"trial": 0})
     acts = actions(steps)
     env.step(acts[0])

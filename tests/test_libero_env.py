@@ -161,7 +161,7 @@ def test_success_predicate_flips_drawer_and_basket():
 
 
 def test_truncation_at_step_limit():
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="goal", task_id=9, image_size=SIZE, max_episode_steps=3)
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="goal", task_id=9, image_size=SIZE, max_steps=3)
     env.reset(options={"trial": 0})
     flags = [env.step(np.zeros(7))[3] for _ in range(3)]
     assert flags == [False, False, True]

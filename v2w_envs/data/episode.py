@@ -25,6 +25,9 @@ class Episode:
     trial: int = -1  # init-state index the episode started from
     source: str = "real"  # "real" | "pseudo"
     meta: dict = field(default_factory=dict)
+    # Optional per-step arrays kept for file round-trips, each (T, ...): "joint_states",
+    # "sim_states" (the simulator's flattened state, LIBERO's `states`), "ee_quat".
+    extras: dict = field(default_factory=dict)
 
     @property
     def length(self) -> int:

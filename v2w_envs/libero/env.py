@@ -39,7 +39,7 @@ object 280, goal 300, long 520; ``"lerobot"`` uses 280 for spatial).
 | ``split`` | ``"8/9"`` (novel) | ``0/1``, ``3/6``, ``8/9`` |
 | ``image_size`` | ``224`` | square camera resolution |
 | ``step_protocol`` | ``"openvla"`` | step-limit protocol |
-| ``max_episode_steps`` | ``None`` | overrides the protocol's limit |
+| ``max_steps`` | ``None`` | overrides the protocol's limit (gym.make's own ``max_episode_steps`` would add a TimeLimit instead) |
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ class LiberoEnv(gym.Env):
         image_size: int = 224,
         render_mode: str | None = "rgb_array",
         step_protocol: str = protocol.DEFAULT_STEP_PROTOCOL,
-        max_episode_steps: int | None = None,
+        max_steps: int | None = None,
     ):
         self.suite = protocol.canonical_suite(suite)
         self.task_id = protocol.check_task_id(task_id, len(protocol.LIBERO_TASKS[self.suite]))
@@ -117,7 +117,7 @@ class LiberoEnv(gym.Env):
             raise ValueError(f"image_size must be an integer in 16-1024, got {image_size!r}")
         self.image_size = int(image_size)
         protocol.choose("step_protocol", step_protocol, protocol.STEP_LIMITS)
-        self.max_episode_steps = int(max_episode_steps or protocol.STEP_LIMITS[step_protocol][self.suite])
+        self.max_episode_steps = int(max_steps or protocol.STEP_LIMITS[step_protocol][self.suite])
 
         self.libero_task = libero_tasks.resolve(self.suite, self.task_id)
         self.instruction = self.libero_task.instruction

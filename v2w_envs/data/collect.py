@@ -1,0 +1,356 @@
+"""Record expert demonstrations into per-task HDF5 files.
+
+For each task the recorder runs the policy (the scripted ``expert`` by default)
+from the official init states in order (trial 0, 1, 2, ...) until the task has
+the requested number of *successful* demos or the trials run out. Failed
+episodes are counted and remembered in the file (so a resumed run does not
+retry them) but not stored, unless ``keep_failed`` asks for them (marked
+``success=False``; the dataset builder never serves them).
+
+Resuming is the default: trials already in a task's file, successful or failed,
+are skipped, and each demo is committed atomically (see :mod:`.hdf5`), so an
+interrupted run leaves valid files and the next run continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from v2w_envs import protocol
+from v2w_envs.data import hdf5
+from v2w_envs.data.episode import Episode
+
+BENCHMARKS = ("libero", "metaworld")
+# The low-data id: recording does not depend on the regime, and it withholds nothing.
+ENV_IDS = {"libero": "Vid2WAM/LiberoLowData-v0", "metaworld": "Vid2WAM/MetaWorldLowData-v0"}
+DEFAULT_IMAGE_SIZE = 128  # the official LIBERO files' resolution
+
+
+@dataclass
+class TaskReport:
+    benchmark: str
+    suite: str
+    task_id: int
+    path: str
+    wanted: int
+    stored: int = 0  # successful demos in the file after this run
+    new: int = 0  # successful demos recorded by this run
+    failed: int = 0  # failed episodes in this run
+    skipped_trials: int = 0  # trials already in the file (resume)
+    failed_trials: list[int] = field(default_factory=list)  # all failed trials in the file
+    seconds: float = 0.0
+
+    @property
+    def complete(self) -> bool:
+        return self.stored >= self.wanted
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+# ---------------------------------------------------------------------------- benchmarks
+def canonical_suite(benchmark: str, suite: str) -> str:
+    protocol.choose("benchmark", benchmark, BENCHMARKS)
+    if benchmark == "libero":
+        return protocol.canonical_suite(suite)
+    from v2w_envs.metaworld import tasks as mw
+
+    protocol.choose("Meta-World suite", suite, (mw.SUITE,))
+    return suite
+
+
+def task_ids(benchmark: str, suite: str) -> tuple[int, ...]:
+    if benchmark == "libero":
+        return tuple(range(len(protocol.LIBERO_TASKS[suite])))
+    from v2w_envs.metaworld import tasks as mw
+
+    return tuple(range(mw.N_TASKS))
+
+
+def num_trials(benchmark: str) -> int:
+    if benchmark == "libero":
+        return protocol.NUM_LIBERO_TRIALS
+    from v2w_envs.metaworld import tasks as mw
+
+    return mw.N_TRIALS
+
+
+def instruction_of(benchmark: str, suite: str, task_id: int) -> str:
+    if benchmark == "libero":
+        return protocol.LIBERO_TASKS[suite][task_id]
+    from v2w_envs.metaworld import tasks as mw
+
+    return mw.INSTRUCTIONS[mw.MT50_TASKS[task_id]]
+
+
+def parse_tasks(spec: str | None, benchmark: str, suite: str) -> list[int]:
+    """``"0,1,5-7"`` or ``"all"`` -> task ids, checked against the suite."""
+    valid = task_ids(benchmark, suite)
+    if spec in (None, "", "all"):
+        return list(valid)
+    ids: list[int] = []
+    for part in str(spec).split(","):
+        part = part.strip()
+        try:
+            lo, _, hi = part.partition("-")
+            ids += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+        except ValueError:
+            raise ValueError(f"bad --tasks entry {part!r}: use ids like 0,1,5-7 or 'all'") from None
+    for i in ids:
+        protocol.choose("task_id", i, valid)
+    return sorted(set(ids))
+
+
+def make_env(benchmark: str, suite: str, task_id: int, image_size: int = DEFAULT_IMAGE_SIZE,
+             max_steps: int | None = None):
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401 - registers the ids
+
+    if benchmark == "libero":
+        kwargs = {"suite": suite, "task_id": task_id, "max_episode_steps": max_steps}
+    else:
+        kwargs = {"task_id": task_id, "max_steps": max_steps}
+    return gym.make(ENV_IDS[benchmark], image_size=image_size, **kwargs)
+
+
+def make_policy(name: str):
+    """A registered policy name, or ``"module:attr"`` (a factory importable in worker
+    processes too, which do not see policies registered at run time)."""
+    import importlib
+
+    import v2w_policies
+
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        return getattr(importlib.import_module(module), attr)()
+    return v2w_policies.make(name)
+
+
+def _extras(env) -> dict[str, np.ndarray]:
+    """Per-step privileged arrays kept in the file (joint positions, simulator state)."""
+    u = env.unwrapped
+    out = {}
+    raw = getattr(u, "raw_obs", None)
+    if isinstance(raw, dict):  # LIBERO: robosuite's observation dict
+        if "robot0_joint_pos" in raw:
+            out["joint_states"] = np.asarray(raw["robot0_joint_pos"], np.float64)
+        if "robot0_eef_quat" in raw:
+            out["ee_quat"] = np.asarray(raw["robot0_eef_quat"], np.float64)
+        sim = getattr(u, "sim", None)
+        if sim is not None and hasattr(sim, "get_state"):
+            out["sim_states"] = np.asarray(sim.get_state().flatten(), np.float64)
+    else:  # Meta-World: the MuJoCo data of the raw env
+        try:
+            data = u.raw_env.data
+            out["joint_states"] = np.asarray(data.qpos[:7], np.float64)  # Sawyer's 7 arm joints
+            out["sim_states"] = np.concatenate([data.qpos, data.qvel]).astype(np.float64)
+        except (AttributeError, RuntimeError):
+            pass
+    return out
+
+
+# ---------------------------------------------------------------------------- one episode
+def record_episode(env, policy, trial: int, *, action_dim: int | None = None,
+                   policy_name: str = "") -> tuple[Episode, bool]:
+    """Run `policy` from official init state `trial`; returns (episode, success).
+
+    Frame t is the observation the policy saw before action t; the final
+    observation (after the last action) is not stored, as in LIBERO's files.
+    """
+    from v2w_policies.base import as_chunk
+
+    u = env.unwrapped
+    if hasattr(policy, "bind"):
+        policy.bind(u)  # the unwrapped env, before reset, as the evaluation harness does
+    obs, info = env.reset(options={"trial": int(trial)})
+    task = u.task
+    policy.reset(task)
+    action_dim = action_dim or task.action_dim
+    frames = {"agentview": [], "wrist": [], "state": []}
+    extras: dict[str, list] = {}
+    actions = []
+    done, success = False, bool(info.get("is_success", False))
+    while not done:
+        chunk = as_chunk(policy.act(obs, u.instruction), action_dim, who=policy_name or "policy")
+        for action in chunk:
+            for key in frames:
+                frames[key].append(np.asarray(obs[key]))
+            for key, value in _extras(env).items():
+                extras.setdefault(key, []).append(value)
+            actions.append(action)
+            obs, _, terminated, truncated, info = env.step(action)
+            success = bool(info.get("is_success", False))
+            if terminated or truncated:
+                done = True
+                break
+    n = len(actions)
+    episode = Episode(
+        benchmark=task.benchmark, suite=task.suite, task_id=int(task.task_id), instruction=u.instruction,
+        agentview=np.stack(frames["agentview"]).astype(np.uint8), wrist=np.stack(frames["wrist"]).astype(np.uint8),
+        states=np.stack(frames["state"]).astype(np.float32), actions=np.stack(actions).astype(np.float32),
+        trial=int(trial), source="real",
+        meta={"policy": policy_name, "steps": n, "success": success},
+        extras={k: np.stack(v) for k, v in extras.items() if len(v) == n},
+    )
+    return episode, success
+
+
+def _step_limit(env) -> int:
+    # gym.make(..., max_episode_steps=N) caps through a TimeLimit wrapper (env.spec); the env's own otherwise.
+    spec_limit = getattr(getattr(env, "spec", None), "max_episode_steps", None)
+    u = env.unwrapped
+    own = getattr(u, "max_episode_steps", None) or getattr(u, "max_steps", None) or 0
+    return int(min(spec_limit, own) if spec_limit and own else spec_limit or own)
+
+
+# ---------------------------------------------------------------------------- one task
+def collect_task(env, policy, path: str, demos: int, *, policy_name: str = "", max_trials: int | None = None,
+                 keep_failed: bool = False, image_orientation: str = hdf5.UPRIGHT,
+                 on_episode=None) -> TaskReport:
+    """Record successful demos of the env's task into `path` until it holds `demos`.
+
+    `on_episode(success: bool)` is called after every episode (progress bars).
+    """
+    start = time.time()
+    u = env.unwrapped
+    task = u.task
+    benchmark, suite, tid = task.benchmark, task.suite, int(task.task_id)
+    env_args = {"env_name": ENV_IDS[benchmark], "type": 1,
+                "env_kwargs": {"suite": suite, "task_id": tid, "image_size": int(getattr(u, "image_size", 0)),
+                               "max_steps": _step_limit(env)}}
+    bddl = getattr(getattr(u, "libero_task", None), "bddl_file", None)
+    writer = hdf5.DemoWriter(path, benchmark=benchmark, suite=suite, task_id=tid, instruction=u.instruction,
+                             image_orientation=image_orientation, env_args=env_args,
+                             problem_name=getattr(task, "name", ""), bddl_file=bddl)
+    report = TaskReport(benchmark, suite, tid, path, demos)
+    limit = min(max_trials or num_trials(benchmark), num_trials(benchmark))
+    attempted = writer.attempted_trials
+    for trial in range(limit):
+        if writer.num_successful >= demos:
+            break
+        if trial in attempted:
+            report.skipped_trials += 1
+            continue
+        try:
+            episode, success = record_episode(env, policy, trial, policy_name=policy_name)
+        except Exception as err:
+            # Demos committed so far stay; a re-run resumes at this trial.
+            raise RuntimeError(f"{benchmark}/{suite} task {tid} trial {trial}: recording with policy "
+                               f"{policy_name or type(policy).__name__!r} failed: {type(err).__name__}: {err}") from err
+        if success or keep_failed:
+            writer.append(episode, success=success)
+        if success:
+            report.new += 1
+        else:
+            report.failed += 1
+            writer.record_failure(trial)
+        if on_episode is not None:
+            on_episode(success)
+    report.stored = writer.num_successful
+    report.failed_trials = list(writer.info.failed_trials) if writer.info else []
+    report.seconds = round(time.time() - start, 2)
+    return report
+
+
+# ---------------------------------------------------------------------------- many tasks
+def _run_task(job: dict, events=None) -> dict:
+    env = make_env(job["benchmark"], job["suite"], job["task_id"], job["image_size"], job["max_steps"])
+    try:
+        policy = make_policy(job["policy"])
+        report = collect_task(
+            env, policy, job["path"], job["demos"], policy_name=job["policy"], max_trials=job["max_trials"],
+            keep_failed=job["keep_failed"], image_orientation=job["image_orientation"],
+            on_episode=(lambda ok: events.put((job["task_id"], ok))) if events is not None else job.get("callback"),
+        )
+    finally:
+        env.close()
+    return report.as_dict()
+
+
+def _worker(job, events, results):
+    try:
+        results.put(("ok", _run_task(job, events)))
+    except BaseException as err:  # noqa: BLE001 - reported to the parent
+        results.put(("error", f"task {job['task_id']}: {type(err).__name__}: {err}"))
+
+
+def collect(benchmark: str, suite: str, tasks, demos_per_task: int, out: str, *, image_size: int = DEFAULT_IMAGE_SIZE,
+            policy: str = "expert", workers: int = 1, max_steps: int | None = None, max_trials: int | None = None,
+            keep_failed: bool = False, image_orientation: str = hdf5.UPRIGHT, progress: bool = True) -> list[TaskReport]:
+    """Record `demos_per_task` successful demos of each task into ``out/`` (one file per task)."""
+    from tqdm.auto import tqdm
+
+    suite = canonical_suite(benchmark, suite)
+    tasks = parse_tasks(tasks, benchmark, suite) if not isinstance(tasks, (list, tuple)) else list(tasks)
+    for t in tasks:
+        protocol.choose("task_id", t, task_ids(benchmark, suite))
+    if demos_per_task < 1:
+        raise ValueError(f"demos_per_task must be >= 1, got {demos_per_task}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    os.makedirs(out, exist_ok=True)
+    jobs = []
+    already = 0
+    for t in tasks:
+        path = hdf5.demo_path(out, benchmark, suite, t)
+        if os.path.exists(path):
+            already += min(len(hdf5.inspect(path).successful), demos_per_task)
+        jobs.append(dict(benchmark=benchmark, suite=suite, task_id=t, path=path, demos=demos_per_task,
+                         image_size=image_size, max_steps=max_steps, policy=policy, max_trials=max_trials,
+                         keep_failed=keep_failed, image_orientation=image_orientation))
+    bar = tqdm(total=len(tasks) * demos_per_task, initial=already, unit="demo", disable=not progress,
+               desc=f"{benchmark}/{suite}")
+    failures = {"n": 0}
+
+    def tick(ok: bool):
+        if ok:
+            bar.update(1)
+        else:
+            failures["n"] += 1
+            bar.set_postfix(failed=failures["n"])
+
+    reports = []
+    try:
+        if workers == 1:
+            for job in jobs:
+                job["callback"] = tick
+                reports.append(TaskReport(**_run_task(job)))
+        else:
+            # spawn, not fork: a MuJoCo/EGL context must not be inherited by a child.
+            ctx = mp.get_context("spawn")
+            events, results = ctx.Queue(), ctx.Queue()
+            pending, running, errors = list(jobs), [], []
+            while pending or running:
+                while pending and len(running) < workers:
+                    p = ctx.Process(target=_worker, args=(pending.pop(0), events, results), daemon=True)
+                    p.start()
+                    running.append(p)
+                while not events.empty():
+                    tick(events.get()[1])
+                while not results.empty():
+                    kind, value = results.get()
+                    (reports.append(TaskReport(**value)) if kind == "ok" else errors.append(value))
+                for p in [p for p in running if not p.is_alive()]:
+                    p.join()
+                    running.remove(p)
+                time.sleep(0.05)
+            while not events.empty():
+                tick(events.get()[1])
+            while not results.empty():
+                kind, value = results.get()
+                (reports.append(TaskReport(**value)) if kind == "ok" else errors.append(value))
+            done = {r.task_id for r in reports}
+            lost = [j["task_id"] for j in jobs if j["task_id"] not in done]
+            if errors or lost:
+                raise RuntimeError("recording failed: " + "; ".join(errors or [
+                    f"worker(s) for task(s) {lost} died without a report (the files hold what they committed)"]))
+            reports.sort(key=lambda r: r.task_id)
+    finally:
+        bar.close()
+    return reports
