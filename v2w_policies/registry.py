@@ -57,6 +57,25 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def entry(name: str) -> Callable | str:
+    """The registered entry for ``name``: a callable or a lazy ``"module:attr"`` string
+    (picklable, so worker processes can rebuild the policy)."""
+    _load_entry_points()
+    if name not in _REGISTRY:
+        make(name)  # raises the "Unknown policy ... Did you mean" error
+    return _REGISTRY[name]
+
+
+def load_factory(target: Callable | str) -> Callable:
+    """Resolve an :func:`entry` to the factory callable."""
+    return _load(target)
+
+
+def is_registered(name: str) -> bool:
+    _load_entry_points()
+    return name in _REGISTRY
+
+
 def make(name: str, **kwargs):
     """Build the policy registered as ``name``."""
     _load_entry_points()

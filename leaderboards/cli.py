@@ -1,0 +1,36 @@
+"""``v2w leaderboard``: regenerate the tables and figures from the results database."""
+
+from __future__ import annotations
+
+from leaderboards import build as lb
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser(
+        "leaderboard", help="rebuild the paper's tables (Markdown, LaTeX, CSV), figures and an HTML page",
+        description="Rebuild every table from the recorded episodes: success rates with episode counts and 95% "
+                    "Wilson intervals, beside the paper's reference rows.")
+    p.add_argument("--db", default="results.db", help="results database (default results.db)")
+    p.add_argument("--out", default="leaderboards", help="output directory (default leaderboards/)")
+    p.add_argument("--min-episodes", type=int, default=lb.DEFAULT_MIN_EPISODES,
+                   help=f"mark cells with fewer episodes (default {lb.DEFAULT_MIN_EPISODES})")
+    p.add_argument("--latency", default=str(lb.DEFAULT_LATENCY_JSON),
+                   help="latency JSON written by benchmarks/latency.py (default benchmarks/latency.json; "
+                        "skipped if missing)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG bar charts")
+    p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
+                   help="print this table's Markdown at the end (default summary; 'none' to skip)")
+    p.set_defaults(func=_cmd_leaderboard)
+
+
+def _cmd_leaderboard(args) -> int:
+    result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
+                      figures=not args.no_figures)
+    tables = {t.id: t for t in result["tables"]}
+    if args.print_table != "none":
+        if args.print_table not in tables:
+            raise ValueError(f"Unknown table {args.print_table!r}. Valid tables: {', '.join(tables)}, none.")
+        print(lb.to_markdown(tables[args.print_table]))
+    print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
+          f"(open {args.out}/index.html)")
+    return 0

@@ -1,0 +1,242 @@
+"""The results database: one SQLite row per evaluated episode.
+
+Every worker process opens its own connection and writes its episodes as they
+finish. WAL journaling lets those writers and any reader (``v2w leaderboard``
+while an eval runs) proceed without "database is locked" errors; a busy timeout
+covers the short exclusive moment of each commit.
+
+An episode is identified by :data:`KEY_COLUMNS`. The unique index on them is
+what makes kill-and-resume exact: a resumed run skips every recorded key, and a
+second write of the same key (a re-queued episode, an orphaned worker finishing
+after its parent died) is ignored instead of duplicated. Absent values use
+sentinels (``factor=''``, ``variant=-1``) because SQLite treats NULLs as
+distinct in a unique index.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sqlite3
+import time
+from pathlib import Path
+from typing import Iterable
+
+SCHEMA_VERSION = 1
+BUSY_TIMEOUT_MS = 60_000
+
+KEY_COLUMNS = ("suite", "policy", "checkpoint_hash", "task_key", "trial", "factor", "variant", "seed")
+
+# (name, SQL type); order is the table's column order.
+COLUMNS: tuple[tuple[str, str], ...] = (
+    ("suite", "TEXT NOT NULL"),  # suite name (suites/<name>.yaml)
+    ("benchmark", "TEXT NOT NULL"),  # libero | libero-plus | metaworld
+    ("task_suite", "TEXT NOT NULL"),  # spatial|object|goal|long, or the Meta-World set
+    ("task_id", "INTEGER NOT NULL"),  # the paper's task id (-1 when a task is named only)
+    ("task_name", "TEXT NOT NULL"),
+    ("task_key", "TEXT NOT NULL"),  # "goal/3", "reach-v3": unique per task within a benchmark
+    ("instruction", "TEXT NOT NULL DEFAULT ''"),
+    ("trial", "INTEGER NOT NULL"),  # init-state index
+    ("factor", "TEXT NOT NULL DEFAULT ''"),  # LIBERO-Plus perturbation factor, '' for none
+    ("variant", "INTEGER NOT NULL DEFAULT -1"),  # index into the factor's catalog, -1 for none
+    ("regime", "TEXT NOT NULL"),
+    ("split", "TEXT NOT NULL DEFAULT ''"),
+    ("is_novel", "INTEGER NOT NULL DEFAULT 0"),
+    ("policy", "TEXT NOT NULL"),  # the label rows are reported under (default: policy name)
+    ("policy_name", "TEXT NOT NULL"),  # registry name
+    ("policy_args", "TEXT NOT NULL DEFAULT '{}'"),  # JSON
+    ("checkpoint", "TEXT NOT NULL DEFAULT ''"),
+    ("checkpoint_hash", "TEXT NOT NULL"),  # sha256 of the checkpoint contents, or 'none'
+    ("seed", "INTEGER NOT NULL"),
+    ("success", "INTEGER NOT NULL"),
+    ("steps", "INTEGER NOT NULL"),
+    ("act_calls", "INTEGER NOT NULL DEFAULT 0"),
+    ("act_time_s", "REAL NOT NULL DEFAULT 0"),  # time spent inside policy.act
+    ("wall_time_s", "REAL NOT NULL"),
+    ("error", "TEXT"),  # NULL when the episode ran to its end
+    ("error_type", "TEXT"),  # policy | chunk | env | worker
+    ("video", "TEXT"),
+    ("run_id", "TEXT NOT NULL"),
+    ("worker", "TEXT NOT NULL DEFAULT ''"),  # host:pid
+    ("started_at", "REAL NOT NULL"),  # unix time
+    ("finished_at", "REAL NOT NULL"),
+)
+COLUMN_NAMES = tuple(name for name, _ in COLUMNS)
+
+# Errors the policy is responsible for count as failed episodes; infrastructure
+# errors (simulator crash, worker killed) are excluded from success rates.
+POLICY_ERROR_TYPES = ("policy", "chunk")
+INFRA_ERROR_TYPES = ("env", "worker")
+
+
+def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connection:
+    path = Path(path)
+    if not create and not path.exists():
+        raise FileNotFoundError(f"results database {str(path)!r} does not exist (run `v2w eval` first)")
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    conn = sqlite3.connect(str(path), timeout=BUSY_TIMEOUT_MS / 1000)
+    conn.row_factory = sqlite3.Row
+    conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+    _retry(lambda: conn.execute("PRAGMA journal_mode=WAL"))
+    conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL is durable against process kills
+    if create:
+        _retry(lambda: _create(conn))
+    return conn
+
+
+def _retry(fn, attempts: int = 20):
+    # Switching to WAL needs a moment of exclusive access; concurrent openers retry.
+    for i in range(attempts):
+        try:
+            return fn()
+        except sqlite3.OperationalError as err:
+            if "locked" not in str(err) or i == attempts - 1:
+                raise
+            time.sleep(0.05 * (i + 1))
+
+
+def _create(conn: sqlite3.Connection) -> None:
+    cols = ",\n  ".join(f"{name} {kind}" for name, kind in COLUMNS)
+    with conn:
+        conn.execute(f"CREATE TABLE IF NOT EXISTS episodes (\n  id INTEGER PRIMARY KEY AUTOINCREMENT,\n  {cols}\n)")
+        conn.execute(f"CREATE UNIQUE INDEX IF NOT EXISTS episodes_key ON episodes ({', '.join(KEY_COLUMNS)})")
+        conn.execute("CREATE INDEX IF NOT EXISTS episodes_suite ON episodes (suite, policy, checkpoint_hash)")
+        conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+        conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        conn.execute(
+            "CREATE TABLE IF NOT EXISTS checkpoint_hashes (path TEXT PRIMARY KEY, size INTEGER, mtime REAL, sha256 TEXT)"
+        )
+
+
+def episode_key(row: dict) -> tuple:
+    return tuple(row[c] for c in KEY_COLUMNS)
+
+
+def insert_episode(conn: sqlite3.Connection, row: dict) -> bool:
+    """Record one episode; returns False if that key was already recorded."""
+    missing = [c for c, kind in COLUMNS if "NOT NULL" in kind and "DEFAULT" not in kind and c not in row]
+    if missing:
+        raise ValueError(f"episode record is missing columns {missing}")
+    unknown = set(row) - set(COLUMN_NAMES)
+    if unknown:
+        raise ValueError(f"episode record has unknown columns {sorted(unknown)}; valid: {', '.join(COLUMN_NAMES)}")
+    names = list(row)
+    sql = f"INSERT OR IGNORE INTO episodes ({', '.join(names)}) VALUES ({', '.join('?' * len(names))})"
+    with conn:
+        cur = _retry(lambda: conn.execute(sql, [row[n] for n in names]))
+    return cur.rowcount == 1
+
+
+def recorded_keys(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_hash: str,
+                  include_errors: bool = True) -> set[tuple]:
+    sql = f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE suite=? AND policy=? AND checkpoint_hash=?"
+    if not include_errors:
+        sql += " AND error IS NULL"
+    return {tuple(r) for r in conn.execute(sql, (suite, policy, checkpoint_hash))}
+
+
+def delete_errors(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_hash: str) -> int:
+    with conn:
+        cur = conn.execute(
+            "DELETE FROM episodes WHERE suite=? AND policy=? AND checkpoint_hash=? AND error IS NOT NULL",
+            (suite, policy, checkpoint_hash),
+        )
+    return cur.rowcount
+
+
+def rows(conn: sqlite3.Connection, where: str = "", params: Iterable = ()) -> list[dict]:
+    sql = "SELECT * FROM episodes" + (f" WHERE {where}" if where else "") + " ORDER BY id"
+    return [dict(r) for r in conn.execute(sql, tuple(params))]
+
+
+# --------------------------------------------------------------------------- checkpoints
+def _hash_path(path: Path) -> str:
+    h = hashlib.sha256()
+    if path.is_file():
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+    # A directory: relative names and contents, in sorted order, so the hash does
+    # not depend on where the checkpoint was copied to or on listing order.
+    for file in sorted(p for p in path.rglob("*") if p.is_file()):
+        h.update(str(file.relative_to(path).as_posix()).encode() + b"\0")
+        with open(file, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _stat_signature(path: Path) -> tuple[int, float]:
+    if path.is_file():
+        st = path.stat()
+        return st.st_size, st.st_mtime
+    files = [p.stat() for p in path.rglob("*") if p.is_file()]
+    return sum(s.st_size for s in files), max((s.st_mtime for s in files), default=0.0)
+
+
+def checkpoint_hash(checkpoint: str | os.PathLike | None, conn: sqlite3.Connection | None = None) -> str:
+    """sha256 of a checkpoint file or directory, ``"none"`` without one.
+
+    Hashing a multi-GB checkpoint takes a while, so the result is cached in the
+    database keyed by path, size and mtime.
+    """
+    if checkpoint in (None, "", "none"):
+        return "none"
+    path = Path(checkpoint)
+    if not path.exists():
+        raise FileNotFoundError(f"checkpoint {str(checkpoint)!r} does not exist")
+    resolved = str(path.resolve())
+    size, mtime = _stat_signature(path)
+    if conn is not None:
+        hit = conn.execute(
+            "SELECT sha256 FROM checkpoint_hashes WHERE path=? AND size=? AND mtime=?", (resolved, size, mtime)
+        ).fetchone()
+        if hit:
+            return hit[0]
+    digest = _hash_path(path)
+    if conn is not None:
+        with conn:
+            conn.execute("INSERT OR REPLACE INTO checkpoint_hashes VALUES (?, ?, ?, ?)", (resolved, size, mtime, digest))
+    return digest
+
+
+# --------------------------------------------------------------------------- merge
+def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
+    """Copy every episode of ``sources`` into ``into`` (created if needed).
+
+    Episodes already in the target (same key) are kept; a source row whose key
+    exists with a *different* outcome is counted as a conflict and reported.
+    """
+    into = Path(into)
+    for src in sources:
+        if not Path(src).exists():
+            raise FileNotFoundError(f"results database {str(src)!r} does not exist")
+        if Path(src).resolve() == into.resolve():
+            raise ValueError(f"--into {str(into)!r} is also one of the sources; choose a new file")
+    target = connect(into)
+    stats = {"sources": len(sources), "inserted": 0, "duplicates": 0, "conflicts": 0}
+    cols = ", ".join(COLUMN_NAMES)
+    key_match = " AND ".join(f"t.{c} = s.{c}" for c in KEY_COLUMNS)
+    for i, src in enumerate(sources):
+        # Make sure the source has the current schema (a read-only peek would miss columns).
+        connect(src).close()
+        alias = f"src{i}"
+        target.execute(f"ATTACH DATABASE ? AS {alias}", (str(src),))
+        try:
+            conflicts = target.execute(
+                f"SELECT COUNT(*) FROM {alias}.episodes s JOIN main.episodes t ON {key_match} "
+                "WHERE t.success != s.success OR t.steps != s.steps OR IFNULL(t.error,'') != IFNULL(s.error,'')"
+            ).fetchone()[0]
+            total = target.execute(f"SELECT COUNT(*) FROM {alias}.episodes").fetchone()[0]
+            with target:
+                cur = target.execute(f"INSERT OR IGNORE INTO main.episodes ({cols}) SELECT {cols} FROM {alias}.episodes ORDER BY id")
+            stats["inserted"] += cur.rowcount
+            stats["duplicates"] += total - cur.rowcount - conflicts
+            stats["conflicts"] += conflicts
+        finally:
+            target.execute(f"DETACH DATABASE {alias}")
+    target.close()
+    return stats

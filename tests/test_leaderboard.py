@@ -1,0 +1,307 @@
+"""The leaderboard: numbers come from the database, intervals are right, files well formed."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from leaderboards import build as lb
+from suites import db as results_db
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# --------------------------------------------------------------------------- Wilson
+@pytest.mark.parametrize("k,n,lo,hi", [
+    (81, 263, 0.2553, 0.3662),  # Newcombe (1998), Stat. Med. 17:857, method 3 example
+    (0, 10, 0.0, 0.2775),
+    (5, 10, 0.2366, 0.7634),
+    (10, 10, 0.7225, 1.0),
+    (1, 10, 0.0179, 0.4042),
+    (0, 1, 0.0, 0.7935),
+    (250, 500, 0.4563, 0.5437),
+])
+def test_wilson_interval_known_values(k, n, lo, hi):
+    a, b = lb.wilson_interval(k, n)
+    assert a == pytest.approx(lo, abs=6e-5) and b == pytest.approx(hi, abs=6e-5)
+
+
+def test_wilson_interval_rejects_impossible_counts():
+    with pytest.raises(ValueError, match="0 <= successes <= n"):
+        lb.wilson_interval(3, 2)
+    assert lb.wilson_interval(0, 0) == (0.0, 1.0)
+    assert lb.wilson_interval(0, 7)[0] == 0.0 and lb.wilson_interval(7, 7)[1] == 1.0  # exact, no round-off
+
+
+# --------------------------------------------------------------------------- a synthetic database
+def _row(suite, benchmark, policy, task_suite, task_id, trial, success, *, regime="low-data", split="",
+         is_novel=0, factor="", variant=-1, ckpt="none", error_type=None, task_name=None, act=(0, 0.0)):
+    now = time.time()
+    return {
+        "suite": suite, "benchmark": benchmark, "task_suite": task_suite, "task_id": task_id,
+        "task_name": task_name or f"task {task_id}",
+        "task_key": f"{task_suite}/{task_id}", "trial": trial, "factor": factor, "variant": variant,
+        "regime": regime, "split": split, "is_novel": is_novel, "policy": policy, "policy_name": policy,
+        "checkpoint_hash": ckpt, "seed": 7, "success": success, "steps": 10, "wall_time_s": 0.1,
+        "act_calls": act[0], "act_time_s": act[1],
+        "error": None if error_type is None else f"{error_type} failure", "error_type": error_type,
+        "run_id": "t", "started_at": now, "finished_at": now,
+    }
+
+
+def _make_db(path):
+    """Known counts: success depends deterministically on (policy, suite, task, trial)."""
+    conn = results_db.connect(path)
+    suites = ("spatial", "object", "goal", "long")
+    for policy, ckpt in (("alpha", "none"), ("beta", "ab" * 32)):
+        for si, s in enumerate(suites):
+            for tid in range(3):
+                for trial in range(6 + si):  # unequal counts per suite: pooled != mean of columns
+                    ok = int((trial + tid + si + (policy == "beta")) % 3 != 0)
+                    results_db.insert_episode(conn, _row("libero-lowdata", "libero", policy, s, tid, trial, ok,
+                                                         ckpt=ckpt, act=(3, 0.003 * (1 + trial))))
+    # novel split 0/1 (full benchmark) and the withheld-only suite for 8/9
+    for s in suites:
+        for tid in range(4):
+            for trial in range(5):
+                results_db.insert_episode(conn, _row("libero-novel-0-1", "libero", "alpha", s, tid, trial,
+                                                     int(trial < tid), regime="novel", split="0/1",
+                                                     is_novel=int(tid in (0, 1))))
+        for tid in (8, 9):
+            for trial in range(4):
+                results_db.insert_episode(conn, _row("libero-withheld-8-9", "libero", "alpha", s, tid, trial,
+                                                     int(trial == 0), regime="novel", split="8/9", is_novel=1))
+    # an episode with an infrastructure error (not counted) and one with a policy error (a failure)
+    results_db.insert_episode(conn, _row("libero-lowdata", "libero", "alpha", "goal", 5, 0, 0, error_type="env"))
+    results_db.insert_episode(conn, _row("libero-lowdata", "libero", "alpha", "goal", 5, 1, 0, error_type="policy"))
+    # LIBERO-Plus
+    factors = ("camera", "robot", "language", "light", "background", "noise", "layout")
+    for s in suites:
+        for v in range(14):
+            f = factors[v % 7]
+            results_db.insert_episode(conn, _row("liberoplus-lowdata", "libero-plus", "alpha", s, v % 10, 0,
+                                                 int(v % 4 == 0), factor=f, variant=v))
+    # Meta-World, and a policy that only ever ran the smoke suite
+    for tid, name in enumerate(("reach-v3", "assembly-v3", "bin-picking-v3")):
+        for trial in range(3):
+            results_db.insert_episode(conn, _row("metaworld-novel", "metaworld", "gamma", "mt50", tid, trial,
+                                                 int(trial > 0), regime="novel", split="ml45",
+                                                 is_novel=int(name == "bin-picking-v3"), task_name=name))
+    results_db.insert_episode(conn, _row("smoke", "libero", "mine", "goal", 9, 0, 1))
+    conn.close()
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lb")
+    db = d / "results.db"
+    _make_db(db)
+    (d / "latency.json").write_text(json.dumps({"schema": "vid2wam-latency/1", "device": "test-cpu", "results": [
+        {"method": "vid2wam", "mean_ms": 12.5, "std_ms": 1.25, "min_ms": 10.0, "max_ms": 15.0, "n": 20,
+         "params": 123_000_000}]}))
+    result = lb.build(db, d / "out", min_episodes=20, latency_path=d / "latency.json", figures=True)
+    return {"db": db, "out": d / "out", "result": result, "tables": {t.id: t for t in result["tables"]}}
+
+
+def _sql(db, where, params=()):
+    conn = sqlite3.connect(db)
+    k, n = conn.execute(
+        "SELECT IFNULL(SUM(success), 0), COUNT(*) FROM episodes WHERE (error_type IS NULL OR error_type "
+        f"NOT IN ('env', 'worker')) AND {where}", params).fetchone()
+    conn.close()
+    return k, n
+
+
+def _csv(board, table):
+    with open(board["out"] / f"{table}.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_libero_cells_equal_counts_from_the_database(board):
+    rows = [r for r in _csv(board, "libero") if r["reference"] == "0"]
+    assert rows, "no measured rows in the LIBERO table"
+    checked = 0
+    for r in rows:
+        labels = r["labels"].split(" / ")
+        policy = labels[1].split(" @")[0]
+        suite = labels[2]
+        where, params = "suite=? AND policy=?", [suite, policy]
+        if r["column"] != "avg":
+            where += " AND task_suite=?"
+            params.append(r["column"])
+        k, n = _sql(board["db"], where, params)
+        if n == 0:
+            assert r["episodes"] == ""
+            continue
+        assert (int(r["successes"]), int(r["episodes"])) == (k, n), r
+        lo, hi = lb.wilson_interval(k, n)
+        assert float(r["rate"]) == pytest.approx(k / n, abs=1e-6) and float(r["ci_low"]) == pytest.approx(lo, abs=1e-6)
+        assert float(r["ci_high"]) == pytest.approx(hi, abs=1e-6)
+        assert r["few_episodes"] == str(int(n < 20))
+        checked += 1
+    assert checked >= 12
+    # the policy error counts as a failed episode, the env error is left out
+    goal = [r for r in rows if r["labels"] == "low-data / alpha / libero-lowdata" and r["column"] == "goal"][0]
+    assert int(goal["episodes"]) == 3 * 8 + 1
+
+
+def test_plus_withheld_split_and_metaworld_cells(board):
+    db = board["db"]
+    plus = {(r["labels"], r["column"]): r for r in _csv(board, "libero_plus") if r["reference"] == "0"}
+    for col in ("spatial", "camera", "layout", "overall"):
+        where = "suite='liberoplus-lowdata'" + (
+            "" if col == "overall" else f" AND {'task_suite' if col == 'spatial' else 'factor'}='{col}'")
+        k, n = _sql(db, where)
+        r = plus[("low-data / alpha / liberoplus-lowdata", col)]
+        assert (int(r["successes"]), int(r["episodes"])) == (k, n)
+    withheld = {(r["labels"], r["column"]): r for r in _csv(board, "libero_withheld") if r["reference"] == "0"}
+    # the full novel 0/1 suite contributes only its withheld tasks; the withheld-only suite all of its episodes
+    k, n = _sql(db, "suite='libero-novel-0-1' AND is_novel=1 AND task_suite='object'")
+    r = withheld[("0/1 / alpha / libero-novel-0-1", "object")]
+    assert (int(r["successes"]), int(r["episodes"])) == (k, n) and n == 10
+    k, n = _sql(db, "suite='libero-withheld-8-9'")
+    r = withheld[("8/9 / alpha / libero-withheld-8-9", "avg")]
+    assert (int(r["successes"]), int(r["episodes"])) == (k, n) == (8, 32)
+    sens = {(r["labels"], r["column"]): r for r in _csv(board, "libero_split_sensitivity") if r["reference"] == "0"}
+    k, n = _sql(db, "suite='libero-novel-0-1'")
+    assert (int(sens[("0/1 / alpha / libero-novel-0-1", "avg")]["successes"]),
+            int(sens[("0/1 / alpha / libero-novel-0-1", "avg")]["episodes"])) == (k, n)
+    # a withheld-only suite is not passed off as a full-benchmark row
+    assert not any("libero-withheld" in key[0] for key in sens)
+    assert not any("libero-withheld" in r["labels"] for r in _csv(board, "libero"))
+    mw = {(r["labels"], r["column"]): r for r in _csv(board, "metaworld")}
+    r = mw[("novel ml45 / gamma / metaworld-novel", "novel")]
+    assert (int(r["successes"]), int(r["episodes"])) == _sql(db, "suite='metaworld-novel' AND is_novel=1") == (2, 3)
+    r = mw[("novel ml45 / gamma / metaworld-novel", "very_hard")]
+    assert r["episodes"] == ""  # none of the three tasks is very hard
+    r = mw[("novel ml45 / gamma / metaworld-novel", "hard")]  # assembly-v3 is "hard"
+    assert (int(r["successes"]), int(r["episodes"])) == (2, 3)
+
+
+def test_every_policy_gets_rows_and_references_are_marked(board):
+    t = board["tables"]
+    summary_models = {r.labels[1].split(" @")[0] for r in t["summary"].rows}
+    assert summary_models == {"alpha", "beta", "gamma", "mine"}
+    libero_models = {r.labels[1] for r in t["libero"].rows if not r.reference}
+    assert libero_models == {"alpha", "beta @abababab", "mine"}
+    ref = lb.load_reference()
+    for tid, key in (("libero", "libero"), ("libero_plus", "libero_plus"), ("ablation", "ablation"),
+                     ("libero_withheld", "libero_withheld"), ("latency", "latency"),
+                     ("libero_split_sensitivity", "libero_split_sensitivity"),
+                     ("libero_plus_split_sensitivity", "libero_plus_split_sensitivity"),
+                     ("libero_plus_withheld", "libero_plus_withheld")):
+        refs = [r for r in t[tid].rows if r.reference]
+        assert len(refs) == len(ref[key]["rows"]) and all("(paper)" in " ".join(r.labels) for r in refs)
+    md = (board["out"] / "libero.md").read_text()
+    assert "| *low-data* | *Vid2WAM (paper)* | *paper* | 93.0 | 98.6 | 87.6 | 79.4 | 89.7 |" in md
+    assert "| *novel 8/9* | *Vid2WAM (paper)* | *paper* | 79.4 | 79.4 | 79.2 | 75.2 | 78.3 |" in md
+    # the smoke row has one episode: marked, not hidden
+    assert "| low-data | mine | smoke | – | – | 100.0 [20.7, 100.0] n=1† | – | 100.0 [20.7, 100.0] n=1† |" in md
+
+
+def test_reference_numbers_match_the_paper_tables():
+    ref = lb.load_reference()
+    tex = Path("/work/shared/paper/vid2wam.tex")
+    if not tex.exists():
+        pytest.skip("paper source not available")
+    # every reference row's numbers appear in the tex as one table row: consecutive cells "a & b & ..."
+    text = re.sub(r"\\textbf\{([^}]*)\}", r"\1", tex.read_text())
+    for key, table in ref.items():
+        for row in table["rows"]:
+            nums = [v for k, v in row.items() if isinstance(v, float)]
+            pattern = r"\s*&\s*".join(re.escape(f"{v:.1f}") for v in nums)
+            assert re.search(pattern, text), f"{key}: {row}"
+    for row in ref["libero"]["rows"]:
+        avg = sum(row[s] for s in ("spatial", "object", "goal", "long")) / 4
+        assert avg == pytest.approx(row["avg"], abs=0.051)
+
+
+def _tex_cells(line: str) -> int:
+    line = line.strip()
+    assert line.endswith("\\\\"), line
+    return len(re.split(r"(?<!\\)&", line[:-2]))
+
+
+def test_every_latex_table_is_well_formed(board):
+    texs = sorted(board["out"].glob("*.tex"))
+    assert len(texs) == len(board["tables"])
+    for path in texs:
+        text = path.read_text()
+        body = re.search(r"\\begin\{tabular\}\{([^}]*)\}(.*?)\\end\{tabular\}", text, re.S)
+        assert body, path
+        ncols = len(re.findall(r"[lcr]", body.group(1)))
+        rows = [l for l in body.group(2).splitlines() if l.strip() and not l.strip().startswith("\\") or "&" in l]
+        rows = [l for l in rows if l.strip() not in ("\\toprule", "\\midrule", "\\bottomrule")]
+        assert len(rows) >= 2, path
+        for line in rows:
+            assert _tex_cells(line) == ncols, f"{path.name}: {line}"
+        depth = 0
+        for ch in re.sub(r"\\[{}]", "", text):
+            depth += {"{": 1, "}": -1}.get(ch, 0)
+            assert depth >= 0, path
+        assert depth == 0, path
+        assert re.search(r"(?<!\\)[%](?!.*Generated)", "\n".join(text.splitlines()[1:])) is None, path
+
+
+def test_markdown_rows_have_as_many_cells_as_the_header(board):
+    for path in board["out"].glob("*.md"):
+        if path.name == "LEADERBOARD.md":
+            continue
+        lines = [l for l in path.read_text().splitlines() if l.startswith("|")]
+        n = len(re.split(r"(?<!\\)\|", lines[0])) - 2
+        for l in lines:
+            assert len(re.split(r"(?<!\\)\|", l)) - 2 == n, f"{path.name}: {l}"
+
+
+def test_latency_table_reads_the_benchmark_json_and_eval_timings(board):
+    rows = {r.labels[0]: r for r in board["tables"]["latency"].rows}
+    assert rows["vid2wam"].cells["mean"] == "12.5" and rows["vid2wam"].cells["params"] == "123.0M"
+    assert rows["vid2wam"].cells["device"] == "test-cpu"
+    # eval timing: total act time / calls over alpha's episodes
+    conn = sqlite3.connect(board["db"])
+    t, calls = conn.execute("SELECT SUM(act_time_s), SUM(act_calls) FROM episodes WHERE policy='alpha'").fetchone()
+    conn.close()
+    assert rows["alpha"].cells["mean"] == f"{1000 * t / calls:.2f}" and rows["alpha"].cells["n"] == str(calls)
+    assert rows["Vid2WAM (paper)"].reference
+    bad = board["out"].parent / "bad.json"
+    bad.write_text(json.dumps({"results": [{"mean_ms": 3}]}))
+    with pytest.raises(ValueError, match="lacks"):
+        lb.load_latency(bad)
+    assert lb.load_latency(board["out"] / "missing.json") is None
+
+
+def test_html_page_and_figures(board):
+    page = (board["out"] / "index.html").read_text()
+    for t in board["tables"].values():
+        assert f"id='{t.id}'" in page
+    pngs = sorted(p.name for p in (board["out"] / "figures").glob("*.png"))
+    assert "libero.png" in pngs and "libero_withheld.png" in pngs and "latency.png" not in pngs
+    for p in pngs:
+        assert f"figures/{p}" in page
+        assert (board["out"] / "figures" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<span class=few" in page
+
+
+def test_cli_builds_tables_and_reports_a_missing_database(tmp_path):
+    db = tmp_path / "r.db"
+    _make_db(db)
+    cmd = [sys.executable, "-c", "import sys; from suites.cli import main; sys.exit(main(sys.argv[1:]))"]
+    out = subprocess.run(cmd + ["leaderboard", "--db", str(db), "--out", str(tmp_path / "o"), "--no-figures",
+                                "--print", "libero"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "*Vid2WAM (paper)*" in out.stdout and "alpha" in out.stdout
+    assert (tmp_path / "o" / "LEADERBOARD.md").exists()
+    out = subprocess.run(cmd + ["leaderboard", "--db", str(tmp_path / "nope.db")], capture_output=True, text=True,
+                         timeout=60, cwd=tmp_path)
+    assert out.returncode == 2 and "does not exist" in out.stderr
+    out = subprocess.run(cmd + ["results", "list", "--db", str(db)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "libero-lowdata" in out.stdout and "gamma" in out.stdout
