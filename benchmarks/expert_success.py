@@ -1,0 +1,149 @@
+"""Measure the scripted experts' success rate per task and write a markdown table.
+
+    python benchmarks/expert_success.py --benchmark metaworld --trials 10 \
+        --out leaderboards/experts_metaworld.md
+
+Episodes run without reading any image, so the envs never render (their
+observations render lazily) and the run is CPU-physics bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+
+def _machine() -> str:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    gpu = "NVIDIA GPU present (unused)" if os.path.exists("/dev/nvidia0") else "no GPU"
+    return f"{cores}-core CPU ({platform.processor() or platform.machine()}), {gpu}"
+
+
+# ---------------------------------------------------------------- Meta-World
+def run_metaworld(args) -> list[dict]:
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401  (registers the envs)
+    from v2w_envs.experts.metaworld import MetaWorldExpert
+    from v2w_envs.metaworld import tasks as T
+
+    names = [T.resolve_task(t) for t in args.tasks] if args.tasks else list(T.MT50_TASKS)
+    rows = []
+    for name in names:
+        t0 = time.time()
+        # No env checker: it reads (renders) the first observations.
+        env = gym.make("Vid2WAM/MetaWorldLowData-v0", task=name, image_size=64, disable_env_checker=True)
+        expert = MetaWorldExpert()
+        successes, steps = [], []
+        for trial in range(args.trials):
+            expert.bind(env)
+            obs, info = env.reset(options={"trial": trial})
+            expert.reset(env.unwrapped.task)
+            n, done, success = 0, False, False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(expert.act(obs, env.unwrapped.instruction)[0])
+                n += 1
+                success |= info["is_success"]
+                done = terminated or truncated
+            successes.append(success)
+            steps.append(n)
+        assert env.unwrapped.render_count == 0, "expert rollouts should never render"
+        env.close()
+        ok = [s for s, ok_ in zip(steps, successes) if ok_]
+        row = dict(task_id=T.TASK_IDS[name], task=name, difficulty=T.TASK_DIFFICULTY[name],
+                   successes=sum(successes), trials=args.trials,
+                   mean_steps=(sum(ok) / len(ok)) if ok else None, seconds=time.time() - t0)
+        rows.append(row)
+        print(f"{row['task_id']:2d} {name:30s} {row['successes']}/{row['trials']}  "
+              f"({row['seconds']:.1f}s)", flush=True)
+    return rows
+
+
+def metaworld_table(rows: list[dict], args, command: str, elapsed: float) -> str:
+    from v2w_envs.metaworld import tasks as T
+    import metaworld  # noqa: F401
+    from importlib.metadata import version
+
+    total = sum(r["successes"] for r in rows)
+    n = sum(r["trials"] for r in rows)
+    perfect = sum(r["successes"] == r["trials"] for r in rows)
+    at90 = sum(r["successes"] >= 0.9 * r["trials"] for r in rows)
+    lines = [
+        "# Meta-World scripted expert: success per task",
+        "",
+        "Meta-World's own scripted policies (`metaworld.policies`, wrapped by "
+        "`v2w_envs.experts.metaworld.MetaWorldExpert`) on `Vid2WAM/MetaWorldLowData-v0`: "
+        f"trials 0-{args.trials - 1} of each task (trial k = `metaworld.MT1(task, "
+        f"seed={T.TRIAL_SEED}).train_tasks[k]`), step limit {T.STEP_LIMITS['metaworld']}, "
+        "an episode succeeds when Meta-World's `info['success']` turns true (it then terminates).",
+        "",
+        f"- Command: `{command}`",
+        f"- Machine: {_machine()}; wall time {elapsed:.0f} s (niced, machine shared).",
+        f"- Versions: metaworld {version('metaworld')}, mujoco {version('mujoco')}, "
+        f"gymnasium {version('gymnasium')}, Python {platform.python_version()}.",
+        f"- Overall: **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {perfect}/{len(rows)} tasks at "
+        f"100%, {at90}/{len(rows)} at >= 90%.",
+        "",
+        "| id | task | difficulty | success | rate | mean steps (successes) |",
+        "|---:|---|---|---:|---:|---:|",
+    ]
+    for r in sorted(rows, key=lambda r: r["task_id"]):
+        steps = f"{r['mean_steps']:.0f}" if r["mean_steps"] is not None else "-"
+        lines.append(f"| {r['task_id']} | {r['task']} | {r['difficulty']} | {r['successes']}/{r['trials']} "
+                     f"| {100 * r['successes'] / r['trials']:.0f}% | {steps} |")
+    below = [r for r in rows if r["successes"] < r["trials"]]
+    if below:
+        lines += ["", "Tasks below 100%: " + ", ".join(
+            f"{r['task']} ({r['successes']}/{r['trials']})" for r in sorted(below, key=lambda r: r["successes"]))
+            + "."]
+    return "\n".join(lines) + "\n"
+
+
+# -------------------------------------------------------------------- LIBERO
+def run_libero(args) -> list[dict]:
+    # Dispatch point for the LIBERO scripted experts (v2w_envs.experts.libero),
+    # written separately; it should return rows like run_metaworld's.
+    raise NotImplementedError("the LIBERO side of expert_success.py is not written yet")
+
+
+def libero_table(rows, args, command, elapsed) -> str:
+    raise NotImplementedError("the LIBERO side of expert_success.py is not written yet")
+
+
+BENCHMARKS = {
+    "metaworld": (run_metaworld, metaworld_table, "leaderboards/experts_metaworld.md"),
+    "libero": (run_libero, libero_table, "leaderboards/experts_libero.md"),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--benchmark", required=True, choices=sorted(BENCHMARKS))
+    parser.add_argument("--trials", type=int, default=10, help="trials per task (0..N-1)")
+    parser.add_argument("--tasks", nargs="*", help="subset of tasks (default: all)")
+    parser.add_argument("--out", help="markdown file to write (default: leaderboards/experts_<benchmark>.md)")
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error("--trials must be >= 1")
+    run, table, default_out = BENCHMARKS[args.benchmark]
+    command = "python benchmarks/expert_success.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    t0 = time.time()
+    rows = run(args)
+    out = Path(args.out or ROOT / default_out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(table(rows, args, command, time.time() - t0))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

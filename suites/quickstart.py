@@ -1,0 +1,146 @@
+"""``v2w quickstart``: the main job, end to end, on the embedded default.
+
+Stages (each one a ``v2w`` command, printed before it runs, so you can rerun or
+vary any of them by hand):
+
+1. ``data collect``   scripted-expert demos of the seen tasks
+2. ``train idm``      inverse dynamics models (action and state)
+3. ``train teacher``  the image-to-video flow-matching teacher
+4. ``distill``        teacher rollouts from seen and withheld first frames, IDM-labelled
+5. ``train student``  Fast-WAM (real data only) and Vid2WAM (real + pseudo)
+6. ``eval``           expert, Fast-WAM, Vid2WAM and teacher+IDM on seen and withheld tasks
+7. ``leaderboard``    the tables, printed
+
+A finished stage leaves ``OUT/.stages/<stage>.json`` with the command it ran; a
+second run skips stages whose command is unchanged, and the training stages
+resume from their last checkpoint if they were interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent / "quickstart.yaml"
+CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "demos_per_task", "image_size",
+               "model_config", "first_frame_trials", "eval_trials", "eval_workers", "policies"}
+
+
+def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
+    cfg = yaml.safe_load(Path(path).read_text())
+    unknown = set(cfg) - CONFIG_KEYS
+    missing = CONFIG_KEYS - set(cfg)
+    if unknown or missing:
+        raise ValueError(f"{path}: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}; "
+                         f"valid keys: {', '.join(sorted(CONFIG_KEYS))}")
+    return cfg
+
+
+def task_ids(cfg: dict, names: list) -> list[int]:
+    if cfg["benchmark"] == "metaworld":
+        from v2w_envs.metaworld.tasks import TASK_IDS
+
+        bad = [n for n in names if n not in TASK_IDS]
+        if bad:
+            raise ValueError(f"unknown Meta-World tasks {bad}; valid: {', '.join(TASK_IDS)}")
+        return [TASK_IDS[n] for n in names]
+    return [int(n) for n in names]
+
+
+def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
+    seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
+    tasks = ",".join(str(t) for t in sorted(seen + withheld))
+    data = str(out / "data")
+    regime = ["--data", data, "--benchmark", cfg["benchmark"], "--suite", cfg["suite"], "--regime", "novel",
+              "--split", cfg["split"], "--tasks", tasks, "--config", cfg["model_config"]]
+    stages = [
+        ("data", ["data", "collect", "--benchmark", cfg["benchmark"], "--suite", cfg["suite"],
+                  "--tasks", ",".join(map(str, seen)), "--demos-per-task", str(cfg["demos_per_task"]),
+                  "--image-size", str(cfg["image_size"]), "--out", data]),
+        ("idm", ["train", "idm", *regime, "--out", str(out / "idm")]),
+        ("teacher", ["train", "teacher", *regime, "--out", str(out / "teacher")]),
+        ("distill", ["distill", *regime, "--teacher", str(out / "teacher"), "--idm", str(out / "idm"),
+                     "--first-frame-trials", str(cfg["first_frame_trials"]), "--out", str(out / "buffer")]),
+        ("fastwam", ["train", "student", *regime, "--variant", "fastwam", "--out", str(out / "fastwam")]),
+        ("vid2wam", ["train", "student", *regime, "--variant", "vid2wam", "--pseudo", str(out / "buffer"),
+                     "--out", str(out / "vid2wam")]),
+    ]
+    suite_file = out / "suite.yaml"
+    db = str(out / "results.db")
+    checkpoints = {"fastwam": ["--checkpoint", str(out / "fastwam")],
+                   "vid2wam": ["--checkpoint", str(out / "vid2wam")],
+                   "teacher-idm": ["--checkpoint", str(out / "teacher"), "--policy-arg", f"idm={out / 'idm'}"],
+                   "expert": [], "random": []}
+    for name in cfg["policies"]:
+        if name not in checkpoints:
+            raise ValueError(f"quickstart policy {name!r} unknown; valid: {', '.join(checkpoints)}")
+        stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", name, *checkpoints[name],
+                                        "--db", db, "--workers", str(cfg["eval_workers"])]))
+    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", "all"]))
+    return stages
+
+
+def write_suite(cfg: dict, out: Path) -> Path:
+    seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
+    suite = {
+        "name": "quickstart",
+        "description": f"v2w quickstart: {cfg['benchmark']} {cfg['split']} split, "
+                       f"{len(seen)} seen + {len(withheld)} withheld tasks",
+        "benchmark": cfg["benchmark"],
+        "regime": "novel",
+        "split": cfg["split"],
+        "tasks": cfg["seen_tasks"] + cfg["withheld_tasks"] if cfg["benchmark"] == "metaworld" else seen + withheld,
+        "trials": cfg["eval_trials"],
+        "image_size": cfg["image_size"],
+        "min_episodes": cfg["eval_trials"] * (len(seen) + len(withheld)),
+    }
+    path = out / "suite.yaml"
+    path.write_text(yaml.safe_dump(suite, sort_keys=False))
+    return path
+
+
+def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart", force: bool = False) -> int:
+    from suites.cli import main as v2w
+
+    cfg = load_config(config)
+    out = Path(out)
+    (out / ".stages").mkdir(parents=True, exist_ok=True)
+    write_suite(cfg, out)
+    stages = plan(cfg, out)
+    started = time.time()
+    timings = {}
+    for i, (name, argv) in enumerate(stages, 1):
+        marker = out / ".stages" / f"{name}.json"
+        done = json.loads(marker.read_text()) if marker.exists() else None
+        print(f"\n[quickstart {i}/{len(stages)}] {name}: v2w {' '.join(argv)}", flush=True)
+        if done and done.get("argv") == argv and not force:
+            print(f"[quickstart] {name} already done ({done['seconds']:.0f} s, {done['finished']}); skipping")
+            timings[name] = 0.0
+            continue
+        t0 = time.time()
+        code = v2w(argv)
+        if code:
+            print(f"[quickstart] stage {name!r} failed with exit code {code}; fix it and rerun `v2w quickstart` "
+                  "(finished stages are kept)", file=sys.stderr)
+            return code
+        timings[name] = time.time() - t0
+        marker.write_text(json.dumps({"argv": argv, "seconds": timings[name],
+                                      "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
+    total = time.time() - started
+    print(f"\n[quickstart] done in {total / 60:.1f} min: " +
+          ", ".join(f"{k} {v:.0f}s" for k, v in timings.items()))
+    print(f"[quickstart] tables: {out / 'leaderboard'}/LEADERBOARD.md, page: {out / 'leaderboard'}/index.html")
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("quickstart", help="the whole pipeline end to end at CPU scale, then the leaderboard",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="quickstart YAML (default: the embedded one)")
+    p.add_argument("--out", default="runs/quickstart", help="working folder (default runs/quickstart)")
+    p.add_argument("--force", action="store_true", help="rerun stages even if they finished before")
+    p.set_defaults(func=lambda a: run(a.config, a.out, a.force))

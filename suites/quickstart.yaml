@@ -1,0 +1,16 @@
+# `v2w quickstart`: the embedded default, the whole Vid2WAM pipeline at CPU scale.
+# Meta-World (fast physics and rendering, reliable scripted experts), the "siblings"
+# novel split: each withheld task's mirror task is seen, so only the instruction and
+# the motion are new. A subset of tasks keeps it under 30 minutes on 2 cores.
+benchmark: metaworld
+suite: mt50
+split: siblings
+seen_tasks: [faucet-open-v3, window-open-v3, button-press-topdown-v3, drawer-close-v3]
+withheld_tasks: [faucet-close-v3, window-close-v3]
+demos_per_task: 10
+image_size: 64            # camera resolution for demos and evaluation
+model_config: tiny        # v2w_policies/configs/tiny.yaml
+first_frame_trials: 10    # withheld-task initial states the teacher rolls out from
+eval_trials: 5            # trials per task in the evaluation
+eval_workers: 2
+policies: [expert, fastwam, vid2wam, teacher-idm]

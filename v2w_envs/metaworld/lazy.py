@@ -1,0 +1,147 @@
+"""A dict whose image entries are rendered on first access.
+
+Rendering dominates the cost of a Meta-World step on CPU (a camera image costs
+~50x a physics step), and many consumers (expert rollouts, success counting)
+never look at the images. ``LazyObs`` is a real ``dict`` (so gymnasium's checker,
+vector envs and ``isinstance(obs, dict)`` code accept it); an image key holds a
+placeholder until it is read, then the rendered array is cached in place.
+
+Every read path goes through ``__getitem__`` or materialises first: CPython's
+fast paths (``dict(obs)``, ``{**obs}``) copy raw slots unless ``__iter__`` is
+overridden, hence the otherwise redundant ``__iter__`` below. Pickling gives a
+plain dict, and copies a fully rendered ``LazyObs``.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Callable
+
+
+class _Pending:
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "<image not rendered yet>"
+
+
+PENDING = _Pending()
+
+
+class LazyObs(dict):
+    __slots__ = ("_pending",)
+
+    def __init__(self, lazy: dict[str, Callable[[], object]], eager: dict[str, object]):
+        super().__init__()
+        self._pending = dict(lazy)
+        for key in lazy:
+            dict.__setitem__(self, key, PENDING)
+        dict.update(self, eager)
+
+    # ---------------------------------------------------------------- access
+    def __getitem__(self, key):
+        pending = self._pending
+        if key in pending:
+            value = pending[key]()
+            del pending[key]
+            dict.__setitem__(self, key, value)
+            return value
+        return dict.__getitem__(self, key)
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+    def __iter__(self):  # forces CPython's slow (``__getitem__``) path in dict(obs)
+        return dict.__iter__(self)
+
+    def is_rendered(self, key) -> bool:
+        """True once ``key``'s value exists (always true for non-image keys)."""
+        return key in self and key not in self._pending
+
+    def materialize(self) -> dict:
+        """Render every pending entry; returns a plain ``dict`` copy."""
+        for key in list(self._pending):
+            self[key]
+        return dict(dict.items(self))
+
+    # ------------------------------------------- whole-dict views and copies
+    def items(self):
+        self.materialize()
+        return dict.items(self)
+
+    def values(self):
+        self.materialize()
+        return dict.values(self)
+
+    # Copies keep the type (gymnasium's data_equivalence compares types) but are
+    # fully rendered, so they no longer depend on the env.
+    def copy(self) -> "LazyObs":
+        return LazyObs({}, self.materialize())
+
+    __copy__ = copy
+
+    def __deepcopy__(self, memo) -> "LazyObs":
+        return LazyObs({}, copy.deepcopy(self.materialize(), memo))
+
+    def __reduce_ex__(self, protocol):  # pickles to a plain dict
+        return (dict, (list(self.materialize().items()),))
+
+    def __reduce__(self):
+        return self.__reduce_ex__(2)
+
+    def __eq__(self, other):
+        if isinstance(other, LazyObs):
+            other = other.materialize()
+        return dict.__eq__(self.materialize(), other)
+
+    def __ne__(self, other):
+        return not self == other
+
+    __hash__ = None  # dicts are unhashable
+
+    def __or__(self, other):
+        return self.materialize() | other
+
+    def __ror__(self, other):
+        return dict(other) | self.materialize()
+
+    def __repr__(self) -> str:
+        return repr(self.materialize())
+
+    # ------------------------------------------------------------- mutation
+    def __setitem__(self, key, value):
+        self._pending.pop(key, None)
+        dict.__setitem__(self, key, value)
+
+    def __delitem__(self, key):
+        self._pending.pop(key, None)
+        dict.__delitem__(self, key)
+
+    def update(self, *args, **kwargs):
+        for key, value in dict(*args, **kwargs).items():
+            self[key] = value
+
+    def __ior__(self, other):
+        self.update(other)
+        return self
+
+    def setdefault(self, key, default=None):
+        if key in self:
+            return self[key]
+        self[key] = default
+        return default
+
+    def pop(self, key, *default):
+        if key in self:
+            value = self[key]
+            dict.__delitem__(self, key)
+            return value
+        return dict.pop(self, key, *default)
+
+    def popitem(self):
+        self.materialize()
+        return dict.popitem(self)
+
+    def clear(self):
+        self._pending.clear()
+        dict.clear(self)
