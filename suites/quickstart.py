@@ -73,14 +73,14 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     db = str(out / "results.db")
     checkpoints = {"fastwam": ["--checkpoint", str(out / "fastwam")],
                    "vid2wam": ["--checkpoint", str(out / "vid2wam")],
-                   "teacher-idm": ["--checkpoint", str(out / "teacher"), "--policy-arg", f"idm={out / 'idm'}"],
+                   "teacher-idm": ["--checkpoint", str(out)],  # the run folder holding teacher/ and idm/
                    "expert": [], "random": []}
     for name in cfg["policies"]:
         if name not in checkpoints:
             raise ValueError(f"quickstart policy {name!r} unknown; valid: {', '.join(checkpoints)}")
         stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", name, *checkpoints[name],
                                         "--db", db, "--workers", str(cfg["eval_workers"])]))
-    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", "all"]))
+    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", "metaworld" if cfg["benchmark"] == "metaworld" else "libero"]))
     return stages
 
 

@@ -1,0 +1,81 @@
+"""IDM: torchvision-compatible ResNet, 3->9 channel expansion, validation rules, learns synthetic motion."""
+
+import numpy as np
+import pytest
+import torch
+
+from v2w_policies.models.idm import IDMResNet, ResNetTrunk, spatial_softmax_keypoints, val_accuracy, val_split_size, window_indices
+from v2w_policies.models.frames import episode_frames
+from v2w_policies.training.pipeline import train_idm
+from v2w_policies.training.synthetic import make_episodes, micro_config
+
+torch.set_num_threads(1)
+
+
+def count(m):
+    return sum(p.numel() for p in m.parameters())
+
+
+def test_trunk_matches_torchvision_resnet50_and_18():
+    with torch.device("meta"):
+        r50 = ResNetTrunk("bottleneck", [3, 4, 6, 3], 64)
+        r18 = ResNetTrunk("basic", [2, 2, 2, 2], 64)
+    # torchvision resnet50 / resnet18 parameter counts minus their fc layers (2048*1000+1000, 512*1000+1000).
+    assert count(r50) == 25_557_032 - 2_049_000
+    assert count(r18) == 11_689_512 - 513_000
+    keys = set(r50.state_dict())
+    for k in ("conv1.weight", "bn1.running_mean", "layer1.0.downsample.0.weight", "layer1.0.conv3.weight",
+              "layer4.2.bn3.num_batches_tracked", "layer3.5.conv2.weight"):
+        assert k in keys
+    assert r50.state_dict()["layer1.0.conv1.weight"].shape == (64, 64, 1, 1)
+
+
+def test_first_conv_expanded_from_pretrained():
+    torch.manual_seed(0)
+    src = ResNetTrunk("basic", [1, 1], 8)
+    torch.nn.init.normal_(src.conv1.weight)
+    sd = {**src.state_dict(), "fc.weight": torch.zeros(10, 16), "fc.bias": torch.zeros(10)}
+    idm = IDMResNet(out_dim=7, block="basic", layers=[1, 1], width=8, num_keypoints=4, hidden_dim=16, image_size=[16, 32])
+    info = idm.load_torchvision_weights(sd)
+    assert info["missing"] == [] and info["unexpected"] == []
+    w = idm.backbone.conv1.weight
+    assert w.shape == (8, 9, 7, 7)
+    for k in range(3):
+        assert torch.allclose(w[:, 3 * k : 3 * k + 3], src.conv1.weight / 3)
+    # A static clip (three identical frames) gives the pretrained first-layer response.
+    x = torch.randn(1, 3, 16, 32)
+    with torch.no_grad():
+        assert torch.allclose(idm.backbone.conv1(x.repeat(1, 3, 1, 1)), src.conv1(x), rtol=1e-4, atol=1e-4)
+
+
+def test_spatial_softmax_finds_peak():
+    f = torch.full((1, 1, 5, 7), -10.0)
+    f[0, 0, 4, 6] = 10.0  # bottom-right
+    kp = spatial_softmax_keypoints(f, torch.tensor(0.1))
+    assert torch.allclose(kp, torch.tensor([[1.0, 1.0]]), atol=1e-3)
+
+
+def test_validation_rules():
+    assert val_split_size(10) == 1 and val_split_size(100) == 5 and val_split_size(10**6) == 2000
+    with pytest.raises(ValueError):
+        val_split_size(1)
+    pred = torch.tensor([[0.0, 0.0], [0.0, 0.06]])
+    assert val_accuracy(pred, torch.zeros(2, 2)) == 0.5
+    assert window_indices(4, 1).tolist() == [[0, 0, 1], [0, 1, 2], [1, 2, 3], [2, 3, 3]]
+
+
+def test_idm_learns_synthetic_motion(tmp_path):
+    eps = make_episodes(12, length=20)
+    cfg = micro_config(**{"idm.train.steps": 150, "idm.train.eval_every": 50, "idm.train.lr": 2e-3,
+                          "idm.train.warmup_steps": 10})
+    res = train_idm(eps, cfg, str(tmp_path), "action")
+    best = res["best"]
+    # Baseline: predict the training mean. Its Smooth L1 in normalised space is ~0.4 on this data.
+    assert best["val_loss"] < 0.6 * 0.4, best
+    model = IDMResNet.from_pretrained(tmp_path / "action" / "model")  # best-by-val-loss checkpoint
+    assert model.config.out_dim == 7 and model.target_std.shape == (7,)
+    frames = episode_frames(eps[0], (16, 16))  # 32 px views resized to the config's 16 px
+    pred = model.label_video(frames)
+    err = np.abs(pred[:, :2] - eps[0].actions[:, :2]).mean()
+    base = np.abs(eps[0].actions[:, :2] - eps[0].actions[:, :2].mean(0)).mean()
+    assert err < 0.6 * base, (err, base)

@@ -1,0 +1,73 @@
+# The paper's sizes and hyperparameters (App. A, Tables "video teacher", "IDM", "model hparams").
+# Builds on the meta device anywhere; training needs a GPU and local Wan weights:
+#   student.vae.wan_path      -> Wan2.2-TI2V-5B diffusers folder (its vae/)
+#   student.video_expert_path -> the same folder (its transformer/) to initialise the video expert
+#   teacher.transformer_path  -> Wan2.1-I2V-14B (LVP) diffusers folder; teacher.vae.wan_path -> its vae/
+name: paper
+seed: 0
+device: cuda
+view_size: [224, 224]        # 224 x 448 frames
+text_encoder: {kind: umt5, path: null, dim: 4096}   # the Wan UMT5 encoder (local path)
+
+idm:
+  frame_offset: 2
+  model: {block: bottleneck, layers: [3, 4, 6, 3], width: 64, num_keypoints: 32, hidden_dim: 512, dropout: 0.1}
+  pretrained: null           # ImageNet ResNet-50 torchvision weights
+  train: {steps: 200000, batch_size: 32, lr: 3.0e-4, betas: [0.9, 0.999], weight_decay: 0.01,
+          warmup_steps: 5000, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 5000, save_every: 5000}
+
+teacher:
+  vae: {kind: wan, wan_path: null, wan_config: {z_dim: 16}}
+  transformer_path: null
+  image_encoder_path: null   # Wan2.1-I2V's CLIP ViT-H vision tower (image_encoder/): I2V image tokens
+  transformer: {patch_size: [1, 2, 2], num_attention_heads: 40, attention_head_dim: 128, in_channels: 36,
+                out_channels: 16, text_dim: 4096, freq_dim: 256, ffn_dim: 13824, num_layers: 40,
+                cross_attn_norm: true, qk_norm: rms_norm_across_heads, eps: 1.0e-6, image_dim: 1280,
+                added_kv_proj_dim: 5120, rope_max_seq_len: 1024}
+  clip_frames: 49
+  frame_stride: 1
+  chunk_latent_frames: 13    # 49 frames
+  sampling_history_frames: 1
+  time_shift: 3.0
+  history_probs: [0.9, 0.1]
+  clean_history_prob: 0.7
+  text_dropout: 0.1
+  history_dropout: 0.05
+  sample_steps: 40
+  cfg_language: 3.0
+  cfg_history: 1.0
+  cutoff_seconds: 8.0
+  fps: 15.0
+  train: {steps: 20000, batch_size: 4, grad_accum: 4, lr: 8.0e-6, betas: [0.9, 0.95], weight_decay: 0.05,
+          warmup_steps: 100, min_lr_ratio: 0.0, grad_clip: 1.0, save_every: 500, dtype: bfloat16}
+
+student:
+  vae: {kind: wan, wan_path: null,
+        wan_config: {base_dim: 160, decoder_base_dim: 256, z_dim: 48, dim_mult: [1, 2, 4, 4], num_res_blocks: 2,
+                     temperal_downsample: [false, true, true], is_residual: true, in_channels: 12,
+                     out_channels: 12, patch_size: 2, scale_factor_temporal: 4, scale_factor_spatial: 16,
+                     latents_mean: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                     latents_std: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+                                   1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+                                   1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}}
+  video_expert_path: null
+  model: {patch_size: [1, 2, 2], video_hidden_dim: 3072, video_ffn_dim: 14336, action_hidden_dim: 1024,
+          action_ffn_dim: 4096, num_layers: 30, num_heads: 24, head_dim: 128, freq_dim: 256, chunk_size: 16,
+          adapter_bottleneck: 128, adapter_alpha: 1.0}
+  video_frames: 4
+  video_stride: 4
+  beta: 1.0
+  lambda_real: 1.0
+  lambda_pseudo: 0.25
+  time_shift_video: 5.0
+  time_shift_action: 5.0
+  sample_steps: 10
+  execute_steps: 16
+  train: {steps: 20000, batch_size: 128, lr: 1.0e-4, betas: [0.9, 0.95], weight_decay: 0.01,
+          warmup_ratio: 0.05, min_lr_ratio: 0.01, grad_clip: 1.0, save_every: 1000, dtype: bfloat16}
+
+distill:
+  num_frames: 120
+  rollouts_per_first_frame: 1

@@ -1,0 +1,235 @@
+"""Inverse dynamics model (paper App. A): ``a_t = q(I_{t-d}, I_t, I_{t+d})``.
+
+Three RGB frames stacked to 9 channels go through a ResNet (written here with
+torchvision's parameter names, so a real torchvision ResNet state dict loads;
+ResNet-50 at paper scale, width/depth configurable), a learnable spatial
+softmax and an MLP head. Targets are normalised with training-split mean/std
+(buffers saved with the weights); the loss is Smooth L1 in normalised space.
+One model per target (``target="action"`` or ``"state"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from diffusers.configuration_utils import ConfigMixin, register_to_config
+from diffusers.models.modeling_utils import ModelMixin
+from torch import nn
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+BLOCKS = ("basic", "bottleneck")
+
+
+class BasicBlock(nn.Module):
+    expansion = 1
+
+    def __init__(self, inplanes, planes, stride=1, downsample=None, base_width=64):
+        super().__init__()
+        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(planes)
+        self.relu = nn.ReLU(inplace=True)
+        self.conv2 = nn.Conv2d(planes, planes, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(planes)
+        self.downsample = downsample
+
+    def forward(self, x):
+        idt = x if self.downsample is None else self.downsample(x)
+        out = self.relu(self.bn1(self.conv1(x)))
+        return self.relu(self.bn2(self.conv2(out)) + idt)
+
+
+class Bottleneck(nn.Module):
+    expansion = 4
+
+    def __init__(self, inplanes, planes, stride=1, downsample=None, base_width=64):
+        super().__init__()
+        width = int(planes * base_width / 64)
+        self.conv1 = nn.Conv2d(inplanes, width, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(width)
+        self.conv2 = nn.Conv2d(width, width, 3, stride, 1, bias=False)  # stride on the 3x3 (ResNet v1.5)
+        self.bn2 = nn.BatchNorm2d(width)
+        self.conv3 = nn.Conv2d(width, planes * 4, 1, bias=False)
+        self.bn3 = nn.BatchNorm2d(planes * 4)
+        self.relu = nn.ReLU(inplace=True)
+        self.downsample = downsample
+
+    def forward(self, x):
+        idt = x if self.downsample is None else self.downsample(x)
+        out = self.relu(self.bn1(self.conv1(x)))
+        out = self.relu(self.bn2(self.conv2(out)))
+        return self.relu(self.bn3(self.conv3(out)) + idt)
+
+
+class ResNetTrunk(nn.Module):
+    """torchvision-compatible ResNet trunk (``conv1 bn1 layer1..layerN``), no pooling / fc."""
+
+    def __init__(self, block: str, layers, width: int = 64, in_channels: int = 3):
+        super().__init__()
+        if block not in BLOCKS:
+            raise ValueError(f"unknown ResNet block {block!r}; valid: {', '.join(BLOCKS)}")
+        if not 1 <= len(layers) <= 4:
+            raise ValueError(f"layers must list 1 to 4 stage depths, got {list(layers)}")
+        blk = BasicBlock if block == "basic" else Bottleneck
+        self.inplanes = width
+        self.conv1 = nn.Conv2d(in_channels, width, 7, 2, 3, bias=False)
+        self.bn1 = nn.BatchNorm2d(width)
+        self.relu = nn.ReLU(inplace=True)
+        self.maxpool = nn.MaxPool2d(3, 2, 1)
+        for i, n in enumerate(layers):
+            setattr(self, f"layer{i + 1}", self._make(blk, width * 2**i, n, 1 if i == 0 else 2))
+        self.num_stages = len(layers)
+        self.out_channels = self.inplanes
+
+    def _make(self, blk, planes, n, stride):
+        down = None
+        if stride != 1 or self.inplanes != planes * blk.expansion:
+            down = nn.Sequential(
+                nn.Conv2d(self.inplanes, planes * blk.expansion, 1, stride, bias=False), nn.BatchNorm2d(planes * blk.expansion)
+            )
+        mods = [blk(self.inplanes, planes, stride, down)]
+        self.inplanes = planes * blk.expansion
+        mods += [blk(self.inplanes, planes) for _ in range(1, n)]
+        return nn.Sequential(*mods)
+
+    def forward(self, x):
+        x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+        for i in range(self.num_stages):
+            x = getattr(self, f"layer{i + 1}")(x)
+        return x
+
+
+def spatial_softmax_keypoints(features: torch.Tensor, temperature: torch.Tensor) -> torch.Tensor:
+    """``(B, K, h, w)`` -> expected ``(x, y)`` per channel under a softmax over positions, ``(B, 2K)``."""
+    b, k, h, w = features.shape
+    ys = torch.linspace(-1, 1, h, device=features.device, dtype=features.dtype)
+    xs = torch.linspace(-1, 1, w, device=features.device, dtype=features.dtype)
+    attn = torch.softmax(features.flatten(2) / temperature, dim=-1).view(b, k, h, w)
+    ex = (attn.sum(2) * xs).sum(-1)
+    ey = (attn.sum(3) * ys).sum(-1)
+    return torch.stack([ex, ey], -1).flatten(1)
+
+
+class SpatialSoftmax(nn.Module):
+    def __init__(self, in_channels: int, num_keypoints: int):
+        super().__init__()
+        self.keypoints = nn.Conv2d(in_channels, num_keypoints, 1)
+        self.log_temperature = nn.Parameter(torch.zeros(1))  # learnable temperature
+
+    def forward(self, x):
+        return spatial_softmax_keypoints(self.keypoints(x), self.log_temperature.exp())
+
+
+class IDMResNet(ModelMixin, ConfigMixin):
+    """The IDM. ``forward`` takes ``(B, 3, H, W, 3)`` uint8 or float frames (t-d, t, t+d) and returns
+    the *normalised* target; :meth:`predict` returns it in the original units.
+
+    Args:
+        out_dim (`int`): action or state dimension. target (`str`): "action" or "state".
+        frame_offset (`int`): the stride d between the three frames (in recorded steps).
+        block (`str`), layers (`list[int]`), width (`int`): ResNet shape (bottleneck, [3,4,6,3], 64 = ResNet-50).
+    """
+
+    @register_to_config
+    def __init__(
+        self,
+        out_dim: int = 7,
+        target: str = "action",
+        frame_offset: int = 1,
+        block: str = "bottleneck",
+        layers: tuple = (3, 4, 6, 3),
+        width: int = 64,
+        num_keypoints: int = 32,
+        hidden_dim: int = 512,
+        dropout: float = 0.1,
+        image_size: tuple = (224, 448),
+    ):
+        super().__init__()
+        if target not in ("action", "state"):
+            raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
+        self.backbone = ResNetTrunk(block, list(layers), width, in_channels=9)
+        self.pool = SpatialSoftmax(self.backbone.out_channels, num_keypoints)
+        self.head = nn.Sequential(
+            nn.Linear(2 * num_keypoints, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
+        )
+        self.register_buffer("target_mean", torch.zeros(out_dim))
+        self.register_buffer("target_std", torch.ones(out_dim))
+        self.register_buffer("pixel_mean", torch.tensor(IMAGENET_MEAN * 3).view(1, 9, 1, 1), persistent=False)
+        self.register_buffer("pixel_std", torch.tensor(IMAGENET_STD * 3).view(1, 9, 1, 1), persistent=False)
+
+    def _prep(self, frames: torch.Tensor) -> torch.Tensor:
+        if frames.dim() != 5 or frames.shape[1] != 3 or frames.shape[-1] != 3:
+            raise ValueError(f"IDM expects frames of shape (B, 3, H, W, 3), got {tuple(frames.shape)}")
+        x = frames.float() / 255.0 if frames.dtype == torch.uint8 else frames.float()
+        x = x.permute(0, 1, 4, 2, 3).flatten(1, 2)  # B, 9, H, W
+        return ((x - self.pixel_mean) / self.pixel_std).to(self.dtype)
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.head(self.pool(self.backbone(self._prep(frames))))
+
+    def normalize(self, y):
+        return (y - self.target_mean) / self.target_std
+
+    def denormalize(self, y):
+        return y * self.target_std + self.target_mean
+
+    def loss(self, frames, target):
+        return F.smooth_l1_loss(self(frames), self.normalize(target))
+
+    @torch.no_grad()
+    def predict(self, frames: torch.Tensor) -> torch.Tensor:
+        return self.denormalize(self(frames))
+
+    @torch.no_grad()
+    def label_video(self, video: np.ndarray, batch_size: int = 64) -> np.ndarray:
+        """Label every frame of a uint8 video ``(T, H, W, 3)`` -> ``(T, out_dim)`` float32."""
+        was = self.training
+        self.eval()
+        idx = window_indices(len(video), self.config.frame_offset)
+        dev = next(self.parameters()).device
+        out = []
+        for s in range(0, len(video), batch_size):
+            w = torch.from_numpy(video[idx[s : s + batch_size]]).to(dev)
+            out.append(self.predict(w).float().cpu())
+        self.train(was)
+        return torch.cat(out).numpy()
+
+    def load_torchvision_weights(self, state_dict_or_path) -> dict:
+        """Load an ImageNet torchvision ResNet state dict into the trunk.
+
+        The first conv's pretrained 3-channel filters are repeated over the three frames and divided by 3
+        (so a static clip gives the pretrained response); ``fc.*`` is dropped. Returns missing/unexpected keys.
+        """
+        sd = state_dict_or_path
+        if isinstance(sd, str):
+            if sd.endswith(".safetensors"):
+                from safetensors.torch import load_file
+
+                sd = load_file(sd)
+            else:
+                sd = torch.load(sd, map_location="cpu", weights_only=True)
+        sd = {k: v for k, v in sd.items() if not k.startswith("fc.")}
+        w = sd.get("conv1.weight")
+        if w is not None and w.shape[1] == 3:
+            sd["conv1.weight"] = w.repeat(1, 3, 1, 1) / 3.0
+        res = self.backbone.load_state_dict(sd, strict=False)
+        return {"missing": list(res.missing_keys), "unexpected": list(res.unexpected_keys)}
+
+
+def window_indices(length: int, offset: int) -> np.ndarray:
+    """``(T, 3)`` frame indices (t-d, t, t+d), clamped to the episode."""
+    t = np.arange(length)
+    return np.stack([np.clip(t - offset, 0, length - 1), t, np.clip(t + offset, 0, length - 1)], 1)
+
+
+def val_accuracy(pred: torch.Tensor, target: torch.Tensor, tol: float = 0.05) -> float:
+    """Paper ValAcc: fraction of samples whose every dimension is within ``tol`` (absolute, original units)."""
+    return float(((pred - target).abs() < tol).all(-1).float().mean())
+
+
+def val_split_size(n: int) -> int:
+    """Paper rule: ``N_val = min(floor(0.05 N), 2000)``, at least 1."""
+    if n < 2:
+        raise ValueError(f"need at least 2 IDM samples to hold one out for validation, got {n}")
+    return max(1, min(int(0.05 * n), 2000))

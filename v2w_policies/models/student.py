@@ -1,0 +1,536 @@
+"""The student World Action Model: a Fast-WAM-style mixture of transformers.
+
+Two experts with the same depth, number of heads and head dimension share one
+joint attention per layer:
+
+* the **video expert** (Wan-style DiT block: adaLN self-attention, text
+  cross-attention, FFN) over patchified VAE latents ``[first frame, future...]``;
+* the **action expert** (same block, narrower hidden size) over
+  ``[proprio token, action chunk tokens]``.
+
+Attention mask (see :func:`joint_attention_mask`): video queries see video
+keys; action queries see action keys and the *first-frame* video keys only.
+First-frame video queries see only first-frame keys, so the first-frame K/V a
+deployed policy caches from one pass over the current frame are exactly the ones
+the action tokens saw in training (if they attended to the noisy future they
+would differ at deployment, where no future exists).
+
+Both streams are trained with flow matching, ``y_t = (1-t) y + t eps`` and
+target ``eps - y``, with the time shift ``s t / (1 + (s-1) t)`` (s = 5).
+Source-aware residual adapters wrap the action backbone (``use_adapters``);
+``num_action_experts=2`` is the paper's *Dual Action DiT* ablation.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import torch
+import torch.nn.functional as F
+from diffusers.configuration_utils import ConfigMixin, register_to_config
+from diffusers.models.modeling_utils import ModelMixin
+from torch import nn
+
+from v2w_policies.models.adapters import SourceAdapters, check_source
+
+
+# ----------------------------------------------------------------------------- helpers
+def shift_timesteps(t: torch.Tensor, shift: float) -> torch.Tensor:
+    """Flow-matching time shift ``s t / (1 + (s - 1) t)``; s > 1 pushes samples to high noise."""
+    return shift * t / (1.0 + (shift - 1.0) * t)
+
+
+def sinusoidal(x: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
+    """Sinusoidal features of ``x`` (any shape) -> ``x.shape + (dim,)``."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(max_period) * torch.arange(half, device=x.device, dtype=torch.float32) / half)
+    args = x.float()[..., None] * freqs
+    emb = torch.cat([torch.cos(args), torch.sin(args)], dim=-1)
+    if dim % 2:
+        emb = F.pad(emb, (0, 1))
+    return emb
+
+
+def pos_embed_3d(f: int, h: int, w: int, dim: int, device) -> torch.Tensor:
+    """Fixed factorised (frame, row, col) sinusoidal embedding, ``(f*h*w, dim)``."""
+    d = (dim // 6) * 2
+    ff, hh, ww = torch.meshgrid(
+        torch.arange(f, device=device), torch.arange(h, device=device), torch.arange(w, device=device), indexing="ij"
+    )
+    emb = torch.cat([sinusoidal(ff.flatten(), d), sinusoidal(hh.flatten(), d), sinusoidal(ww.flatten(), d)], dim=-1)
+    return F.pad(emb, (0, dim - emb.shape[-1]))
+
+
+def joint_attention_mask(
+    n_first: int, n_future: int, n_action: int, first_frame_causal: bool = True, device=None
+) -> torch.Tensor:
+    """Boolean ``(N, N)`` mask over tokens ordered ``[first-frame video, future video, action]``.
+
+    ``mask[q, k]`` is True when query ``q`` may attend to key ``k``.
+    """
+    nv = n_first + n_future
+    n = nv + n_action
+    m = torch.zeros(n, n, dtype=torch.bool, device=device)
+    m[:nv, :nv] = True  # video -> video
+    if first_frame_causal:
+        m[:n_first, n_first:nv] = False  # first frame -> first frame only (cache-consistent)
+    m[nv:, nv:] = True  # action -> action
+    m[nv:, :n_first] = True  # action -> first-frame video
+    return m
+
+
+class RMSNorm(nn.Module):
+    def __init__(self, dim: int, eps: float = 1e-6):
+        super().__init__()
+        self.eps = eps
+        self.weight = nn.Parameter(torch.ones(dim))
+
+    def forward(self, x):
+        return x * torch.rsqrt(x.float().pow(2).mean(-1, keepdim=True) + self.eps).to(x.dtype) * self.weight
+
+
+class GELUProj(nn.Module):
+    def __init__(self, dim_in, dim_out):
+        super().__init__()
+        self.proj = nn.Linear(dim_in, dim_out)
+
+    def forward(self, x):
+        return F.gelu(self.proj(x), approximate="tanh")
+
+
+class FeedForward(nn.Module):
+    # Parameter names follow diffusers' FeedForward (``net.0.proj``, ``net.2``) so Wan weights map by name.
+    def __init__(self, dim, ffn_dim):
+        super().__init__()
+        self.net = nn.ModuleList([GELUProj(dim, ffn_dim), nn.Identity(), nn.Linear(ffn_dim, dim)])
+
+    def forward(self, x):
+        for layer in self.net:
+            x = layer(x)
+        return x
+
+
+class Projections(nn.Module):
+    """q/k/v/out projections of one expert into the shared ``heads * head_dim`` attention space."""
+
+    def __init__(self, dim, inner, kv_dim=None, eps=1e-6):
+        super().__init__()
+        kv_dim = kv_dim or dim
+        self.to_q = nn.Linear(dim, inner)
+        self.to_k = nn.Linear(kv_dim, inner)
+        self.to_v = nn.Linear(kv_dim, inner)
+        self.to_out = nn.ModuleList([nn.Linear(inner, dim)])
+        self.norm_q = RMSNorm(inner, eps)
+        self.norm_k = RMSNorm(inner, eps)
+
+
+class ExpertBlock(nn.Module):
+    """One expert's half of a mixture-of-transformers layer (Wan block layout)."""
+
+    def __init__(self, dim, ffn_dim, inner, eps=1e-6):
+        super().__init__()
+        self.norm1 = nn.LayerNorm(dim, eps=eps, elementwise_affine=False)
+        self.attn1 = Projections(dim, inner, eps=eps)
+        self.norm2 = nn.LayerNorm(dim, eps=eps, elementwise_affine=True)
+        self.attn2 = Projections(dim, inner, eps=eps)
+        self.norm3 = nn.LayerNorm(dim, eps=eps, elementwise_affine=False)
+        self.ffn = FeedForward(dim, ffn_dim)
+        self.scale_shift_table = nn.Parameter(torch.randn(1, 6, dim) / dim**0.5)
+
+    def modulation(self, mod: torch.Tensor):
+        # mod: (B, N, 6, dim) per-token timestep projection
+        return (self.scale_shift_table.unsqueeze(0) + mod).unbind(2)
+
+
+class Embedder(nn.Module):
+    """Timestep and text embedding of one expert (Wan ``condition_embedder`` layout)."""
+
+    def __init__(self, dim, text_dim, freq_dim):
+        super().__init__()
+        self.freq_dim = freq_dim
+        self.time_embedder = nn.Sequential(nn.Linear(freq_dim, dim), nn.SiLU(), nn.Linear(dim, dim))
+        self.time_proj = nn.Sequential(nn.SiLU(), nn.Linear(dim, 6 * dim))
+        self.text_embedder = nn.Sequential(nn.Linear(text_dim, dim), nn.GELU(approximate="tanh"), nn.Linear(dim, dim))
+
+    def time(self, t: torch.Tensor):
+        """t: (B, K) in [0, 1] -> temb (B, K, dim), proj (B, K, 6, dim)."""
+        temb = self.time_embedder(sinusoidal(t * 1000.0, self.freq_dim).to(self.time_embedder[0].weight.dtype))
+        return temb, self.time_proj(temb).unflatten(-1, (6, -1))
+
+
+class ActionStream(nn.Module):
+    """Everything that belongs to one action expert (two of them in Dual Action DiT)."""
+
+    def __init__(self, cfg):
+        super().__init__()
+        d, inner = cfg["action_hidden_dim"], cfg["num_heads"] * cfg["head_dim"]
+        self.action_in = nn.Linear(cfg["action_dim"], d)
+        self.state_in = nn.Linear(cfg["state_dim"], d)
+        self.embedder = Embedder(d, cfg["text_dim"], cfg["freq_dim"])
+        self.blocks = nn.ModuleList([ExpertBlock(d, cfg["action_ffn_dim"], inner) for _ in range(cfg["num_layers"])])
+        self.norm_out = nn.LayerNorm(d, elementwise_affine=False)
+        self.out_shift_scale = nn.Parameter(torch.randn(1, 2, d) / d**0.5)
+        self.proj_out = nn.Linear(d, cfg["action_dim"])
+        nn.init.zeros_(self.proj_out.weight)
+        nn.init.zeros_(self.proj_out.bias)
+
+
+class WAMTransformer(ModelMixin, ConfigMixin):
+    """The student WAM. See the module docstring for the architecture.
+
+    Args:
+        latent_channels (`int`): channels of the student VAE latents.
+        patch_size (`list[int]`, defaults to `[1, 2, 2]`): (frame, row, col) patch of the video expert.
+        video_hidden_dim, video_ffn_dim, action_hidden_dim, action_ffn_dim (`int`): expert widths.
+        num_layers, num_heads, head_dim (`int`): shared by both experts (joint attention).
+        text_dim (`int`): width of the text encoder's embeddings.
+        action_dim, state_dim (`int`): robot action / proprio sizes (taken from the data).
+        chunk_size (`int`): action chunk length H.
+        use_adapters (`bool`): source-aware residual adapters around the action backbone.
+        num_action_experts (`int`): 1, or 2 for the Dual Action DiT ablation (expert 0 real, 1 pseudo).
+    """
+
+    _supports_gradient_checkpointing = False
+
+    @register_to_config
+    def __init__(
+        self,
+        latent_channels: int = 48,
+        patch_size: tuple = (1, 2, 2),
+        video_hidden_dim: int = 3072,
+        video_ffn_dim: int = 14336,
+        action_hidden_dim: int = 1024,
+        action_ffn_dim: int = 4096,
+        num_layers: int = 30,
+        num_heads: int = 24,
+        head_dim: int = 128,
+        text_dim: int = 4096,
+        freq_dim: int = 256,
+        action_dim: int = 7,
+        state_dim: int = 8,
+        chunk_size: int = 16,
+        use_adapters: bool = True,
+        adapter_bottleneck: int = 128,
+        adapter_alpha: float = 1.0,
+        num_action_experts: int = 1,
+        first_frame_causal: bool = True,
+        eps: float = 1e-6,
+    ):
+        super().__init__()
+        if num_action_experts not in (1, 2):
+            raise ValueError(f"num_action_experts must be 1 or 2 (2 = Dual Action DiT), got {num_action_experts}")
+        inner = num_heads * head_dim
+        cfg = dict(self.config)
+        p = tuple(patch_size)
+        self.patch_embedding = nn.Conv3d(latent_channels, video_hidden_dim, kernel_size=p, stride=p)
+        self.condition_embedder = Embedder(video_hidden_dim, text_dim, freq_dim)
+        self.blocks = nn.ModuleList([ExpertBlock(video_hidden_dim, video_ffn_dim, inner, eps) for _ in range(num_layers)])
+        self.norm_out = nn.LayerNorm(video_hidden_dim, elementwise_affine=False)
+        self.scale_shift_table = nn.Parameter(torch.randn(1, 2, video_hidden_dim) / video_hidden_dim**0.5)
+        self.proj_out = nn.Linear(video_hidden_dim, latent_channels * p[0] * p[1] * p[2])
+        self.action_streams = nn.ModuleList([ActionStream(cfg) for _ in range(num_action_experts)])
+        if use_adapters:
+            self.adapter_in = SourceAdapters(action_hidden_dim, adapter_bottleneck, adapter_alpha)
+            self.adapter_out = SourceAdapters(action_hidden_dim, adapter_bottleneck, adapter_alpha)
+        # Normalisation statistics travel with the weights (set from the training split).
+        self.register_buffer("action_mean", torch.zeros(action_dim))
+        self.register_buffer("action_std", torch.ones(action_dim))
+        self.register_buffer("state_mean", torch.zeros(state_dim))
+        self.register_buffer("state_std", torch.ones(state_dim))
+
+    # ------------------------------------------------------------------ pieces
+    def _stream(self, source: str) -> ActionStream:
+        check_source(source)
+        return self.action_streams[1 if (source == "pseudo" and len(self.action_streams) == 2) else 0]
+
+    def _heads(self, x):
+        return x.unflatten(-1, (self.config.num_heads, self.config.head_dim)).transpose(1, 2)  # B, H, N, hd
+
+    def _qkv(self, proj: Projections, x):
+        return self._heads(proj.norm_q(proj.to_q(x))), self._heads(proj.norm_k(proj.to_k(x))), self._heads(proj.to_v(x))
+
+    def _cross(self, blk: ExpertBlock, x, text, text_mask):
+        p = blk.attn2
+        q = self._heads(p.norm_q(p.to_q(blk.norm2(x))))
+        k, v = self._heads(p.norm_k(p.to_k(text))), self._heads(p.to_v(text))
+        mask = None if text_mask is None else text_mask[:, None, None, :].bool()
+        o = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
+        return x + p.to_out[0](o.transpose(1, 2).flatten(2))
+
+    def _ffn(self, blk, x, c_shift, c_scale, c_gate):
+        return x + blk.ffn(blk.norm3(x) * (1 + c_scale) + c_shift) * c_gate
+
+    def _patchify(self, z):
+        x = self.patch_embedding(z)  # B, D, f, h, w
+        b, d, f, h, w = x.shape
+        x = x.flatten(2).transpose(1, 2) + pos_embed_3d(f, h, w, d, z.device).to(x.dtype)
+        return x, (f, h, w)
+
+    def _unpatchify(self, x, grid, c):
+        pt, ph, pw = self.config.patch_size
+        f, h, w = grid
+        b = x.shape[0]
+        x = x.reshape(b, f, h, w, pt, ph, pw, c).permute(0, 7, 1, 4, 2, 5, 3, 6)
+        return x.reshape(b, c, f * pt, h * ph, w * pw)
+
+    def _video_tokens(self, video_latents, video_t, text, video_mask):
+        """Embed the video stream. Returns tokens, per-token modulation, text, key mask, n_first, grid."""
+        x, grid = self._patchify(video_latents)
+        f, h, w = grid
+        per_frame = h * w
+        n_first = per_frame  # first latent frame (patch_size[0] == 1)
+        b = x.shape[0]
+        emb = self.condition_embedder
+        ts = torch.stack([torch.zeros_like(video_t), video_t], dim=1)  # clean first frame, noisy future
+        temb, tproj = emb.time(ts)
+        idx = torch.ones(x.shape[1], dtype=torch.long, device=x.device)
+        idx[:n_first] = 0
+        mod, tok_temb = tproj[:, idx], temb[:, idx]
+        key_mask = None
+        if video_mask is not None:  # temporal latent mask (B, f) -> per-token
+            key_mask = video_mask.bool().repeat_interleave(per_frame * 1, dim=1)[:, : x.shape[1]]
+        return x, mod, tok_temb, emb.text_embedder(text), key_mask, n_first, grid
+
+    def _action_tokens(self, stream, noisy_actions, action_t, state, text, source):
+        a = stream.action_in(noisy_actions)
+        s = stream.state_in(state)[:, None]
+        x = torch.cat([s, a], dim=1)
+        x = x + sinusoidal(torch.arange(x.shape[1], device=x.device), x.shape[-1]).to(x.dtype)
+        if self.config.use_adapters:
+            x = self.adapter_in(x, source)
+        ts = torch.stack([torch.zeros_like(action_t), action_t], dim=1)  # clean proprio token, noisy actions
+        temb, tproj = stream.embedder.time(ts)
+        idx = torch.ones(x.shape[1], dtype=torch.long, device=x.device)
+        idx[0] = 0
+        return x, tproj[:, idx], temb[:, idx], stream.embedder.text_embedder(text)
+
+    def _action_head(self, stream, x, temb, source):
+        if self.config.use_adapters:
+            x = self.adapter_out(x, source)
+        shift, scale = (stream.out_shift_scale.unsqueeze(0) + temb.unsqueeze(2)).unbind(2)
+        return stream.proj_out(stream.norm_out(x) * (1 + scale) + shift)[:, 1:]
+
+    # ------------------------------------------------------------------ forward
+    def forward(
+        self,
+        video_latents: torch.Tensor,
+        video_t: torch.Tensor,
+        noisy_actions: torch.Tensor | None,
+        action_t: torch.Tensor | None,
+        state: torch.Tensor | None,
+        text: torch.Tensor,
+        text_mask: torch.Tensor | None = None,
+        video_mask: torch.Tensor | None = None,
+        source: str = "real",
+        predict_video: bool = True,
+    ):
+        """Joint (uncached) forward.
+
+        Args:
+            video_latents: ``(B, C, F, h, w)``, latent frame 0 clean (the current frame), the rest noisy futures.
+            video_t, action_t: ``(B,)`` flow times in [0, 1] of the noisy futures / actions.
+            noisy_actions: ``(B, H, A)`` noisy normalised action chunk, or None to skip the action stream
+                (video tokens never attend to action tokens, so the video output is unchanged).
+            state: ``(B, S)`` normalised proprio. text: ``(B, L, text_dim)``.
+            video_mask: ``(B, F)`` temporal latent mask (1 = valid frame) used as a key-padding mask.
+        Returns:
+            ``(video_velocity (B, C, F-1, h, w) or None, action_velocity (B, H, A) or None)``.
+        """
+        # 1. Embeddings
+        xv, mod_v, temb_v, txt_v, key_mask_v, n_first, grid = self._video_tokens(video_latents, video_t, text, video_mask)
+        nv = xv.shape[1]
+        use_action = noisy_actions is not None
+        if use_action:
+            stream = self._stream(source)
+            xa, mod_a, temb_a, txt_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+            na = xa.shape[1]
+        else:
+            na = 0
+        b = xv.shape[0]
+        # 2. Joint attention mask (structure + key padding)
+        mask = joint_attention_mask(n_first, nv - n_first, na, self.config.first_frame_causal, xv.device)
+        mask = mask[None].expand(b, -1, -1).clone()
+        if key_mask_v is not None:
+            mask[:, :, :nv] &= key_mask_v[:, None, :]
+        mask = mask[:, None]
+        # 3. Blocks
+        for i, vblk in enumerate(self.blocks):
+            v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
+            qv, kv, vv = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift)
+            q, k, v = qv, kv, vv
+            if use_action:
+                ablk = stream.blocks[i]
+                a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
+                qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift)
+                q, k, v = torch.cat([qv, qa], 2), torch.cat([kv, ka], 2), torch.cat([vv, va], 2)
+            o = F.scaled_dot_product_attention(q, k, v, attn_mask=mask).transpose(1, 2).flatten(2)
+            xv = xv + vblk.attn1.to_out[0](o[:, :nv]) * v_gate
+            xv = self._ffn(vblk, self._cross(vblk, xv, txt_v, text_mask), vc_shift, vc_scale, vc_gate)
+            if use_action:
+                xa = xa + ablk.attn1.to_out[0](o[:, nv:]) * a_gate
+                xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
+        # 4. Heads
+        video_out = None
+        if predict_video and nv > n_first:
+            shift, scale = (self.scale_shift_table.unsqueeze(0) + temb_v.unsqueeze(2)).unbind(2)
+            out = self.proj_out(self.norm_out(xv) * (1 + scale) + shift)
+            full = self._unpatchify(out, grid, self.config.latent_channels)
+            video_out = full[:, :, self.config.patch_size[0] :]
+        action_out = self._action_head(stream, xa, temb_a, source) if use_action else None
+        return video_out, action_out
+
+    # ------------------------------------------------------------------ cached inference
+    @torch.no_grad()
+    def encode_context(self, first_latent: torch.Tensor, text: torch.Tensor, text_mask=None):
+        """One pass of the video expert over the current frame; returns per-layer first-frame K/V."""
+        b = first_latent.shape[0]
+        t0 = torch.zeros(b, device=first_latent.device, dtype=first_latent.dtype)
+        xv, mod_v, _, txt_v, _, n_first, _ = self._video_tokens(first_latent, t0, text, None)
+        cache = []
+        for vblk in self.blocks:
+            v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
+            q, k, v = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift)
+            cache.append((k, v))
+            o = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).flatten(2)
+            xv = xv + vblk.attn1.to_out[0](o) * v_gate
+            xv = self._ffn(vblk, self._cross(vblk, xv, txt_v, text_mask), vc_shift, vc_scale, vc_gate)
+        return cache
+
+    def action_velocity_cached(self, cache, noisy_actions, action_t, state, text, text_mask=None, source="real"):
+        """Action-expert pass against cached first-frame K/V (no video tokens recomputed)."""
+        stream = self._stream(source)
+        xa, mod_a, temb_a, txt_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+        for (kv, vv), ablk in zip(cache, stream.blocks):
+            a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
+            qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift)
+            o = F.scaled_dot_product_attention(qa, torch.cat([kv, ka], 2), torch.cat([vv, va], 2))
+            xa = xa + ablk.attn1.to_out[0](o.transpose(1, 2).flatten(2)) * a_gate
+            xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
+        return self._action_head(stream, xa, temb_a, source)
+
+    @torch.no_grad()
+    def sample_actions(
+        self, first_latent, state, text, text_mask=None, num_steps: int = 10, shift: float = 5.0,
+        generator=None, use_cache: bool = True,
+    ) -> torch.Tensor:
+        """Denoise a normalised action chunk ``(B, H, A)`` from noise (Euler, shifted schedule).
+
+        Deployment path: always the real source (only the real adapter / real action expert).
+        """
+        b = first_latent.shape[0]
+        # Noise drawn on the CPU generator, then moved: same samples on every device.
+        y = torch.randn(b, self.config.chunk_size, self.config.action_dim, generator=generator).to(
+            first_latent.device, first_latent.dtype)
+        ts = shift_timesteps(torch.linspace(1.0, 0.0, num_steps + 1, device=y.device), shift)
+        cache = self.encode_context(first_latent, text, text_mask) if use_cache else None
+        for i in range(num_steps):
+            t = ts[i].expand(b).to(y.dtype)
+            if use_cache:
+                v = self.action_velocity_cached(cache, y, t, state, text, text_mask, "real")
+            else:
+                v = self.forward(first_latent, torch.zeros_like(t), y, t, state, text, text_mask, source="real",
+                                 predict_video=False)[1]
+            y = y + (ts[i + 1] - ts[i]) * v
+        return y
+
+    # ------------------------------------------------------------------ training loss
+    def flow_matching_losses(
+        self, batch: dict, source: str, action_loss: bool = True, video_loss: bool = True,
+        shift_video: float = 5.0, shift_action: float = 5.0, generator=None,
+    ) -> dict:
+        """Per-stream flow-matching losses (paper Eq. 3-4) on one batch from one source.
+
+        batch: ``latents (B,C,F,h,w)`` [frame 0 = condition], ``latent_mask (B,F)``, optional
+        ``spatial_mask (B,h,w)``, ``actions (B,H,A)`` and ``action_mask (B,H)`` (normalised), ``state (B,S)``,
+        ``text (B,L,D)``.
+        """
+        z = batch["latents"]
+        b = z.shape[0]
+        dev, dt = z.device, z.dtype
+
+        def rand(*shape):
+            return torch.rand(*shape, generator=generator, device="cpu").to(dev, dt)
+
+        def randn(*shape):
+            return torch.randn(*shape, generator=generator, device="cpu").to(dev, dt)
+
+        pt = self.config.patch_size[0]
+        z0, zf = z[:, :, :pt], z[:, :, pt:]
+        tv = shift_timesteps(rand(b), shift_video)
+        ta = shift_timesteps(rand(b), shift_action)
+        eps_v = randn(*zf.shape)
+        zt = (1 - tv.view(b, 1, 1, 1, 1)) * zf + tv.view(b, 1, 1, 1, 1) * eps_v
+        actions = batch.get("actions")
+        use_a = action_loss and actions is not None
+        if use_a:
+            eps_a = randn(*actions.shape)
+            at = (1 - ta.view(b, 1, 1)) * actions + ta.view(b, 1, 1) * eps_a
+        # Without a video loss the future tokens cannot influence the actions (mask), so skip them.
+        video_in = torch.cat([z0, zt], 2) if video_loss else z0
+        vpred, apred = self.forward(
+            video_in, tv, at if use_a else None, ta if use_a else None, batch.get("state"),
+            batch["text"], batch.get("text_mask"),
+            batch.get("latent_mask") if video_loss or batch.get("latent_mask") is None else batch["latent_mask"][:, :pt],
+            source, predict_video=video_loss,
+        )
+        out = {}
+        if video_loss:
+            err = (vpred - (eps_v - zf)).pow(2).mean(1)  # B, F-1, h, w
+            w = torch.ones_like(err)
+            if batch.get("latent_mask") is not None:
+                w = w * batch["latent_mask"][:, pt:, None, None].to(dt)
+            if batch.get("spatial_mask") is not None:
+                w = w * batch["spatial_mask"][:, None].to(dt)
+            out["video"] = (err * w).sum() / w.sum().clamp_min(1.0)
+        if use_a:
+            err = (apred - (eps_a - actions)).pow(2).mean(-1)
+            w = batch["action_mask"].to(dt) if batch.get("action_mask") is not None else torch.ones_like(err)
+            out["action"] = (err * w).sum() / w.sum().clamp_min(1.0)
+        return out
+
+    def deployment_parameters(self):
+        """Names of parameters used at inference (no pseudo adapter, no pseudo expert, no video head)."""
+        names = []
+        for n, _ in self.named_parameters():
+            if ".pseudo." in n or n.startswith("action_streams.1.") or n.startswith(("proj_out", "scale_shift_table")):
+                continue
+            names.append(n)
+        return names
+
+
+def load_wan_video_expert(model: WAMTransformer, path: str, subfolder: str | None = "transformer") -> dict:
+    """Copy a local diffusers Wan transformer's weights (e.g. Wan2.2-TI2V-5B) into the video expert.
+
+    Parameter names of the video expert follow ``WanTransformer3DModel`` (``blocks.i.attn1.to_q``,
+    ``blocks.i.ffn.net.0.proj``, ``condition_embedder.*``, ``patch_embedding``, ``proj_out``), so the copy
+    is by name and shape. Returns ``{"loaded": [...], "skipped": [...]}``.
+    """
+    from diffusers import WanTransformer3DModel
+
+    from v2w_policies.models.vae import load_diffusers_model
+
+    sub = subfolder if subfolder and os.path.isdir(os.path.join(path, subfolder)) else None
+    wan = load_diffusers_model(WanTransformer3DModel, path, sub)
+    src = wan.state_dict()
+    rename = {
+        "condition_embedder.time_embedder.linear_1": "condition_embedder.time_embedder.0",
+        "condition_embedder.time_embedder.linear_2": "condition_embedder.time_embedder.2",
+        "condition_embedder.time_proj": "condition_embedder.time_proj.1",
+        "condition_embedder.text_embedder.linear_1": "condition_embedder.text_embedder.0",
+        "condition_embedder.text_embedder.linear_2": "condition_embedder.text_embedder.2",
+    }
+    dst = model.state_dict()
+    loaded, skipped = [], []
+    for name, tensor in src.items():
+        target = name
+        for a, b in rename.items():
+            if target.startswith(a):
+                target = b + target[len(a):]
+        if target in dst and dst[target].shape == tensor.shape:
+            dst[target].copy_(tensor)
+            loaded.append(target)
+        else:
+            skipped.append(name)
+    del wan
+    return {"loaded": loaded, "skipped": skipped}

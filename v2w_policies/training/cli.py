@@ -1,0 +1,201 @@
+"""``v2w train idm|teacher|student`` and ``v2w distill``.
+
+Every command reads demonstrations through the regime-aware builder
+(``--data --benchmark --suite --regime --split``), so each stage only sees what
+the paper lets it see, and runs unchanged under ``torchrun`` (one process per
+device; gloo on CPU)::
+
+    v2w train idm     --data demos/ --benchmark libero --suite spatial --regime low-data --out runs/idm
+    v2w train teacher --data demos/ ... --out runs/teacher
+    v2w distill       --data demos/ ... --teacher runs/teacher --idm runs/idm --out runs/buffer
+    v2w train student --data demos/ ... --variant vid2wam --pseudo runs/buffer --out runs/vid2wam
+    v2w train student --data demos/ ... --variant fastwam --out runs/fastwam
+    torchrun --nproc_per_node 2 -m v2w_policies.training.cli train idm ...
+
+``--config tiny|paper|PATH`` picks the sizes, ``--set key.sub=value`` overrides
+entries; an interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume``
+starts over).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
+    p.add_argument("--data", required=data_required, nargs="+", help="HDF5 demonstration file(s) or folder")
+    p.add_argument("--benchmark", default="libero", choices=["libero", "metaworld"])
+    p.add_argument("--suite", default="spatial", help="benchmark suite (e.g. spatial, object, goal, long; Meta-World: its suite)")
+    p.add_argument("--regime", default="low-data", choices=["low-data", "novel"])
+    p.add_argument("--split", default=None, help='novel-task split, e.g. "8/9"')
+    p.add_argument("--tasks", default=None, help="restrict to these paper task ids, e.g. 0,1,2 (default: the suite)")
+    p.add_argument("--demos-per-task", type=int, default=None, help="demo budget per seen task (default: the regime's)")
+    p.add_argument("--allow-fewer", action="store_true", help="accept tasks with fewer demos than the budget")
+    p.add_argument("--config", default="tiny", help="tiny, paper, or a YAML path")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config entry, e.g. student.train.steps=50 (repeatable)")
+    p.add_argument("--out", required=True, help="output folder (checkpoints, final model)")
+    p.add_argument("--device", default=None, help="cpu or cuda (default: the config's)")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--no-resume", dest="resume", action="store_false", help="ignore OUT/checkpoint-last")
+    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
+
+
+def _setup(args):
+    from v2w_policies.configs import apply_overrides, load_config
+    from v2w_policies.training.common import init_distributed
+
+    cfg = apply_overrides(load_config(args.config), args.overrides)
+    if args.seed is not None:
+        cfg["seed"] = args.seed
+    env = init_distributed(args.device or cfg.get("device", "cpu"))
+    if getattr(args, "data", None) and len(args.data) == 1:
+        args.data = args.data[0]
+    return cfg, env
+
+
+def _report(env, res: dict, extra: dict | None = None) -> int:
+    if env.is_main:
+        summary = {"step": res.get("step"), "finished": res.get("finished"), "first_tenth": res.get("first_tenth"),
+                   "last_tenth": res.get("last_tenth"), **(extra or {})}
+        print(json.dumps(summary, indent=2, default=str))
+    return 0
+
+
+def cmd_train_idm(args) -> int:
+    from v2w_policies.training.data import load_trajectories
+    from v2w_policies.training.pipeline import train_idm
+
+    cfg, env = _setup(args)
+    eps = load_trajectories(args, "idm")
+    targets = ["action", "state"] if args.target == "both" else [args.target]
+    out = {}
+    for t in targets:
+        res = train_idm(eps, cfg, args.out, t, env, resume=args.resume, stop_after=args.stop_after)
+        out[t] = res["best"]
+    if env.is_main:
+        print(json.dumps({"best": out}, indent=2, default=str))
+    return 0
+
+
+def cmd_train_teacher(args) -> int:
+    from v2w_policies.training.data import load_trajectories
+    from v2w_policies.training.pipeline import train_teacher
+
+    cfg, env = _setup(args)
+    res = train_teacher(load_trajectories(args, "teacher"), cfg, args.out, env, resume=args.resume,
+                        stop_after=args.stop_after)
+    return _report(env, res, {"model": f"{args.out}/model"})
+
+
+def cmd_train_student(args) -> int:
+    from v2w_policies.training.buffer import PseudoBuffer
+    from v2w_policies.training.data import load_trajectories
+    from v2w_policies.training.pipeline import check_variant, train_student
+
+    cfg, env = _setup(args)
+    v = check_variant(args.variant)
+    records = None
+    if v["pseudo"]:
+        if not args.pseudo:
+            raise ValueError(f"variant {args.variant!r} needs --pseudo BUFFER_DIR (from `v2w distill`)")
+        records = PseudoBuffer(args.pseudo).load_all()
+    res = train_student(load_trajectories(args, "student"), records, cfg, args.out, args.variant, env,
+                        resume=args.resume, stop_after=args.stop_after)
+    res.pop("model", None)
+    res.pop("history", None)
+    return _report(env, res, {"model": f"{args.out}/model", "variant": args.variant})
+
+
+def cmd_distill(args) -> int:
+    from v2w_policies.training.data import regime_dataset
+    from v2w_policies.training.pipeline import distill, load_idm
+    from v2w_policies.training.teachers import make_teacher
+
+    import importlib
+    import os
+
+    from v2w_policies.training.teachers import available_teachers
+
+    for mod in args.plugin or []:  # modules that register more teachers (oracle, degraded, ...)
+        importlib.import_module(mod)
+    spec, ckpt = args.teacher, args.teacher_checkpoint
+    if args.teacher_kind:  # older spelling: --teacher-kind NAME [--teacher CHECKPOINT]
+        spec, ckpt = args.teacher_kind, ckpt or args.teacher
+    if not spec:
+        raise ValueError("--teacher is required: a teacher checkpoint folder or a registered teacher "
+                         f"({', '.join(available_teachers())})")
+    if spec.split(":", 1)[0] not in available_teachers():
+        if not os.path.exists(spec):
+            raise ValueError(f"--teacher {spec!r} is neither a registered teacher ({', '.join(available_teachers())}) "
+                             "nor an existing checkpoint folder")
+        spec, ckpt = "learned", spec
+    cfg, env = _setup(args)
+    trials = range(args.first_frame_trials) if args.first_frame_trials else None
+    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size)
+    if args.limit:
+        firsts = firsts[: args.limit]
+    teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
+    res = distill(firsts, teacher, load_idm(args.idm, "action", env.device), load_idm(args.idm, "state", env.device),
+                  cfg, args.out, env, num_frames=args.num_frames)
+    if env.is_main:
+        print(json.dumps(res, indent=2))
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    train = subparsers.add_parser("train", help="train the IDM, the video teacher or the student WAM")
+    tsub = train.add_subparsers(dest="stage", metavar="STAGE")
+    train.set_defaults(func=lambda a: (train.print_help(), 2)[1])
+
+    p = tsub.add_parser("idm", help="inverse dynamics models (action and state)")
+    _common(p)
+    p.add_argument("--target", default="both", choices=["action", "state", "both"])
+    p.set_defaults(func=cmd_train_idm)
+
+    p = tsub.add_parser("teacher", help="image-to-video flow-matching teacher")
+    _common(p)
+    p.set_defaults(func=cmd_train_teacher)
+
+    p = tsub.add_parser("student", help="the student WAM (Vid2WAM, Fast-WAM and the ablations)")
+    _common(p)
+    p.add_argument("--variant", default="vid2wam",
+                   choices=["vid2wam", "no-adapter", "dual-action-dit", "pseudo-action-only", "future-latent-only", "fastwam"])
+    p.add_argument("--pseudo", default=None, help="distillation buffer folder (from `v2w distill`)")
+    p.set_defaults(func=cmd_train_student)
+
+    p = subparsers.add_parser("distill", help="build the pseudo-data buffer with a frozen teacher and IDM")
+    _common(p)
+    p.add_argument("--teacher", default=None,
+                   help="teacher checkpoint folder (the learned teacher), or a registered teacher spec, e.g. oracle")
+    p.add_argument("--teacher-checkpoint", default=None, help="checkpoint for a registered teacher that needs one")
+    p.add_argument("--teacher-kind", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--plugin", action="append", default=[], help="import MODULE first (registers extra teachers)")
+    p.add_argument("--idm", required=True, help="IDM folder from `v2w train idm` (with action/ and state/)")
+    p.add_argument("--num-frames", type=int, default=None, help="frames per rollout (default: config; 8 s cutoff)")
+    p.add_argument("--limit", type=int, default=None, help="only the first N first frames")
+    p.add_argument("--first-frame-trials", type=int, default=None,
+                   help="withheld tasks: roll out from the first N official init states (default: all)")
+    p.add_argument("--first-frame-size", type=int, default=None,
+                   help="camera size for withheld-task first frames rendered by the env (default: the demos')")
+    p.set_defaults(func=cmd_distill)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m v2w_policies.training.cli")
+    add_commands(parser.add_subparsers(dest="command", metavar="COMMAND"))
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""Sampling training examples from :class:`~v2w_envs.data.episode.Episode` lists.
+
+Episodes come from the regime-aware builder (``v2w_envs.data.builder``, imported
+lazily so this module works before and without it). Frames are always the
+composite ``[agentview | wrist]`` at the config's view size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from v2w_policies.models.frames import episode_frames
+from v2w_policies.models.idm import val_split_size, window_indices
+
+CONSUMERS = ("teacher", "idm", "student")
+
+
+def regime_dataset(args):
+    try:
+        from v2w_envs.data.builder import RegimeDataset
+    except ImportError as err:
+        raise ValueError(
+            "the regime-aware data builder (v2w_envs.data.builder.RegimeDataset) is not available in this "
+            f"checkout: {err}"
+        ) from err
+    if not args.data:
+        raise ValueError("--data PATH (HDF5 file or folder of demonstrations) is required")
+    kw = {}
+    if getattr(args, "tasks", None):
+        kw["tasks"] = [int(t) for t in str(args.tasks).split(",") if t.strip()]
+    if getattr(args, "demos_per_task", None):
+        kw["demos_per_task"] = args.demos_per_task
+    if getattr(args, "allow_fewer", False):
+        kw["allow_fewer"] = True
+    return RegimeDataset(args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
+                         **kw)
+
+
+def load_trajectories(args, consumer: str):
+    if consumer not in CONSUMERS:
+        raise ValueError(f"unknown consumer {consumer!r}; valid: {', '.join(CONSUMERS)}")
+    eps = [e for e in regime_dataset(args).trajectories(consumer=consumer) if not e.first_frame_only]
+    if not eps:
+        raise ValueError(f"the builder returned no trajectories for consumer {consumer!r} with these arguments")
+    return eps
+
+
+def dims_of(episodes) -> tuple[int, int]:
+    """(action_dim, state_dim) taken from the data."""
+    a = next((e.actions.shape[-1] for e in episodes if e.actions is not None), None)
+    if a is None:
+        raise ValueError("no episode carries actions; cannot infer the action dimension")
+    return int(a), int(episodes[0].states.shape[-1])
+
+
+class FramesCache:
+    """Composite frames per episode, resized once."""
+
+    def __init__(self, episodes, view_size):
+        self.episodes = list(episodes)
+        self.frames = [episode_frames(e, tuple(view_size)) for e in self.episodes]
+
+
+# ----------------------------------------------------------------------------- IDM
+class IDMSamples:
+    """Frame-level samples (episode, t) with the paper's validation split."""
+
+    def __init__(self, cache: FramesCache, target: str, offset: int, seed: int):
+        if target not in ("action", "state"):
+            raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
+        self.cache, self.target, self.offset = cache, target, offset
+        self.index = np.array([(i, t) for i, e in enumerate(cache.episodes) for t in range(e.length)], dtype=np.int64)
+        perm = np.random.default_rng(seed).permutation(len(self.index))
+        n_val = val_split_size(len(self.index))
+        self.val, self.train = self.index[perm[:n_val]], self.index[perm[n_val:]]
+        y = np.concatenate([self._targets(self.cache.episodes[i])[[t]] for i, t in self.train])
+        self.mean = y.mean(0).astype(np.float32)
+        self.std = np.maximum(y.std(0), 1e-6).astype(np.float32)  # constant dims (e.g. unused) stay finite
+
+    def _targets(self, ep):
+        return ep.actions if self.target == "action" else ep.states
+
+    def batch(self, rows):
+        frames, ys = [], []
+        for i, t in rows:
+            f = self.cache.frames[i]
+            idx = window_indices(len(f), self.offset)[t]
+            frames.append(f[idx])
+            ys.append(self._targets(self.cache.episodes[i])[t])
+        return torch.from_numpy(np.stack(frames)), torch.from_numpy(np.stack(ys).astype(np.float32))
+
+    def sample(self, batch_size, g):
+        rows = self.train[torch.randint(len(self.train), (batch_size,), generator=g).numpy()]
+        return self.batch(rows)
+
+
+# ----------------------------------------------------------------------------- teacher
+def teacher_clip(frames: np.ndarray, start: int, length: int, stride: int):
+    """Clip of ``length`` frames every ``stride`` steps from ``start``, padded with the last frame."""
+    idx = start + stride * np.arange(length)
+    valid = idx < len(frames)
+    return frames[np.minimum(idx, len(frames) - 1)], valid
+
+
+def sample_teacher_batch(cache: FramesCache, batch_size, length, stride, g):
+    clips, valid, texts = [], [], []
+    for _ in range(batch_size):
+        i = int(torch.randint(len(cache.frames), (1,), generator=g))
+        f = cache.frames[i]
+        # Half the clips start at the first frame: rollouts are always generated from o_0.
+        start = 0 if torch.rand(1, generator=g).item() < 0.5 else int(torch.randint(len(f), (1,), generator=g))
+        c, v = teacher_clip(f, start, length, stride)
+        clips.append(c)
+        valid.append(v)
+        texts.append(cache.episodes[i].instruction)
+    return torch.from_numpy(np.stack(clips)), torch.from_numpy(np.stack(valid)), texts
+
+
+# ----------------------------------------------------------------------------- student
+def real_window(frames, ep, t0, n_future, stride, chunk):
+    """One real sample: frames [t0, t0+s, ..., t0+F s], actions a[t0:t0+H], state s[t0], masks."""
+    T = len(frames)
+    fidx = t0 + stride * np.arange(n_future + 1)
+    fmask = fidx < T
+    aidx = t0 + np.arange(chunk)
+    amask = aidx < T
+    return (
+        frames[np.minimum(fidx, T - 1)],
+        fmask,
+        ep.actions[np.minimum(aidx, T - 1)],
+        amask,
+        ep.states[t0],
+    )
+
+
+def sample_real_batch(cache: FramesCache, batch_size, n_future, stride, chunk, g):
+    out = {"frames": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": []}
+    for _ in range(batch_size):
+        i = int(torch.randint(len(cache.frames), (1,), generator=g))
+        f, ep = cache.frames[i], cache.episodes[i]
+        t0 = int(torch.randint(len(f), (1,), generator=g))
+        fr, fm, a, am, s = real_window(f, ep, t0, n_future, stride, chunk)
+        for k, v in zip(("frames", "latent_mask", "actions", "action_mask", "state", "instr"), (fr, fm, a, am, s, ep.instruction)):
+            out[k].append(v)
+    return out
+
+
+def sample_pseudo_batch(records, batch_size, n_future, stride, chunk, g, per_frame_latents: bool):
+    """Pseudo samples from buffer records (latents already in student space)."""
+    out = {"latents": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": []}
+    for _ in range(batch_size):
+        r = records[int(torch.randint(len(records), (1,), generator=g))]
+        z = r["latents"]  # (C, Tz, h, w), one latent per `stride` frames when per_frame_latents
+        T = len(r["actions"])
+        if per_frame_latents:
+            j = int(torch.randint(z.shape[1], (1,), generator=g))
+        else:
+            j = 0  # temporally compressed latents: only the rollout start is a clean single-frame latent
+        li = j + np.arange(n_future + 1)
+        lm = (li < z.shape[1]) & (r["latent_mask"][np.minimum(li, z.shape[1] - 1)] > 0)
+        t0 = j * stride
+        aidx = t0 + np.arange(chunk)
+        am = (aidx < T) & (r["action_mask"][np.minimum(aidx, T - 1)] > 0)
+        out["latents"].append(z[:, np.minimum(li, z.shape[1] - 1)])
+        out["latent_mask"].append(lm)
+        out["actions"].append(r["actions"][np.minimum(aidx, T - 1)])
+        out["action_mask"].append(am)
+        out["state"].append(r["states"][min(t0, T - 1)])
+        out["instr"].append(r["instruction"])
+    return out

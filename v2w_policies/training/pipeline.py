@@ -1,0 +1,345 @@
+"""The four stages of the method, as functions over Episode lists.
+
+``train_idm`` -> ``train_teacher`` -> ``distill`` -> ``train_student``. The CLI
+(:mod:`v2w_policies.training.cli`) only loads data and calls these; tests call
+them directly with synthetic episodes.
+
+Output layout of each stage's ``out`` folder:
+
+* IDM: ``out/{action,state}/model/`` (best-by-val-loss weights), ``metrics.json``, ``checkpoint-last/``
+* teacher: ``out/model/`` (``transformer/``, ``vae/``, ``teacher_config.json``), ``checkpoint-last/``
+* student: ``out/model/``, ``out/vae/``, ``out/wam_config.json``, ``checkpoint-last/``
+* distill: ``out/rollout_XXXXXX.h5`` (see :mod:`v2w_policies.training.buffer`)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import torch
+
+from v2w_policies.models.frames import resize_uint8
+from v2w_policies.models.idm import IDMResNet, val_accuracy
+from v2w_policies.models.student import WAMTransformer, load_wan_video_expert
+from v2w_policies.models.teacher import VideoTeacher
+from v2w_policies.models.text import TextEncoder
+from v2w_policies.models.vae import VideoVAE, load_diffusers_model
+from v2w_policies.training.buffer import PseudoBuffer
+from v2w_policies.training.common import DistEnv, seed_everything, train_loop
+from v2w_policies.training.data import (
+    FramesCache,
+    IDMSamples,
+    dims_of,
+    sample_pseudo_batch,
+    sample_real_batch,
+    sample_teacher_batch,
+)
+
+# Paper Table "ablation implementation". pseudo: uses the distillation buffer at all.
+VARIANTS = {
+    "vid2wam": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
+    "no-adapter": dict(use_adapters=False, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
+    "dual-action-dit": dict(use_adapters=False, num_action_experts=2, pseudo=True, pseudo_action=True, pseudo_video=True),
+    "pseudo-action-only": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=False),
+    "future-latent-only": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=False, pseudo_video=True),
+    "fastwam": dict(use_adapters=False, num_action_experts=1, pseudo=False, pseudo_action=False, pseudo_video=False),
+}
+
+
+def check_variant(variant: str) -> dict:
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown student variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    return VARIANTS[variant]
+
+
+def frame_size(cfg) -> tuple[int, int]:
+    h, w = cfg["view_size"]
+    return int(h), 2 * int(w)
+
+
+# ============================================================================ IDM
+def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEnv | None = None,
+              resume: bool = True, stop_after: int | None = None) -> dict:
+    env = env or DistEnv()
+    seed = int(cfg.get("seed", 0))
+    seed_everything(seed)
+    icfg, tcfg = cfg["idm"], cfg["idm"]["train"]
+    out_t = os.path.join(out, target)
+    os.makedirs(out_t, exist_ok=True)
+    cache = FramesCache(episodes, cfg["view_size"])
+    samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed)
+    a_dim, s_dim = dims_of(episodes)
+    model = IDMResNet(out_dim=a_dim if target == "action" else s_dim, target=target,
+                      frame_offset=int(icfg["frame_offset"]), image_size=list(frame_size(cfg)), **icfg["model"])
+    if icfg.get("pretrained"):
+        info = model.load_torchvision_weights(icfg["pretrained"])
+        if env.is_main:
+            print(f"[idm/{target}] loaded torchvision weights; missing {len(info['missing'])} keys")
+    model.target_mean.copy_(torch.from_numpy(samples.mean))
+    model.target_std.copy_(torch.from_numpy(samples.std))
+    model.to(env.device)
+    bs = int(tcfg["batch_size"])
+    best_path = os.path.join(out_t, "best.json")
+    best = json.load(open(best_path)) if (resume and os.path.exists(best_path)) else {"val_loss": math.inf}
+
+    def step_fn(step, g):
+        x, y = samples.sample(bs, g)
+        loss = model.loss(x.to(env.device), y.to(env.device))
+        return loss, {"loss": loss.detach()}
+
+    @torch.no_grad()
+    def evaluate(step):
+        model.eval()
+        preds, ys = [], []
+        for s in range(0, len(samples.val), 64):
+            x, y = samples.batch(samples.val[s : s + 64])
+            preds.append(model(x.to(env.device)).float().cpu())
+            ys.append(y)
+        p, y = torch.cat(preds), torch.cat(ys)
+        yn = (y - model.target_mean.cpu()) / model.target_std.cpu()
+        metrics = {
+            "step": step,
+            "val_loss": float(torch.nn.functional.smooth_l1_loss(p, yn)),
+            "val_acc": val_accuracy(model.denormalize(p.to(env.device)).cpu(), y),
+            "val_l1": float((model.denormalize(p.to(env.device)).cpu() - y).abs().mean()),
+            "n_train": int(len(samples.train)),
+            "n_val": int(len(samples.val)),
+        }
+        if env.is_main:
+            print(f"[idm/{target}] step {step}: val_loss {metrics['val_loss']:.4f} val_acc {metrics['val_acc']:.3f} "
+                  f"val_l1 {metrics['val_l1']:.4f}")
+            if metrics["val_loss"] < best["val_loss"]:  # best-checkpoint selection by validation loss
+                best.update(metrics)
+                model.save_pretrained(os.path.join(out_t, "model"))
+                json.dump(best, open(best_path, "w"), indent=2)
+        evaluate.last = metrics
+
+    evaluate.last = {}
+    res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out_t, env=env, seed=seed,
+                     desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after)
+    res.update({"best": best, "last_eval": evaluate.last, "model": model})
+    return res
+
+
+def load_idm(path: str, target: str = "action", device: str = "cpu") -> IDMResNet:
+    for cand in (os.path.join(path, target, "model"), os.path.join(path, "model"), path):
+        if os.path.exists(os.path.join(cand, "config.json")):
+            return load_diffusers_model(IDMResNet, cand).to(device).eval()
+    raise FileNotFoundError(f"no {target} IDM under {path} (expected {path}/{target}/model/config.json)")
+
+
+# ============================================================================ teacher
+def build_teacher(cfg: dict, device: str = "cpu") -> VideoTeacher:
+    tc = dict(cfg["teacher"])
+    tc["text_encoder"] = cfg["text_encoder"]
+    tc["view_size"] = list(cfg["view_size"])
+    return VideoTeacher.from_config(tc, device=device)
+
+
+def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, resume: bool = True,
+                  stop_after: int | None = None) -> dict:
+    env = env or DistEnv()
+    seed = int(cfg.get("seed", 0))
+    seed_everything(seed)
+    tc, tcfg = cfg["teacher"], cfg["teacher"]["train"]
+    teacher = build_teacher(cfg, env.device)
+    cache = FramesCache(episodes, cfg["view_size"])
+    ts = teacher.vae.temporal_stride
+    length = int(tc["clip_frames"])
+    if (length - 1) % ts:
+        raise ValueError(f"teacher.clip_frames must be 1 + {ts}k for this VAE, got {length}")
+    teacher.text_encoder.encode(sorted({e.instruction for e in episodes}))  # fill the cache once
+    bs = int(tcfg["batch_size"])
+
+    def step_fn(step, g):
+        clips, valid, texts = sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
+        z = teacher.vae.encode(clips.to(env.device))
+        image = teacher.image_tokens(clips[:, 0]) if teacher.uses_image else None
+        loss = teacher.training_loss(z, teacher.text_encoder.encode(texts).to(env.device), valid[:, ::ts].to(env.device), g,
+                                     image=image)
+        return loss, {"loss": loss.detach()}
+
+    res = train_loop(step_fn=step_fn, models={"transformer": teacher.transformer}, tcfg=tcfg, out_dir=out, env=env,
+                     seed=seed, desc="teacher", resume=resume, stop_after=stop_after)
+    if env.is_main and res["finished"]:
+        teacher.save_pretrained(os.path.join(out, "model"))
+    return res
+
+
+# ============================================================================ distillation
+def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, cfg: dict, out: str,
+            env: DistEnv | None = None, num_frames: int | None = None, progress: bool = True) -> dict:
+    """Generate, label and store one pseudo rollout per (first frame, repeat). Resumable: existing files are kept."""
+    from tqdm.auto import tqdm
+
+    env = env or DistEnv()
+    sc, dc = cfg["student"], cfg.get("distill", {})
+    buf = PseudoBuffer(out)
+    vae = VideoVAE.from_config(sc["vae"])
+    size = frame_size(cfg)
+    idm_size = tuple(idm_action.config.image_size)
+    num_frames = int(num_frames or dc.get("num_frames", 48))
+    reps = int(dc.get("rollouts_per_first_frame", 1))
+    stride = int(sc["video_stride"]) if vae.temporal_stride == 1 else 1
+    jobs = [(i * reps + r, ep, r) for i, ep in enumerate(first_frames) for r in range(reps)]
+    mine = [j for j in jobs if j[0] % env.world_size == env.rank]
+    written = skipped = 0
+    for idx, ep, r in tqdm(mine, desc="distill", disable=not (progress and env.is_main)):
+        if buf.has(idx):
+            skipped += 1
+            continue
+        g = torch.Generator().manual_seed(int(cfg.get("seed", 0)) * 7 + idx)
+        video = np.asarray(teacher.generate(ep, num_frames, generator=g) if _takes_generator(teacher)
+                           else teacher.generate(ep, num_frames))
+        if video.ndim != 4 or video.dtype != np.uint8:
+            raise ValueError(f"teacher {getattr(teacher, 'name', teacher)} returned {video.shape} {video.dtype}; "
+                             "expected uint8 (T, H, W, 3)")
+        # Teacher frames -> RGB at the student's size -> student VAE (the paper re-encodes, never reuses teacher latents).
+        vs = resize_uint8(video, size)
+        vi = resize_uint8(video, idm_size)
+        T = len(video)
+        d = int(idm_action.config.frame_offset)
+        true_a, true_s = getattr(teacher, "last_actions", None), getattr(teacher, "last_states", None)
+        if true_a is not None:  # oracle-idm: the expert's actions, a labelled upper bound, never the default
+            acts = np.asarray(true_a, np.float32)[:T]
+            states = np.asarray(true_s, np.float32)[:T] if true_s is not None else idm_state.label_video(vi)
+            labels, amask = "true", np.ones(T, np.uint8)
+        else:
+            acts, states = idm_action.label_video(vi), idm_state.label_video(vi)
+            labels, amask = "idm", (np.arange(T) + d < T).astype(np.uint8)
+        if vae.temporal_stride == 1:
+            lat_frames = vs[::stride]
+        else:
+            n = 1 + (T - 1) // vae.temporal_stride * vae.temporal_stride
+            lat_frames = vs[:n]
+        z = vae.encode(torch.from_numpy(np.ascontiguousarray(lat_frames))[None])[0].numpy()
+        buf.write(idx, {
+            "first_frame": vs[0], "latents": z, "latent_mask": np.ones(z.shape[1], np.uint8),
+            "actions": acts, "states": states, "action_mask": amask, "labels": labels,
+            "instruction": ep.instruction, "task_id": int(ep.task_id), "trial": int(ep.trial), "repeat": r,
+            "teacher": getattr(teacher, "name", type(teacher).__name__), "latent_stride": stride,
+            "benchmark": ep.benchmark, "suite": ep.suite,
+        })
+        written += 1
+    return {"written": written, "skipped": skipped, "total": len(buf)}
+
+
+def _takes_generator(teacher) -> bool:
+    import inspect
+
+    try:
+        return "generator" in inspect.signature(teacher.generate).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+# ============================================================================ student
+def build_student(cfg: dict, variant: str, action_dim: int, state_dim: int, text_dim: int, latent_channels: int,
+                  meta: bool = False) -> WAMTransformer:
+    v = check_variant(variant)
+    kw = dict(cfg["student"]["model"])
+    kw.update(latent_channels=latent_channels, text_dim=text_dim, action_dim=action_dim, state_dim=state_dim,
+              use_adapters=v["use_adapters"], num_action_experts=v["num_action_experts"])
+    if "patch_size" in kw:
+        kw["patch_size"] = tuple(kw["patch_size"])
+    if meta:
+        with torch.device("meta"):
+            return WAMTransformer(**kw)
+    return WAMTransformer(**kw)
+
+
+def _student_batch(model, vae, text, raw, device, from_frames: bool):
+    z = vae.encode(torch.from_numpy(np.stack(raw["frames"])).to(device)) if from_frames else \
+        torch.from_numpy(np.stack(raw["latents"])).float().to(device)
+    lm = torch.from_numpy(np.stack(raw["latent_mask"])).float()
+    if from_frames and vae.temporal_stride > 1:
+        lm = lm[:, :: vae.temporal_stride]
+    a = torch.from_numpy(np.stack(raw["actions"]).astype(np.float32)).to(device)
+    s = torch.from_numpy(np.stack(raw["state"]).astype(np.float32)).to(device)
+    return {
+        "latents": z,
+        "latent_mask": lm.to(device),
+        "actions": (a - model.action_mean) / model.action_std,
+        "action_mask": torch.from_numpy(np.stack(raw["action_mask"])).float().to(device),
+        "state": (s - model.state_mean) / model.state_std,
+        "text": text.encode(raw["instr"]).to(device),
+    }
+
+
+def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: str = "vid2wam",
+                  env: DistEnv | None = None, resume: bool = True, stop_after: int | None = None) -> dict:
+    env = env or DistEnv()
+    v = check_variant(variant)
+    seed = int(cfg.get("seed", 0))
+    seed_everything(seed)
+    sc, tcfg = cfg["student"], cfg["student"]["train"]
+    if v["pseudo"] and not pseudo_records:
+        raise ValueError(f"variant {variant!r} trains on pseudo data: pass a non-empty distillation buffer (--pseudo)")
+    vae = VideoVAE.from_config(sc["vae"]).to(env.device)
+    text = TextEncoder.from_config(cfg["text_encoder"], device=env.device)
+    a_dim, s_dim = dims_of(real_episodes)
+    model = build_student(cfg, variant, a_dim, s_dim, text.dim, vae.latent_channels).to(env.device)
+    if sc.get("video_expert_path"):
+        info = load_wan_video_expert(model, sc["video_expert_path"])
+        if env.is_main:
+            print(f"[student] video expert: {len(info['loaded'])} tensors from Wan, {len(info['skipped'])} skipped")
+    acts = np.concatenate([e.actions for e in real_episodes])
+    sts = np.concatenate([e.states for e in real_episodes])
+    model.action_mean.copy_(torch.from_numpy(acts.mean(0)))
+    # Floor on std: a dim constant in the demos must not blow up a slightly different input at deployment.
+    model.action_std.copy_(torch.from_numpy(np.maximum(acts.std(0), 1e-2)))
+    model.state_mean.copy_(torch.from_numpy(sts.mean(0)))
+    model.state_std.copy_(torch.from_numpy(np.maximum(sts.std(0), 1e-2)))
+    cache = FramesCache(real_episodes, cfg["view_size"])
+    ts = vae.temporal_stride
+    n_future = int(sc["video_frames"])
+    # Real windows: F latents every `video_stride` steps (or contiguous 1 + ts*F frames for a temporal VAE).
+    r_frames, r_stride = (n_future, int(sc["video_stride"])) if ts == 1 else (n_future * ts, 1)
+    chunk = int(model.config.chunk_size)
+    bs = int(tcfg["batch_size"])
+    text.encode(sorted({e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])}))
+    beta, lr_, lp_ = float(sc["beta"]), float(sc["lambda_real"]), float(sc["lambda_pseudo"])
+    shifts = dict(shift_video=float(sc["time_shift_video"]), shift_action=float(sc["time_shift_action"]))
+    per_frame = ts == 1
+
+    def step_fn(step, g):
+        raw = sample_real_batch(cache, bs, r_frames, r_stride, chunk, g)
+        lr_losses = model.flow_matching_losses(_student_batch(model, vae, text, raw, env.device, True), "real",
+                                               generator=g, **shifts)
+        loss = lr_ * (lr_losses["action"] + beta * lr_losses["video"])
+        logs = {"loss": loss.detach(), "real_action": lr_losses["action"].detach(), "real_video": lr_losses["video"].detach()}
+        if v["pseudo"]:
+            rawp = sample_pseudo_batch(pseudo_records, bs, n_future, int(pseudo_records[0].get("latent_stride", 1)),
+                                       chunk, g, per_frame)
+            pl = model.flow_matching_losses(_student_batch(model, vae, text, rawp, env.device, False), "pseudo",
+                                            action_loss=v["pseudo_action"], video_loss=v["pseudo_video"],
+                                            generator=g, **shifts)
+            l_pseudo = pl.get("action", 0.0) + beta * pl.get("video", 0.0)
+            loss = loss + lp_ * l_pseudo
+            logs["loss"] = loss.detach()
+            logs.update({f"pseudo_{k}": val.detach() for k, val in pl.items()})
+        return loss, logs
+
+    res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out, env=env, seed=seed,
+                     desc=f"student/{variant}", resume=resume, stop_after=stop_after)
+    if env.is_main and res["finished"]:
+        save_student(out, model, vae, cfg, variant, action_range=(acts.min(0).tolist(), acts.max(0).tolist()))
+    res["model"] = model
+    return res
+
+
+def save_student(out: str, model: WAMTransformer, vae: VideoVAE, cfg: dict, variant: str,
+                 action_range: tuple | None = None) -> None:
+    model.save_pretrained(os.path.join(out, "model"))
+    vae.save_pretrained(os.path.join(out, "vae"))
+    sc = cfg["student"]
+    meta = {"variant": variant, "view_size": list(cfg["view_size"]), "text_encoder": cfg["text_encoder"],
+            "sample_steps": sc["sample_steps"], "execute_steps": sc["execute_steps"],
+            "time_shift_action": sc["time_shift_action"], "config_name": cfg.get("name")}
+    if action_range is not None:  # sampled chunks are clipped to the demonstrated range (flow samples can overshoot)
+        meta["action_low"], meta["action_high"] = [list(map(float, r)) for r in action_range]
+    with open(os.path.join(out, "wam_config.json"), "w") as f:
+        json.dump(meta, f, indent=2)

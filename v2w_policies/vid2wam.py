@@ -1,0 +1,88 @@
+"""``vid2wam``: the distilled student WAM (any Vid2WAM variant), and the deployment wrapper
+shared with ``fastwam``.
+
+Deployment path (paper Sec. 3): encode the current frame once, cache the video
+expert's keys/values, denoise only the action chunk against the cache, through
+the real-source adapter (or the real action expert). No future video, no
+teacher, no IDM, no pseudo adapter.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import torch
+
+from v2w_policies.base import as_chunk
+
+
+def resolve_student_dir(checkpoint: str) -> str:
+    if not checkpoint:
+        raise ValueError("a student checkpoint folder is required (checkpoint=..., from `v2w train student`)")
+    for cand in (checkpoint, os.path.dirname(os.path.abspath(checkpoint))):
+        if os.path.exists(os.path.join(cand, "wam_config.json")):
+            return cand
+    raise FileNotFoundError(f"no student checkpoint at {checkpoint} (expected wam_config.json, model/, vae/)")
+
+
+class WAMPolicy:
+    def __init__(self, checkpoint: str, device: str = "cpu", num_steps: int | None = None,
+                 execute_steps: int | None = None, seed: int = 0, expect_variant: str | None = None):
+        from v2w_policies.models.student import WAMTransformer
+        from v2w_policies.models.text import TextEncoder
+        from v2w_policies.models.vae import VideoVAE, load_diffusers_model
+
+        root = resolve_student_dir(checkpoint)
+        with open(os.path.join(root, "wam_config.json")) as f:
+            self.meta = json.load(f)
+        self.variant = self.meta["variant"]
+        if expect_variant == "fastwam" and self.variant != "fastwam":
+            print(f"note: loading a {self.variant!r} student as fastwam")
+        self.device = device
+        self.model = load_diffusers_model(WAMTransformer, os.path.join(root, "model")).to(device).eval()
+        self.vae = VideoVAE.from_pretrained(os.path.join(root, "vae")).to(device)
+        self.text = TextEncoder.from_config(self.meta["text_encoder"], device=device)
+        self.view_size = tuple(self.meta["view_size"])
+        self.num_steps = int(num_steps or self.meta["sample_steps"])
+        self.execute = int(execute_steps or self.meta["execute_steps"])
+        self._seed = int(seed)
+        self.generator = torch.Generator(device="cpu").manual_seed(self._seed)
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.model.config.action_dim)
+
+    def seed(self, seed: int) -> None:
+        """Called by the harness per episode: the sampling noise is then reproducible."""
+        self._seed = int(seed)
+        self.reset()
+
+    def reset(self, task=None) -> None:
+        self.generator = torch.Generator(device="cpu").manual_seed(self._seed)
+
+    @torch.no_grad()
+    def act(self, obs: dict, instruction: str) -> np.ndarray:
+        from v2w_policies.models.frames import obs_frame
+
+        frame = obs_frame(obs, self.view_size)  # resize here: the harness renders at its own size
+        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frame))[None, None].to(self.device))
+        m = self.model
+        state = torch.as_tensor(np.asarray(obs["state"], np.float32), device=self.device)[None]
+        if state.shape[-1] != m.config.state_dim:
+            raise ValueError(f"observation state has {state.shape[-1]} dims; this checkpoint expects {m.config.state_dim}")
+        state = (state - m.state_mean) / m.state_std
+        text = self.text.encode([instruction]).to(self.device)
+        noise_g = torch.Generator().manual_seed(int(torch.randint(2**31, (1,), generator=self.generator)))
+        y = m.sample_actions(z.to(m.dtype), state.to(m.dtype), text.to(m.dtype), num_steps=self.num_steps,
+                             shift=float(self.meta.get("time_shift_action", 5.0)), generator=noise_g)
+        actions = (y[0].float() * m.action_std + m.action_mean).cpu().numpy()
+        if "action_low" in self.meta:
+            actions = np.clip(actions, self.meta["action_low"], self.meta["action_high"])
+        return as_chunk(actions[: self.execute], self.action_dim, who=f"{self.variant} policy")
+
+
+def make_vid2wam_policy(checkpoint: str | None = None, device: str = "cpu", **kw):
+    """Load a ``v2w train student --variant vid2wam|no-adapter|...`` checkpoint folder."""
+    return WAMPolicy(checkpoint, device=device, expect_variant="vid2wam", **kw)
