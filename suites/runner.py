@@ -381,6 +381,13 @@ def _worker_main(wid: int, cfg_blob: bytes, conn) -> None:
     # Ctrl-C goes to the whole process group; the parent decides (stop handing out work,
     # let running episodes finish briefly, then terminate), so workers ignore it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # W workers each running torch with one thread per core oversubscribe the CPU: on 2
+    # cores, 2 workers x 2 threads made a tiny student's act() 20x slower. Share the cores.
+    threads = os.environ.get("V2W_WORKER_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", threads)
+    os.environ.setdefault("MKL_NUM_THREADS", threads)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(int(threads))
     try:
         cfg: WorkerConfig = pickle.loads(cfg_blob)
         runner = _setup_worker(cfg)
@@ -601,6 +608,8 @@ def _check_fingerprint(conn, suite: Suite) -> None:
 
 def _run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event):
     ctx = mp.get_context("spawn")
+    # Inherited by the spawned workers (read in _worker_main before torch is imported there).
+    os.environ["V2W_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
     try:
         blob = pickle.dumps(cfg)
     except Exception as err:

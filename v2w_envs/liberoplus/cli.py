@@ -1,0 +1,159 @@
+"""``v2w plus``: the LIBERO-Plus variant catalog and a contact sheet of the factors.
+
+    v2w plus list [--suite S] [--factor F] [--summary]
+    v2w plus sheet [--out PNG] [--variant V] [--task-id T] [--trial K] [--size PX]
+    v2w plus catalog [--write | --check]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter
+
+from v2w_envs import protocol
+from v2w_envs.liberoplus import catalog
+
+LIST_COLUMNS = ("suite", "factor", "variant", "task_id", "trial", "strength", "seed")
+
+
+def add_commands(subparsers) -> None:
+    plus = subparsers.add_parser("plus", help="LIBERO-Plus variant catalog and contact sheet")
+    sub = plus.add_subparsers(dest="plus_command", metavar="SUBCOMMAND")
+    plus.set_defaults(func=lambda args: (plus.print_help(), 2)[1])
+
+    p = sub.add_parser("list", help="list the catalog's variants (500 per suite)")
+    p.add_argument("--suite", help="spatial|object|goal|long (default: all)")
+    p.add_argument("--factor", help="|".join(catalog.FACTORS) + " (default: all)")
+    p.add_argument("--summary", action="store_true", help="only the counts per suite, factor and task")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("sheet", help="contact sheet: each suite's scene unperturbed and under one variant per factor")
+    p.add_argument("--out", default="liberoplus_sheet.png", help="PNG path (default: %(default)s)")
+    p.add_argument("--variant", type=int, default=0, help="variant index used for every factor (default: 0)")
+    p.add_argument("--task-id", type=int, default=None,
+                   help="paper task id shown in every suite (default: the light variant's catalog task)")
+    p.add_argument("--trial", type=int, default=0, help="init state (default: 0)")
+    p.add_argument("--size", type=int, default=160, help="tile size in pixels (default: 160)")
+    p.add_argument("--suite", action="append", help="only these suites (repeatable; default: all four)")
+    p.set_defaults(func=cmd_sheet)
+
+    p = sub.add_parser("catalog", help="regenerate or verify the stored catalog (suites/liberoplus/catalog.yaml)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--write", action="store_true", help="regenerate and overwrite the stored file")
+    g.add_argument("--check", action="store_true", help="exit 1 if the stored file differs from a fresh generation")
+    p.set_defaults(func=cmd_catalog)
+
+
+def cmd_list(args) -> int:
+    records = catalog.variants(args.suite, args.factor)
+    if args.summary:
+        by = Counter((r["suite"], r["factor"]) for r in records)
+        tasks = Counter((r["suite"], r["task_id"]) for r in records)
+        for suite in sorted({s for s, _ in by}, key=list(protocol.LIBERO_TASKS).index):
+            counts = ", ".join(f"{f} {by[(suite, f)]}" for f in catalog.FACTORS if by[(suite, f)])
+            per_task = ", ".join(str(tasks[(suite, t)]) for t in range(len(protocol.LIBERO_TASKS[suite])))
+            print(f"{suite}: {sum(by[(suite, f)] for f in catalog.FACTORS)} variants ({counts}); per task: {per_task}")
+        return 0
+    print("\t".join(LIST_COLUMNS))
+    for r in records:
+        print("\t".join(str(r[c]) for c in LIST_COLUMNS))
+    print(f"# {len(records)} variants", file=sys.stderr)
+    return 0
+
+
+def cmd_catalog(args) -> int:
+    if args.write:
+        print(f"wrote {catalog.write()}")
+        return 0
+    fresh = [r for s in protocol.LIBERO_TASKS for r in catalog.generate(s)]
+    stored = catalog.variants()
+    if args.check and fresh != stored:
+        print(f"{catalog.CATALOG_PATH} differs from a fresh generation; run `v2w plus catalog --write`", file=sys.stderr)
+        return 1
+    print(f"{catalog.CATALOG_PATH}: {len(stored)} variants, "
+          f"{'identical to' if fresh == stored else 'DIFFERENT from'} a fresh generation")
+    return 0
+
+
+def _label(tile, lines, size):
+    from PIL import ImageDraw
+
+    draw = ImageDraw.Draw(tile)
+    h = 11 * len(lines) + 4
+    draw.rectangle([0, 0, size, h], fill=(0, 0, 0))
+    for i, line in enumerate(lines):
+        draw.text((3, 2 + 11 * i), line, fill=(255, 255, 255))
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    words, lines, cur = text.split(), [], ""
+    for w in words:
+        if len(cur) + len(w) + 1 > width and cur:
+            lines.append(cur)
+            cur = w
+        else:
+            cur = f"{cur} {w}".strip()
+    return lines + ([cur] if cur else [])
+
+
+def render_sheet(out: str, variant: int = 0, task_id: int | None = None, trial: int = 0, size: int = 160,
+                 suites=None, log=print) -> str:
+    """Rows: suites; columns: the unperturbed scene, then one variant of each factor (same task and trial)."""
+    from PIL import Image
+
+    from v2w_envs.libero.env import LiberoEnv
+    from v2w_envs.liberoplus.env import LiberoPlusEnv
+
+    suites = [protocol.canonical_suite(s) for s in (suites or protocol.LIBERO_TASKS)]
+    cols = ("none",) + catalog.FACTORS
+    sheet = Image.new("RGB", (size * len(cols), size * len(suites)), (40, 40, 40))
+    for row, suite in enumerate(suites):
+        tid = task_id if task_id is not None else catalog.lookup(suite, "light", variant)["task_id"]
+        for col, factor in enumerate(cols):
+            if factor == "none":
+                env = LiberoEnv(suite=suite, task_id=tid, image_size=size)
+            else:
+                env = LiberoPlusEnv(suite=suite, task_id=tid, factor=factor, variant=variant, image_size=size)
+            try:
+                obs, _ = env.reset(options={"trial": trial})
+                tile = Image.fromarray(obs["agentview"])
+                if factor == "none":
+                    lines = [f"{suite}/{tid} trial {trial}", "unperturbed"]
+                else:
+                    lines = [f"{factor} #{variant}", f"strength {env.strength:g}"]
+                if factor in ("none", "language"):
+                    lines += _wrap(env.instruction, size // 6)[:4]
+                _label(tile, lines, size)
+                sheet.paste(tile, (col * size, row * size))
+                log(f"  {suite}/{tid} {factor}: done")
+            finally:
+                env.close()
+    sheet.save(out)
+    return out
+
+
+def cmd_sheet(args) -> int:
+    if not 32 <= args.size <= 512:
+        raise ValueError(f"--size must be in 32-512, got {args.size}")
+    for suite in args.suite or protocol.LIBERO_TASKS:  # validate before building anything
+        for factor in catalog.FACTORS:
+            catalog.lookup(suite, factor, args.variant)
+    if args.task_id is not None:
+        protocol.check_task_id(args.task_id)
+    protocol.choose("trial", args.trial, range(protocol.NUM_LIBERO_TRIALS))
+    out = render_sheet(args.out, args.variant, args.task_id, args.trial, args.size, args.suite,
+                       log=lambda m: print(m, file=sys.stderr))
+    print(f"wrote {out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="v2w")
+    add_commands(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["plus", *(argv if argv is not None else sys.argv[1:])])
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
