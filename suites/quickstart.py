@@ -73,7 +73,8 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     db = str(out / "results.db")
     checkpoints = {"fastwam": ["--checkpoint", str(out / "fastwam")],
                    "vid2wam": ["--checkpoint", str(out / "vid2wam")],
-                   "teacher-idm": ["--checkpoint", str(out)],  # the run folder holding teacher/ and idm/
+                   # The checkpoint hash identifies results: hash the teacher, pass the IDM beside it.
+                   "teacher-idm": ["--checkpoint", str(out / "teacher"), "--policy-arg", f"idm={out / 'idm'}"],
                    "expert": [], "random": []}
     for name in cfg["policies"]:
         if name not in checkpoints:
@@ -112,14 +113,14 @@ def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart"
     write_suite(cfg, out)
     stages = plan(cfg, out)
     started = time.time()
-    timings = {}
+    timings, reused = {}, {}
     for i, (name, argv) in enumerate(stages, 1):
         marker = out / ".stages" / f"{name}.json"
         done = json.loads(marker.read_text()) if marker.exists() else None
         print(f"\n[quickstart {i}/{len(stages)}] {name}: v2w {' '.join(argv)}", flush=True)
         if done and done.get("argv") == argv and not force:
             print(f"[quickstart] {name} already done ({done['seconds']:.0f} s, {done['finished']}); skipping")
-            timings[name] = 0.0
+            reused[name] = done["seconds"]
             continue
         t0 = time.time()
         code = v2w(argv)
@@ -133,6 +134,9 @@ def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart"
     total = time.time() - started
     print(f"\n[quickstart] done in {total / 60:.1f} min: " +
           ", ".join(f"{k} {v:.0f}s" for k, v in timings.items()))
+    if reused:
+        print(f"[quickstart] reused {len(reused)} finished stage(s) (their first run took "
+              f"{sum(reused.values()) / 60:.1f} min): " + ", ".join(f"{k} {v:.0f}s" for k, v in reused.items()))
     print(f"[quickstart] tables: {out / 'leaderboard'}/LEADERBOARD.md, page: {out / 'leaderboard'}/index.html")
     return 0
 

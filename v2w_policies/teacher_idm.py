@@ -58,6 +58,9 @@ class TeacherIDMPolicy:
         d = int(self.idm.config.frame_offset)
         video = self.teacher.generate_from_frame(frame, instruction, self.execute + d + 1, generator=self.generator)
         acts = self.idm.label_video(resize_uint8(video, tuple(self.idm.config.image_size)))
+        # The IDM is a regressor and overshoots the bounded action space (the envs reject
+        # |a| > 1); clip as the student policies clip to the demonstrated range.
+        acts = np.clip(acts, -1.0, 1.0)
         return as_chunk(acts[: self.execute], int(self.idm.config.out_dim), who="teacher-idm policy")
 
 
