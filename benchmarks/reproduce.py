@@ -73,6 +73,7 @@ def main() -> int:
             print(f"[reproduce] running shared stage {name}", flush=True)
             if v2w(stages[name]):
                 return 1
+    (base / "study").mkdir(parents=True, exist_ok=True)
     suite = write_suite(cfg, base / "study")
     db = str(base / "study" / "results.db")
     regime = stages["fastwam"][2:stages["fastwam"].index("--variant")]

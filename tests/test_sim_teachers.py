@@ -44,3 +44,15 @@ def test_parse_spec():
         parse_degradations("degraded:blur=1.5")
     with pytest.raises(ValueError, match="needs degradations"):
         parse_degradations("degraded:")
+
+
+def test_idm_augmentation_changes_windows_within_range():
+    import torch
+
+    from v2w_policies.training.pipeline import augment_idm_windows
+
+    x = torch.from_numpy(np.stack([_video(T=3)] * 4))  # (B, 3, H, W, 3)
+    y = augment_idm_windows(x, 1.0, seed=0)
+    assert y.shape == x.shape and y.dtype == torch.uint8
+    assert (y.float() - x.float()).abs().mean() > 1.0
+    torch.testing.assert_close(augment_idm_windows(x, 1.0, seed=0), y)  # seeded

@@ -138,10 +138,18 @@ def cmd_distill(args) -> int:
     if args.limit:
         firsts = firsts[: args.limit]
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
+    gate = None
+    if args.quality_rollouts and env.is_main:
+        from v2w_policies.training.data import load_trajectories
+        from v2w_policies.training.quality import QualityGate
+
+        gate = QualityGate(load_trajectories(args, "student"), max_rollouts=args.quality_rollouts)
     res = distill(firsts, teacher, load_idm(args.idm, "action", env.device), load_idm(args.idm, "state", env.device),
-                  cfg, args.out, env, num_frames=args.num_frames)
+                  cfg, args.out, env, num_frames=args.num_frames, on_rollout=gate)
     if env.is_main:
         print(json.dumps(res, indent=2))
+        if gate is not None and gate.rows:
+            print(gate.report(args.out, spec))
     return 0
 
 
@@ -176,6 +184,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--idm", required=True, help="IDM folder from `v2w train idm` (with action/ and state/)")
     p.add_argument("--num-frames", type=int, default=None, help="frames per rollout (default: config; 8 s cutoff)")
     p.add_argument("--limit", type=int, default=None, help="only the first N first frames")
+    p.add_argument("--quality-rollouts", type=int, default=12,
+                   help="compare this many new rollouts with the expert's from the same initial state (0: off)")
     p.add_argument("--first-frame-trials", type=int, default=None,
                    help="withheld tasks: roll out from the first N official init states (default: all)")
     p.add_argument("--first-frame-size", type=int, default=None,

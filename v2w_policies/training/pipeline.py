@@ -85,8 +85,12 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     best_path = os.path.join(out_t, "best.json")
     best = json.load(open(best_path)) if (resume and os.path.exists(best_path)) else {"val_loss": math.inf}
 
+    augment = float(tcfg.get("augment", 0.0))
+
     def step_fn(step, g):
         x, y = samples.sample(bs, g)
+        if augment > 0:  # generation-like artefacts, so the IDM copes with teacher frames
+            x = augment_idm_windows(x, augment, int(torch.randint(2**31, (1,), generator=g)))
         loss = model.loss(x.to(env.device), y.to(env.device))
         return loss, {"loss": loss.detach()}
 
@@ -122,6 +126,21 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
                      desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after)
     res.update({"best": best, "last_eval": evaluate.last, "model": model})
     return res
+
+
+def augment_idm_windows(x: torch.Tensor, strength: float, seed: int) -> torch.Tensor:
+    """Blur and speckle uint8 IDM windows ``(B, 3, H, W, 3)``, each sample with its own random
+    amount up to ``strength`` (1.0: blur sigma 1.5 px, multiplicative noise std 0.3)."""
+    from v2w_policies.training.sim_teachers import _gaussian_blur
+
+    rng = np.random.default_rng(seed)
+    arr = x.numpy().astype(np.float32)
+    for i in range(arr.shape[0]):
+        sigma = rng.uniform(0, 1.5 * strength)
+        if sigma > 0.2:
+            arr[i] = _gaussian_blur(arr[i], sigma)
+        arr[i] *= 1.0 + rng.normal(0.0, rng.uniform(0, 0.3 * strength), size=arr[i].shape).astype(np.float32)
+    return torch.from_numpy(np.clip(np.rint(arr), 0, 255).astype(np.uint8))
 
 
 def load_idm(path: str, target: str = "action", device: str = "cpu") -> IDMResNet:
@@ -171,8 +190,11 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
 
 # ============================================================================ distillation
 def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, cfg: dict, out: str,
-            env: DistEnv | None = None, num_frames: int | None = None, progress: bool = True) -> dict:
-    """Generate, label and store one pseudo rollout per (first frame, repeat). Resumable: existing files are kept."""
+            env: DistEnv | None = None, num_frames: int | None = None, progress: bool = True,
+            on_rollout=None) -> dict:
+    """Generate, label and store one pseudo rollout per (first frame, repeat). Resumable: existing files are kept.
+
+    ``on_rollout(ep, video, actions)`` is called for every new rollout (quality gates)."""
     from tqdm.auto import tqdm
 
     env = env or DistEnv()
@@ -210,6 +232,8 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
         else:
             acts, states = idm_action.label_video(vi), idm_state.label_video(vi)
             labels, amask = "idm", (np.arange(T) + d < T).astype(np.uint8)
+        if on_rollout is not None:
+            on_rollout(ep, video, acts)
         if vae.temporal_stride == 1:
             lat_frames = vs[::stride]
         else:

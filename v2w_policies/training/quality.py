@@ -1,0 +1,124 @@
+"""Quality gates for a distillation buffer, printed by ``v2w distill``.
+
+For a sample of rollouts, the scripted expert is replayed in the simulator from
+the same initial state (benchmark, suite, task, trial) and compared with what the
+teacher generated and what the IDM read from it:
+
+* **teacher moving-pixel MSE**: mean squared error (pixels in [0, 1]) between the
+  teacher's frames and the expert's frames at the same time step, over the pixels
+  that move in the expert's future (|x_t - x_0| > 0.1 in any channel), beside two
+  baselines: *copy first frame* (a video that never moves) and *mean future* (the
+  time-aligned mean of the real demos of the task; of all real demos for a task
+  without any, i.e. a withheld task).
+* **IDM L1 on generated frames**: mean absolute error between the IDM's actions
+  and the expert's actions at the same step, beside the *task-and-step average*
+  action of the real demos (a labeller that ignores the frames).
+
+A teacher is only useful to distil from if it beats the baselines; numbers that
+don't are printed as such rather than hidden.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from v2w_policies.models.frames import compose
+
+MOVING_THRESHOLD = 0.1
+
+
+def _stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
+    """Time-aligned mean of sequences (each padded with its last element to ``length``)."""
+    if not arrays:
+        return None
+    padded = [np.concatenate([a[:length], np.repeat(a[-1:], max(0, length - len(a)), 0)]) for a in arrays]
+    return np.mean(np.stack(padded).astype(np.float32), axis=0)
+
+
+class QualityGate:
+    def __init__(self, real_episodes, max_rollouts: int = 12, image_size: int = 64):
+        from v2w_policies.training.sim_teachers import OracleTeacher
+
+        self.real = defaultdict(list)
+        for ep in real_episodes:
+            if ep.actions is not None:
+                self.real[ep.task_id].append(ep)
+        self.max_rollouts = int(max_rollouts)
+        self.oracle = OracleTeacher(image_size=image_size)
+        self.rows: list[dict] = []
+
+    def __call__(self, ep, video: np.ndarray, actions: np.ndarray) -> None:
+        # Half the sample from seen tasks, half from withheld ones (distill visits seen first).
+        withheld = bool(ep.meta.get("withheld", False))
+        if ep.trial < 0 or sum(r["withheld"] == withheld for r in self.rows) >= max(1, self.max_rollouts // 2):
+            return
+        T, H, W2 = video.shape[:3]
+        self.oracle.view_size = (H, W2 // 2)
+        expert_frames, expert_actions, _ = self.oracle.rollout(ep, T)
+        n = min(T, len(expert_frames))
+        gen = video[:n].astype(np.float32) / 255
+        ref = expert_frames[:n].astype(np.float32) / 255
+        moving = (np.abs(ref - ref[:1]).max(-1, keepdims=True) > MOVING_THRESHOLD)
+        moving = np.broadcast_to(moving, ref.shape)
+        if not moving.any():
+            return
+
+        def mse(x):
+            return float(((x - ref) ** 2)[moving].mean())
+
+        # Leave-one-out: a seen task's first frame comes from a demo, whose own future must
+        # not be part of the baseline it is compared against.
+        task_eps = [e for e in self.real.get(ep.task_id, []) if e.trial != ep.trial] or \
+            [e for eps in self.real.values() for e in eps if (e.task_id, e.trial) != (ep.task_id, ep.trial)]
+        mean_future = _stack_mean([compose(e.agentview, e.wrist, (H, W2 // 2)) for e in task_eps], n)
+        mean_action = _stack_mean([e.actions for e in task_eps], n)
+        k = min(n, len(actions), len(expert_actions)) - 1  # the expert's last action is padding
+        row = {
+            "task_id": int(ep.task_id), "trial": int(ep.trial), "withheld": withheld,
+            "frames": n, "moving_fraction": float(moving.mean()),
+            "teacher_mse": mse(gen), "copy_first_mse": mse(np.repeat(ref[:1], n, 0)),
+            "mean_future_mse": mse(mean_future / 255) if mean_future is not None else None,
+            "idm_l1": float(np.abs(actions[:k] - expert_actions[:k]).mean()) if k > 0 else None,
+            "task_step_mean_l1": (float(np.abs(mean_action[:k] - expert_actions[:k]).mean())
+                                  if mean_action is not None and k > 0 else None),
+        }
+        self.rows.append(row)
+
+    def summary(self) -> dict:
+        keys = ("teacher_mse", "copy_first_mse", "mean_future_mse", "idm_l1", "task_step_mean_l1")
+        out = {"rollouts": len(self.rows)}
+        for part, rows in (("all", self.rows), ("seen", [r for r in self.rows if not r["withheld"]]),
+                           ("withheld", [r for r in self.rows if r["withheld"]])):
+            out[part] = {k: (float(np.mean([r[k] for r in rows if r[k] is not None]))
+                             if any(r[k] is not None for r in rows) else None) for k in keys}
+            out[part]["n"] = len(rows)
+        return out
+
+    def report(self, out_dir: str, teacher_name: str) -> str:
+        summary = self.summary()
+        Path(out_dir, "quality.json").write_text(json.dumps({"teacher": teacher_name, "summary": summary,
+                                                             "rollouts": self.rows}, indent=2))
+        lines = [f"quality gates for teacher {teacher_name!r} ({summary['rollouts']} rollouts vs the expert "
+                 "from the same initial states)",
+                 f"{'tasks':<10}{'n':>3}{'teacher':>10}{'copy-1st':>10}{'mean-fut':>10}   "
+                 f"{'IDM L1':>8}{'task-step':>10}"]
+        fmt = lambda v: f"{v:10.4f}" if v is not None else f"{'-':>10}"  # noqa: E731
+        for part in ("seen", "withheld", "all"):
+            s = summary[part]
+            if s["n"]:
+                lines.append(f"{part:<10}{s['n']:>3}{fmt(s['teacher_mse'])}{fmt(s['copy_first_mse'])}"
+                             f"{fmt(s['mean_future_mse'])}   {fmt(s['idm_l1'])[2:]:>8}{fmt(s['task_step_mean_l1'])}")
+        s = summary["all"]
+        if s["n"] and s["teacher_mse"] is not None:
+            best = min(v for v in (s["copy_first_mse"], s["mean_future_mse"]) if v is not None)
+            lines.append("teacher beats both video baselines" if s["teacher_mse"] < best else
+                         "teacher does NOT beat the best video baseline (moving-pixel MSE)")
+        if s["n"] and s["idm_l1"] is not None and s["task_step_mean_l1"] is not None:
+            lines.append("IDM beats the task-and-step average" if s["idm_l1"] < s["task_step_mean_l1"] else
+                         "IDM does NOT beat the task-and-step average action on these frames")
+        return "\n".join(lines)
+
