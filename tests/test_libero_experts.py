@@ -1,0 +1,101 @@
+"""Scripted LIBERO experts: skill math, and real-simulator episodes on a sample of tasks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from v2w_envs.experts.libero.skills import (
+    closing_yaw,
+    mat_to_axis_angle,
+    rot_axis,
+    rot_z,
+    rotation_error,
+    top_down,
+)
+
+
+# ------------------------------------------------------------------ skill math (no simulator)
+def test_axis_angle_of_a_known_rotation():
+    np.testing.assert_allclose(mat_to_axis_angle(rot_z(0.3)), [0.0, 0.0, 0.3], atol=1e-9)
+    np.testing.assert_allclose(mat_to_axis_angle(np.eye(3)), np.zeros(3), atol=1e-12)
+    R = rot_axis([1.0, 2.0, -1.0], 1.2)
+    w = mat_to_axis_angle(R)
+    np.testing.assert_allclose(np.linalg.norm(w), 1.2, atol=1e-9)
+    np.testing.assert_allclose(w / 1.2, np.array([1.0, 2.0, -1.0]) / np.sqrt(6.0), atol=1e-9)
+
+
+def test_axis_angle_round_trips_including_near_pi():
+    rng = np.random.default_rng(0)
+    for angle in [0.01, 0.7, 2.0, 3.0, np.pi - 1e-6]:
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        R = rot_axis(axis, angle)
+        w = mat_to_axis_angle(R)
+        np.testing.assert_allclose(rot_axis(w, np.linalg.norm(w)), R, atol=1e-6)
+
+
+def test_rotation_error_is_the_world_frame_delta_osc_applies():
+    R_cur = rot_axis([0.2, -0.5, 1.0], 0.8) @ top_down(0.4)
+    R_tgt = top_down(-0.6)
+    w = rotation_error(R_tgt, R_cur)
+    # OSC_POSE premultiplies the delta: R_new = exp(w) @ R_cur.
+    np.testing.assert_allclose(rot_axis(w, np.linalg.norm(w)) @ R_cur, R_tgt, atol=1e-9)
+
+
+def test_closing_yaw_aligns_the_finger_axis_and_picks_the_nearer_half_turn():
+    for direction in ([1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [-0.3, 0.8]):
+        d = np.array(direction) / np.linalg.norm(direction)
+        yaw = closing_yaw(d, 0.0)
+        assert abs(yaw) <= np.pi / 2 + 1e-9
+        fingers = top_down(yaw)[:2, 1]  # the fingers close along the gripper's y axis
+        assert abs(abs(fingers @ d) - 1.0) < 1e-9
+    assert abs(closing_yaw([0.0, 1.0], 3.0) - np.pi) < 1e-9  # stays near the current yaw
+
+
+# ------------------------------------------------------------------ real episodes
+def _run(suite: str, task_id: int, trial: int):
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import LiberoExpert
+
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id, image_size=64,
+                   disable_env_checker=True)
+    expert = LiberoExpert()
+    try:
+        expert.bind(env)
+        obs, info = env.reset(options={"trial": trial})
+        expert.reset(env.unwrapped.task)
+        steps, success = 0, bool(info["is_success"])
+        assert not success, "the task must not start solved"
+        while True:
+            chunk = expert.act(obs, env.unwrapped.instruction)
+            assert chunk.shape == (1, 7) and np.all(np.abs(chunk) <= 1.0)
+            obs, _, terminated, truncated, info = env.step(chunk[0])
+            steps += 1
+            if terminated or truncated:
+                break
+        return bool(info["is_success"]), steps, env.unwrapped.render_count, env.unwrapped.max_episode_steps
+    finally:
+        env.close()
+
+
+# One task per suite (fast ones), covering bowl rim grasps, box grasps, the stove knob and a
+# grasp-and-insert into the caddy; each solves in ~60-110 steps at physics speed.
+@pytest.mark.parametrize(
+    "suite,task_id,trial",
+    [("spatial", 7, 0), ("object", 4, 1), ("goal", 9, 2), ("long", 9, 0)],
+)
+def test_expert_solves_a_task_of_each_suite(suite, task_id, trial):
+    success, steps, renders, limit = _run(suite, task_id, trial)
+    assert success, f"{suite} task {task_id} trial {trial} not solved in {steps} steps"
+    assert steps < limit
+    assert renders == 0  # privileged state only: the expert never reads an image
+
+
+def test_expert_needs_bind_before_reset():
+    from v2w_envs.experts.libero import LiberoExpert
+
+    with pytest.raises(RuntimeError, match="bind"):
+        LiberoExpert().reset(None)

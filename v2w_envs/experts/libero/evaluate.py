@@ -1,0 +1,112 @@
+"""Measure the LIBERO experts' success rate over official trials.
+
+    python -m v2w_envs.experts.libero.evaluate --suite goal --tasks 0,1 --trials 10 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import time
+
+
+def run_episode(suite: str, task_id: int, trial: int, env=None, verbose: bool = False) -> dict:
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401  (registers the envs)
+    from v2w_envs.experts.libero import LiberoExpert
+
+    own = env is None
+    if own:
+        env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id)
+    expert = LiberoExpert()
+    t0 = time.time()
+    expert.bind(env)
+    obs, info = env.reset(options={"trial": trial})
+    expert.reset(env.unwrapped.task)
+    success, steps = bool(info["is_success"]), 0
+    while not success:
+        chunk = expert.act(obs, env.unwrapped.instruction)
+        for action in chunk:
+            obs, _, terminated, truncated, info = env.step(action)
+            steps += 1
+            success = bool(info["is_success"])
+            if terminated or truncated:
+                break
+        if terminated or truncated:
+            break
+    result = {"suite": suite, "task_id": task_id, "trial": trial, "success": success, "steps": steps,
+              "seconds": time.time() - t0}
+    if verbose:
+        print(result, flush=True)
+        if not success and expert.expert is not None:
+            for t in expert.expert.trace:
+                print("   ", t)
+    if own:
+        env.close()
+    return result
+
+
+def _run_task(args) -> list[dict]:
+    suite, task_id, trials = args
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id)
+    out = []
+    for trial in trials:
+        try:
+            out.append(run_episode(suite, task_id, trial, env))
+        except Exception as err:  # a crash is a failed episode, with its reason kept
+            out.append({"suite": suite, "task_id": task_id, "trial": trial, "success": False, "steps": -1,
+                        "error": repr(err)})
+    env.close()
+    return out
+
+
+def evaluate(jobs, workers: int = 2, on_task=None) -> list[dict]:
+    """``jobs``: list of (suite, task_id, trials); ``on_task(results)`` after each task."""
+    results = []
+    if workers <= 1:
+        for job in jobs:
+            res = _run_task(job)
+            results.extend(res)
+            if on_task:
+                on_task(res)
+        return results
+    ctx = mp.get_context("spawn")  # no MuJoCo/EGL state may cross a fork
+    with ctx.Pool(workers) as pool:
+        for res in pool.imap_unordered(_run_task, jobs):
+            r = res[0]
+            n = sum(x["success"] for x in res)
+            print(f"{r['suite']} {r['task_id']}: {n}/{len(res)}", flush=True)
+            results.extend(res)
+            if on_task:
+                on_task(res)
+    return results
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--suite", default="spatial")
+    p.add_argument("--tasks", default="0,1,2,3,4,5,6,7,8,9")
+    p.add_argument("--trials", type=int, default=10)
+    p.add_argument("--first-trial", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    a = p.parse_args(argv)
+    suites = ["spatial", "object", "goal", "long"] if a.suite == "all" else a.suite.split(",")
+    trials = list(range(a.first_trial, a.first_trial + a.trials))
+    jobs = [(s, int(t), trials) for s in suites for t in a.tasks.split(",")]
+    res = evaluate(jobs, a.workers)
+    for s in suites:
+        for t in a.tasks.split(","):
+            rs = [r for r in res if r["suite"] == s and r["task_id"] == int(t)]
+            n = sum(r["success"] for r in rs)
+            fails = [r["trial"] for r in rs if not r["success"]]
+            print(f"{s:8s} {t}: {n}/{len(rs)} fails={fails} steps={[r['steps'] for r in rs]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,216 @@
+"""Grasp selection, pick and place, built on the primitive skills."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from v2w_envs.experts.libero.skills import (
+    CLOSE,
+    OPEN,
+    Expert,
+    Skill,
+    closing_yaw,
+    move,
+    set_gripper,
+    top_down,
+    travel,
+    yaw_of,
+)
+
+RIM_OBJECTS = ("akita_black_bowl", "plate", "porcelain_mug", "white_yellow_mug", "red_coffee_mug")
+MAX_OPENING = 0.075  # fingers' usable span (m)
+
+
+class Grasp:
+    """A top-down grasp: gripper-site position and yaw, plus how far to pre-approach."""
+
+    def __init__(self, pos, yaw: float, approach: float = 0.08, tilt=None):
+        self.pos = np.asarray(pos, dtype=np.float64)
+        self.yaw = float(yaw)
+        self.approach = approach
+        self.tilt = tilt  # optional extra rotation (world frame) applied after the yaw
+
+    @property
+    def rot(self) -> np.ndarray:
+        R = top_down(self.yaw)
+        return R if self.tilt is None else self.tilt @ R
+
+
+def _kind(obj: str) -> str:
+    for prefix in RIM_OBJECTS:
+        if obj.startswith(prefix):
+            return "rim"
+    if obj.startswith("moka_pot"):
+        return "moka"
+    if obj.startswith("wine_bottle"):
+        return "bottle"
+    return "box"
+
+
+def cup_center(scene, obj: str) -> np.ndarray:
+    """Centre of a bowl or mug's cup: the AABB centre, minus a mug's handle side."""
+    lo, hi = scene.aabb(obj)
+    c = (lo + hi) / 2
+    ext = hi - lo
+    if not obj.startswith("akita_black_bowl") and abs(ext[0] - ext[1]) > 0.02:
+        # The handle sticks out along the long horizontal axis; the cup is the
+        # square part at the far end from the handle. Find the handle side from
+        # the body origin, which sits nearer the cup for LIBERO's mugs.
+        ax = int(np.argmax(ext[:2]))
+        r = ext[1 - ax] / 2
+        body = scene.obj_pos(obj)
+        if body[ax] < c[ax]:
+            c[ax] = lo[ax] + r
+        else:
+            c[ax] = hi[ax] - r
+    return c
+
+
+def grasp_for(ex: Expert, obj: str, prefer=None) -> Grasp:
+    """Choose a top-down grasp of ``obj`` from its current pose and shape."""
+    scene = ex.scene
+    lo, hi = scene.aabb(obj)
+    ext = hi - lo
+    cur_yaw = yaw_of(scene.eef_mat())
+    kind = _kind(obj)
+    if kind == "rim":
+        c = cup_center(scene, obj)
+        r = min(ext[0], ext[1]) / 2
+        z = max(hi[2] - 0.028, lo[2] + 0.012)  # deep, but fingertips off the table
+
+        def at(u):
+            # Pads straddle the wall slightly off-centre (outward): the inner pad drags
+            # the wall onto the outer one, which tolerates cm-level position error.
+            return np.r_[c[:2] + (r + 0.005) * u[:2], z]
+
+        if prefer is not None:
+            u = np.asarray(prefer, dtype=np.float64)
+            u = u / np.linalg.norm(u)
+        else:
+            # The side with most room for the outer finger and hand; the near side
+            # (-x, toward the robot) wins ties: far grasps strain the wrist.
+            cands = [np.array(v, dtype=np.float64) for v in ((-1, 0, 0), (0, 1, 0), (0, -1, 0), (1, 0, 0))]
+            u = max(cands, key=lambda v: min(clearance(scene, obj, at(v)), 0.06) + (0.01 if v[0] < 0 else 0.0)
+                    - (0.02 if v[0] > 0 else 0.0))
+        pos = at(u)
+        return Grasp(pos, closing_yaw(u, cur_yaw))
+    if kind == "moka":
+        # Pinch the handle bar across it. The handle is the far end of the pot's
+        # long horizontal axis, on the side away from the body origin (pot axis).
+        body = scene.obj_pos(obj)
+        ax = int(np.argmax(ext[:2]))
+        bar = np.zeros(3)
+        bar[ax] = -1.0 if body[ax] - lo[ax] > hi[ax] - body[ax] else 1.0
+        handle = body + 0.073 * bar + np.array([0.0, 0.0, 0.049])
+        perp = np.array([-bar[1], bar[0], 0.0])
+        return Grasp(handle, closing_yaw(perp, cur_yaw))
+    if kind == "bottle":
+        c = (lo + hi) / 2
+        return Grasp(np.r_[c[:2], hi[2] - 0.03], cur_yaw)
+    # Box-like: close across the thinner horizontal side of the object's own frame.
+    R = scene.obj_mat(obj)
+    up = int(np.argmax(np.abs(R[2])))
+    horiz = [i for i in range(3) if i != up]
+    lo_l, hi_l = local_extent(scene, obj)
+    ext_l = hi_l - lo_l
+    thin = horiz[0] if ext_l[horiz[0]] <= ext_l[horiz[1]] else horiz[1]
+    direction = R[:, thin]
+    c = (lo + hi) / 2
+    depth = min(0.03, ext[2] / 2)
+    return Grasp(np.r_[c[:2], hi[2] - depth], closing_yaw(direction, cur_yaw))
+
+
+def clearance(scene, obj: str, p) -> float:
+    """Horizontal distance from point ``p`` to the nearest other object standing
+    above ``p``'s height minus 1 cm (a support under the object doesn't count)."""
+    best = 1.0
+    for other in scene.raw.env.objects_dict:
+        if other == obj:
+            continue
+        lo, hi = scene.aabb(other)
+        if hi[2] < p[2] - 0.01:
+            continue
+        d = np.maximum(np.maximum(lo[:2] - p[:2], p[:2] - hi[:2]), 0.0)
+        best = min(best, float(np.linalg.norm(d)))
+    return best
+
+
+def local_extent(scene, obj: str):
+    """Object AABB in its own body frame (cached: rigid objects)."""
+    key = ("local", obj)
+    if key not in scene._aabb_cache:
+        m, d = scene.env.model, scene.env.data
+        ids = scene._geoms(obj)
+        body = scene.obj_pos(obj)
+        Rb = scene.obj_mat(obj)
+        pts = []
+        for g in ids:
+            Rg = d.geom_xmat[g].reshape(3, 3)
+            c = d.geom_xpos[g] + Rg @ m.geom_aabb[g, :3]
+            h = m.geom_aabb[g, 3:]
+            for sx in (-1, 1):
+                for sy in (-1, 1):
+                    for sz in (-1, 1):
+                        pts.append(Rb.T @ (c + Rg @ (h * [sx, sy, sz]) - body))
+        pts = np.asarray(pts)
+        scene._aabb_cache[key] = (pts.min(0), pts.max(0))
+    return scene._aabb_cache[key]
+
+
+def pick(ex: Expert, obj: str, *, safe_z: float, lift_z: float | None = None, prefer=None,
+         grasp: Grasp | None = None) -> Skill:
+    """Approach from above at a safe height, descend, close, lift to ``lift_z``."""
+    g = grasp or grasp_for(ex, obj, prefer)
+    R = g.rot
+    above = g.pos + np.array([0.0, 0.0, g.approach])
+    ex.grip = OPEN
+    yield from travel(ex, above, R, safe_z=max(safe_z, above[2]), tol=0.015)
+    yield from move(ex, g.pos, R, tol=0.004, max_steps=40, kp=3.0, max_speed=0.6)
+    yield from set_gripper(ex, True, steps=8, rot=R)
+    top = max(lift_z if lift_z is not None else safe_z, g.pos[2] + 0.06)  # never press back down
+    z0 = ex.scene.obj_pos(obj)[2]
+    yield from move(ex, np.r_[g.pos[:2], top], R, tol=0.02, max_steps=40)
+    # Lifted at all? (A rim-held bowl hangs tilted, so its lowest point may barely rise.)
+    return bool(ex.scene.obj_pos(obj)[2] > z0 + 0.015)
+
+
+def holding(ex: Expert, obj: str) -> bool:
+    """The fingers are closed on something and the object is off its support."""
+    return ex.scene.gripper_width() > 0.002 and ex.grip == CLOSE
+
+
+def place(ex: Expert, obj: str, target_xy, *, bottom_z: float, safe_z: float, rot=None,
+          release_steps: int = 6, retreat: float = 0.08, xy_tol: float = 0.01) -> Skill:
+    """Carry the held ``obj`` so its body origin lands over ``target_xy`` and its
+    bottom at ``bottom_z``; open and retreat upward.
+
+    The object's offset from the gripper is re-measured every step, so a grasp
+    that slipped or swung still lands on target.
+    """
+    scene = ex.scene
+    R = rot if rot is not None else scene.eef_mat()
+
+    def eef_goal(z_bottom):
+        def f():
+            lo, _ = scene.aabb(obj)
+            off = scene.obj_pos(obj) - scene.eef_pos()
+            if np.linalg.norm(off[:2]) > 0.15:  # dropped: stay put, the caller retries
+                return scene.eef_pos()
+            gap = scene.eef_pos()[2] - lo[2]
+            xy = np.asarray(f_target())[:2] - off[:2]
+            return np.r_[xy, z_bottom + gap]
+        return f
+
+    f_target = target_xy if callable(target_xy) else (lambda: target_xy)
+    p_now = scene.eef_pos()
+    if p_now[2] < safe_z - 0.03:
+        yield from move(ex, np.r_[p_now[:2], safe_z], R, tol=0.03, rtol=10.0, max_steps=40)
+    hi_goal = eef_goal(bottom_z + 0.06)
+    yield from move(ex, lambda: np.r_[hi_goal()[:2], max(safe_z, hi_goal()[2])], R, tol=0.03, rtol=0.3,
+                    max_steps=60)
+    yield from move(ex, hi_goal, R, tol=xy_tol + 0.01, max_steps=40)
+    yield from move(ex, eef_goal(bottom_z), R, tol=xy_tol, max_steps=40, kp=1.2, max_speed=0.6)
+    yield from set_gripper(ex, False, steps=release_steps, rot=R)
+    p = scene.eef_pos()
+    yield from move(ex, p + np.array([0, 0, retreat]), R, tol=0.02, max_steps=20)
+    return True

@@ -1,0 +1,117 @@
+"""Task plans: skill compositions derived from the BDDL goal, with per-task plans
+for the fixture tasks and multi-step Long tasks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from v2w_envs.experts.libero import fixtures
+from v2w_envs.experts.libero.manip import pick, place
+from v2w_envs.experts.libero.scene import surface_z
+from v2w_envs.experts.libero.skills import Expert, Skill, hold
+
+
+def _is_object(ex: Expert, name: str) -> bool:
+    return name in ex.scene.raw.env.objects_dict
+
+
+def table_z(ex: Expert) -> float:
+    """Height of the work surface (the lowest object's resting bottom)."""
+    zs = [ex.scene.aabb(o)[0][2] for o in ex.scene.raw.env.objects_dict]
+    return float(min(zs))
+
+
+def target_of(ex: Expert, obj: str, pred: str, ref: str):
+    """(xy callable, surface z) where ``obj`` should go to satisfy ``pred(obj, ref)``."""
+    scene = ex.scene
+    if _is_object(ex, ref):
+        def xy():
+            if ref.startswith(("akita_black_bowl", "plate")):
+                return scene.obj_pos(ref)[:2]
+            lo, hi = scene.aabb(ref)
+            return ((lo + hi) / 2)[:2]
+        lo, hi = scene.aabb(ref)
+        return xy, float(hi[2]) if not ref.startswith("plate") else float(lo[2] + 0.015)
+    center, _ = scene.region_box(ref)
+    xy = lambda: scene.region_box(ref)[0][:2]
+    carried = scene.raw.env.obj_body_id[obj]
+    z = surface_z(scene, center[:2], center[2] + 0.4, exclude_body=carried)
+    return xy, z
+
+
+def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: float = 0.015,
+               clearance: float = 0.06, offset=(0.0, 0.0)) -> Skill:
+    """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the target)."""
+    scene = ex.scene
+    base = table_z(ex)
+    xy0, z_surf = target_of(ex, obj, pred, ref)
+    xy = lambda: np.asarray(xy0()) + np.asarray(offset)
+    # Safe travel height: everything near the path, plus the held object's height.
+    lo, hi = scene.aabb(obj)
+    height = hi[2] - lo[2]
+    obstacles = max(z_surf, base + 0.12)
+    for attempt in range(3):
+        ok = yield from pick(ex, obj, safe_z=max(hi[2] + 0.05, base + 0.2), lift_z=obstacles + height + clearance)
+        if ok:
+            break
+        lo, hi = scene.aabb(obj)
+    gap = scene.eef_pos()[2] - scene.aabb(obj)[0][2]
+    safe = obstacles + clearance + gap
+    yield from place(ex, obj, xy, bottom_z=z_surf + drop, safe_z=safe)
+    return True
+
+
+def generic_plan(ex: Expert) -> Skill:
+    goal = ex.scene.problem["goal_state"]
+    for pred in goal:
+        name = pred[0].lower()
+        if name in ("on", "in"):
+            yield from pick_place(ex, pred[1], name, pred[2])
+        elif name == "open":
+            yield from fixtures.open_drawer(ex, pred[1])
+        elif name == "close":
+            yield from fixtures.close_region(ex, pred[1])
+        elif name == "turnon":
+            yield from fixtures.turn_on_stove(ex, pred[1])
+        else:
+            raise ValueError(f"the LIBERO expert has no skill for BDDL predicate {pred}; "
+                             "supported predicates: on, in, open, close, turnon")
+    return True
+
+
+def plan_for(ex: Expert, task) -> Skill:
+    custom = TASK_PLANS.get((task.suite, task.task_id))
+    body = custom(ex) if custom is not None else generic_plan(ex)
+    yield from body
+    # Done (or out of ideas): hold still; the env ends the episode on success.
+    while True:
+        yield from hold(ex, 10)
+
+
+def goal_drawer_then_bowl(ex: Expert) -> Skill:
+    """goal 1: open the top drawer, then put the bowl inside it."""
+    yield from fixtures.open_drawer(ex, "wooden_cabinet_1_top_region")
+    yield from pick_place(ex, "akita_black_bowl_1", "in", "wooden_cabinet_1_top_region")
+
+
+def long_two_moka_pots(ex: Expert) -> Skill:
+    """long 3: the knob first (pots would crowd it), then the pots side by side on the burner."""
+    yield from fixtures.turn_on_stove(ex, "flat_stove_1")
+    yield from pick_place(ex, "moka_pot_1", "on", "flat_stove_1_cook_region", offset=(-0.045, 0.0))
+    yield from pick_place(ex, "moka_pot_2", "on", "flat_stove_1_cook_region", offset=(0.045, 0.0))
+
+
+def goal_push_plate(ex: Expert) -> Skill:
+    """goal 2: push the plate along the table into the stove-front region."""
+    scene = ex.scene
+    region = "main_table_stove_front_region"
+    # Pushing from behind puts the hand against the cabinet handles in many
+    # layouts; a rim pinch (the plate's rim is 2 cm tall) and a short carry is safe.
+    yield from pick_place(ex, "plate_1", "on", region, drop=0.005, clearance=0.03)
+
+
+TASK_PLANS: dict = {
+    ("goal", 1): goal_drawer_then_bowl,
+    ("goal", 2): goal_push_plate,
+    ("long", 3): long_two_moka_pots,
+}
