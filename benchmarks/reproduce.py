@@ -62,6 +62,7 @@ def main() -> int:
     ap.add_argument("--teachers", default="learned,degraded:blur=0.5,oracle")
     ap.add_argument("--variants", default="vid2wam")
     ap.add_argument("--out", default=str(ROOT / "leaderboards"))
+    ap.add_argument("--report-only", action="store_true", help="only rewrite the ladder table/figure from the database")
     args = ap.parse_args()
 
     cfg = load_config(args.config)
@@ -76,6 +77,9 @@ def main() -> int:
     (base / "study").mkdir(parents=True, exist_ok=True)
     suite = write_suite(cfg, base / "study")
     db = str(base / "study" / "results.db")
+    if args.report_only:
+        write_ladder(db, Path(args.out), cfg, args, float("nan"))
+        return 0
     regime = stages["fastwam"][2:stages["fastwam"].index("--variant")]
     started = time.time()
     runs = [("fastwam", None, ["eval", str(suite), "--policy", "fastwam", "--checkpoint", str(base / "fastwam"),
@@ -113,17 +117,20 @@ def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
     con = sqlite3.connect(db)
     rows = con.execute("SELECT policy, is_novel, SUM(success), COUNT(*) FROM episodes "
                        "WHERE error_type IS NULL OR error_type IN ('policy', 'chunk') "
-                       "GROUP BY label, is_novel").fetchall()
+                       "GROUP BY policy, is_novel").fetchall()
     stats: dict[str, dict[str, tuple[int, int]]] = {}
     for label, novel, k, n in rows:
         stats.setdefault(label, {})["withheld" if novel else "seen"] = (int(k), int(n))
     lines = ["# Teacher ladder (Meta-World siblings split, tiny models, CPU)", "",
              f"Command: `python benchmarks/reproduce.py --trials {args.trials} --teachers {args.teachers} "
              f"--variants {args.variants}` (after `v2w quickstart`); machine: 2-core x86_64 CPU, no GPU; "
-             f"study wall time {seconds / 60:.1f} min.", "",
+             + (f"study wall time {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
+             "",
              f"Seen tasks: {', '.join(cfg['seen_tasks'])}; withheld: {', '.join(cfg['withheld_tasks'])}; "
              f"{args.trials} trials per task. `oracle` is an upper bound (simulator frames, IDM labels), never "
-             "a source of real trajectories.", "",
+             "a source of real trajectories; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). "
+             "Rows cover every run recorded in the study database (see leaderboards/REPRODUCTION.md for the commands).",
+             "",
              "| policy | seen: success [95% CI] (n) | withheld: success [95% CI] (n) |", "|---|---|---|"]
     for label in sorted(stats):
         cells = []

@@ -194,17 +194,10 @@ def add_commands(subparsers) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m v2w_policies.training.cli")
-    add_commands(parser.add_subparsers(dest="command", metavar="COMMAND"))
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    """``python -m v2w_policies.training.cli ...`` (the form torchrun launches) is ``v2w ...``."""
+    from suites.cli import main as v2w_main
+
+    return v2w_main(argv)
 
 
 if __name__ == "__main__":
