@@ -432,7 +432,7 @@ def set_goal_state(env) -> list[str]:
 
     Movable objects are dropped onto / into their goal object or region, articulated
     fixtures are set to a joint value inside the goal range. Returns what was done;
-    raises NotImplementedError for predicates it cannot set. The caller steps the
+    raises ValueError for predicates it cannot set. The caller steps the
     physics to let dropped objects settle before checking success.
     """
     scene = _Scene(env, [n for n in env.objects_dict if n.startswith(PREFIX)])
@@ -475,7 +475,7 @@ def set_goal_state(env) -> list[str]:
             elif b in scene.root:
                 xy = d.xpos[scene.root[b]][:2].copy()
             else:
-                raise NotImplementedError(f"goal {pred}: unknown target {b!r}")
+                raise ValueError(f"goal {pred}: set_goal_state cannot place onto or into {b!r}")
             _, quat = scene.pose(a)
             scene.set_pose(a, np.array([*xy, 2.0]), quat)
             offset, radius = _footprint(m, d, scene.geoms[a], xy)
@@ -498,6 +498,6 @@ def set_goal_state(env) -> list[str]:
             env.sim.data.set_joint_qvel(scene.free_joint(a), np.zeros(6))
             done.append(f"{kind} {a} {b}")
         else:
-            raise NotImplementedError(f"goal predicate {pred[0]!r} is not supported by set_goal_state")
+            raise ValueError(f"goal predicate {pred[0]!r} is not supported by set_goal_state; supported: on, in, open, close, turnon, turnoff")
     env.sim.forward()
     return done
