@@ -37,16 +37,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * ((p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5) / d
-    return max(0.0, c - h), min(1.0, c + h)
-
-
 def teacher_slug(spec: str) -> str:
     return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "")
 
@@ -111,6 +101,8 @@ def main() -> int:
 def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
     import matplotlib
 
+    from leaderboards.build import wilson_interval
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -136,7 +128,7 @@ def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
         cells = []
         for part in ("seen", "withheld"):
             k, n = stats[label].get(part, (0, 0))
-            lo, hi = wilson(k, n)
+            lo, hi = wilson_interval(k, n)
             cells.append(f"{100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}] ({n})" if n else "–")
         lines.append(f"| {label} | {cells[0]} | {cells[1]} |")
     out.mkdir(parents=True, exist_ok=True)
@@ -148,7 +140,7 @@ def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
         for i, label in enumerate(labels):
             k, n = stats[label].get(part, (0, 0))
             p = k / n if n else 0
-            lo, hi = wilson(k, n)
+            lo, hi = wilson_interval(k, n)
             xs.append(i + (j - 0.5) * 0.35)
             ys.append(p)
             err[0].append(p - lo)

@@ -10,7 +10,7 @@ import v2w_envs  # noqa: F401  (registers the envs; sets MUJOCO_GL before mujoco
 from v2w_envs.experts.metaworld import MetaWorldExpert
 from v2w_envs.metaworld import tasks as T
 from v2w_envs.metaworld.env import MetaWorldEnv
-from v2w_envs.metaworld.lazy import PENDING
+from v2w_envs.lazy_obs import PENDING
 
 import mujoco  # noqa: E402  (after v2w_envs picked the headless GL backend)
 

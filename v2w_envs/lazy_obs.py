@@ -1,69 +1,149 @@
-"""Observations whose camera images are rendered only when read.
+"""Observations whose camera images are rendered only when read (LIBERO and Meta-World).
 
-A policy that acts in chunks of K steps reads one observation per chunk; with
-eager rendering it would pay for K renders. :class:`LazyObservation` is a plain
-``dict`` to every consumer (gymnasium's checker, vector envs, pickling), but an
-image entry calls back into the env the first time it is read. If the env has
-stepped on since, the callback renders the snapshot the observation was taken
-from, so a late read still returns the image of *that* step.
+Rendering dominates an env step on CPU, and many consumers (a policy executing a
+chunk of K actions open-loop, expert rollouts, success counting) never look at
+most images. ``LazyObs`` is a real ``dict`` (so gymnasium's checker, vector envs
+and ``isinstance(obs, dict)`` code accept it); an image key holds a placeholder
+until it is read, then the rendered array is cached in place. The envs give each
+entry a callback that renders the snapshot the observation was taken from, so a
+late read (after more steps or a reset) still returns the image of *its* step.
+
+Every read path goes through ``__getitem__`` or materialises first: CPython's
+fast paths (``dict(obs)``, ``{**obs}``) copy raw slots unless ``__iter__`` is
+overridden, hence the otherwise redundant ``__iter__`` below. Pickling gives a
+plain dict, and copies a fully rendered ``LazyObs``.
 """
 
 from __future__ import annotations
 
+import copy
 from typing import Callable
 
-import numpy as np
 
-_PENDING = object()
+class _Pending:
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "<image not rendered yet>"
 
 
-class LazyObservation(dict):
-    """``dict`` of observation arrays; image keys are rendered on first access."""
+PENDING = _Pending()
 
-    def __init__(self, eager: dict[str, np.ndarray], lazy: dict[str, Callable[[], np.ndarray]]):
-        super().__init__(eager)
-        self._renderers = dict(lazy)
+
+class LazyObs(dict):
+    __slots__ = ("_pending",)
+
+    def __init__(self, lazy: dict[str, Callable[[], object]], eager: dict[str, object]):
+        super().__init__()
+        self._pending = dict(lazy)
         for key in lazy:
-            dict.__setitem__(self, key, _PENDING)
+            dict.__setitem__(self, key, PENDING)
+        dict.update(self, eager)
 
+    # ---------------------------------------------------------------- access
     def __getitem__(self, key):
-        value = dict.__getitem__(self, key)
-        if value is _PENDING:
-            value = self._renderers.pop(key)()
+        pending = self._pending
+        if key in pending:
+            value = pending[key]()
+            del pending[key]
             dict.__setitem__(self, key, value)
-        return value
+            return value
+        return dict.__getitem__(self, key)
 
     def get(self, key, default=None):
         return self[key] if key in self else default
 
-    def values(self):
-        return [self[k] for k in self.keys()]
+    def __iter__(self):  # forces CPython's slow (``__getitem__``) path in dict(obs)
+        return dict.__iter__(self)
 
-    def items(self):
-        return [(k, self[k]) for k in self.keys()]
-
-    # A custom __iter__ stops CPython from copying the raw (pending) values in
-    # dict(obs) / {**obs}: it then goes through keys() and __getitem__.
-    def __iter__(self):
-        return iter(list(self.keys()))
+    def is_rendered(self, key) -> bool:
+        """True once ``key``'s value exists (always true for non-image keys)."""
+        return key in self and key not in self._pending
 
     def materialize(self) -> dict:
-        return {k: self[k] for k in self.keys()}
+        """Render every pending entry; returns a plain ``dict`` copy."""
+        for key in list(self._pending):
+            self[key]
+        return dict(dict.items(self))
+
+    # ------------------------------------------- whole-dict views and copies
+    def items(self):
+        self.materialize()
+        return dict.items(self)
+
+    def values(self):
+        self.materialize()
+        return dict.values(self)
+
+    # Copies keep the type (gymnasium's data_equivalence compares types) but are
+    # fully rendered, so they no longer depend on the env.
+    def copy(self) -> "LazyObs":
+        return LazyObs({}, self.materialize())
+
+    __copy__ = copy
+
+    def __deepcopy__(self, memo) -> "LazyObs":
+        return LazyObs({}, copy.deepcopy(self.materialize(), memo))
+
+    def __reduce_ex__(self, protocol):  # pickles to a plain dict
+        return (dict, (list(self.materialize().items()),))
 
     def __reduce__(self):
-        return (dict, (self.materialize(),))
+        return self.__reduce_ex__(2)
 
-    def __reduce_ex__(self, protocol):
-        return self.__reduce__()
+    def __eq__(self, other):
+        if isinstance(other, LazyObs):
+            other = other.materialize()
+        return dict.__eq__(self.materialize(), other)
 
-    def copy(self):
-        return self.materialize()
+    def __ne__(self, other):
+        return not self == other
 
-    def __repr__(self):
-        shown = {k: ("<not rendered>" if dict.__getitem__(self, k) is _PENDING else v) for k, v in dict.items(self)}
-        return f"LazyObservation({shown!r})"
+    __hash__ = None  # dicts are unhashable
 
-    @property
-    def rendered(self) -> list[str]:
-        """Image keys already rendered (for tests and benchmarks)."""
-        return [k for k in dict.keys(self) if k not in self._renderers]
+    def __or__(self, other):
+        return self.materialize() | other
+
+    def __ror__(self, other):
+        return dict(other) | self.materialize()
+
+    def __repr__(self) -> str:
+        return repr(self.materialize())
+
+    # ------------------------------------------------------------- mutation
+    def __setitem__(self, key, value):
+        self._pending.pop(key, None)
+        dict.__setitem__(self, key, value)
+
+    def __delitem__(self, key):
+        self._pending.pop(key, None)
+        dict.__delitem__(self, key)
+
+    def update(self, *args, **kwargs):
+        for key, value in dict(*args, **kwargs).items():
+            self[key] = value
+
+    def __ior__(self, other):
+        self.update(other)
+        return self
+
+    def setdefault(self, key, default=None):
+        if key in self:
+            return self[key]
+        self[key] = default
+        return default
+
+    def pop(self, key, *default):
+        if key in self:
+            value = self[key]
+            dict.__delitem__(self, key)
+            return value
+        return dict.pop(self, key, *default)
+
+    def popitem(self):
+        self.materialize()
+        return dict.popitem(self)
+
+    def clear(self):
+        self._pending.clear()
+        dict.clear(self)

@@ -108,15 +108,9 @@ def parse_tasks(spec: str | None, benchmark: str, suite: str) -> list[int]:
 
 def make_env(benchmark: str, suite: str, task_id: int, image_size: int = DEFAULT_IMAGE_SIZE,
              max_steps: int | None = None):
-    import gymnasium as gym
+    from v2w_envs.factory import make_task_env
 
-    import v2w_envs  # noqa: F401 - registers the ids
-
-    if benchmark == "libero":
-        kwargs = {"suite": suite, "task_id": task_id, "max_episode_steps": max_steps}
-    else:
-        kwargs = {"task_id": task_id, "max_steps": max_steps}
-    return gym.make(ENV_IDS[benchmark], image_size=image_size, **kwargs)
+    return make_task_env(benchmark, suite, task_id, image_size, **({"max_steps": max_steps} if max_steps else {}))
 
 
 def make_policy(name: str):

@@ -52,7 +52,7 @@ import numpy as np
 from gymnasium import spaces
 
 from v2w_envs import protocol
-from v2w_envs.lazy_obs import LazyObservation
+from v2w_envs.lazy_obs import LazyObs
 from v2w_envs.libero import tasks as libero_tasks
 
 CAMERAS = {"agentview": "agentview", "wrist": "robot0_eye_in_hand"}
@@ -220,7 +220,7 @@ class LiberoEnv(gym.Env):
     def _snapshot(self) -> tuple:
         return self.data.qpos.copy(), self.data.mocap_pos.copy(), self.data.mocap_quat.copy()
 
-    def _observation(self) -> LazyObservation:
+    def _observation(self) -> LazyObs:
         snapshot = self._snapshot()
         step = self.steps
 
@@ -234,7 +234,7 @@ class LiberoEnv(gym.Env):
         state = np.concatenate(
             [raw["robot0_eef_pos"], quat_xyzw_to_axis_angle(raw["robot0_eef_quat"]), raw["robot0_gripper_qpos"]]
         ).astype(np.float32)
-        return LazyObservation({"state": state}, {name: lazy(name) for name in CAMERAS})
+        return LazyObs({name: lazy(name) for name in CAMERAS}, {"state": state})
 
     def _postprocess_image(self, camera: str, image: np.ndarray, step: int) -> np.ndarray:
         """Hook for image-space perturbations (sensor noise); identity here."""

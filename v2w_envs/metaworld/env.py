@@ -42,7 +42,7 @@ from gymnasium import spaces
 
 from v2w_envs import protocol
 from v2w_envs.metaworld import tasks as T
-from v2w_envs.metaworld.lazy import LazyObs
+from v2w_envs.lazy_obs import LazyObs
 
 AGENTVIEW_CAMERA = "corner2"
 AGENTVIEW_CAMERA_POS = (0.75, 0.075, 0.7)  # LeRobot's placement of corner2

@@ -106,12 +106,15 @@ class QualityGate:
                  "from the same initial states)",
                  f"{'tasks':<10}{'n':>3}{'teacher':>10}{'copy-1st':>10}{'mean-fut':>10}   "
                  f"{'IDM L1':>8}{'task-step':>10}"]
-        fmt = lambda v: f"{v:10.4f}" if v is not None else f"{'-':>10}"  # noqa: E731
+
+        def fmt(v, width=10):
+            return f"{v:{width}.4f}" if v is not None else f"{'-':>{width}}"
+
         for part in ("seen", "withheld", "all"):
             s = summary[part]
             if s["n"]:
                 lines.append(f"{part:<10}{s['n']:>3}{fmt(s['teacher_mse'])}{fmt(s['copy_first_mse'])}"
-                             f"{fmt(s['mean_future_mse'])}   {fmt(s['idm_l1'])[2:]:>8}{fmt(s['task_step_mean_l1'])}")
+                             f"{fmt(s['mean_future_mse'])}   {fmt(s['idm_l1'], 8)}{fmt(s['task_step_mean_l1'])}")
         s = summary["all"]
         if s["n"] and s["teacher_mse"] is not None:
             best = min(v for v in (s["copy_first_mse"], s["mean_future_mse"]) if v is not None)
