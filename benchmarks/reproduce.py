@@ -18,8 +18,14 @@ Wilson intervals.
 
 Usage::
 
-    python benchmarks/reproduce.py [--base runs/quickstart] [--trials 10]
+    python benchmarks/reproduce.py [--config suites/quickstart.yaml] [--base runs/quickstart] [--trials 10]
         [--teachers learned,degraded:blur=0.5,oracle] [--variants vid2wam,no-adapter]
+        [--set student.lambda_pseudo=1.0 --tag lp1]
+
+``--config suites/study-metaworld-lowdata.yaml`` runs the same ladder in the
+low-data regime (its own demos, IDM and teacher under ``runs/<name>``);
+``--set`` trains the students of this call with config overrides, labelled
+``variant@teacher[tag]``.
 """
 
 from __future__ import annotations
@@ -38,7 +44,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def teacher_slug(spec: str) -> str:
-    return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "")
+    return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-")
+
+
+def parse_label(label: str) -> tuple[str, str | None, str]:
+    """``variant@teacher[tag]`` -> (variant, teacher, tag); plain labels have no teacher."""
+    tag = ""
+    if label.endswith("]") and "[" in label:
+        label, tag = label[:-1].split("[", 1)
+    variant, _, teacher = label.partition("@")
+    return variant, teacher or None, tag
 
 
 def main() -> int:
@@ -46,59 +61,94 @@ def main() -> int:
     from suites.quickstart import load_config, plan, write_suite
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--base", default="runs/quickstart")
-    ap.add_argument("--config", default=str(ROOT / "suites" / "quickstart.yaml"))
+    ap.add_argument("--base", default=None, help="working folder (default: runs/quickstart for the embedded "
+                                                  "config, runs/<config name> otherwise)")
+    ap.add_argument("--config", default=str(ROOT / "suites" / "quickstart.yaml"),
+                    help="a quickstart-style YAML: the tasks, regime and trials of the study")
     ap.add_argument("--trials", type=int, default=10, help="evaluation trials per task")
     ap.add_argument("--teachers", default="learned,degraded:blur=0.5,oracle")
     ap.add_argument("--variants", default="vid2wam")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="student config override for these runs, e.g. student.lambda_pseudo=1.0 (repeatable)")
+    ap.add_argument("--tag", default=None, help="label suffix for runs with --set (default: the overrides)")
+    ap.add_argument("--num-frames", type=int, default=None,
+                    help="frames per pseudo rollout (default: the config's distill.num_frames); teachers are "
+                         "then labelled <spec>/<N>f and get their own buffers")
     ap.add_argument("--out", default=str(ROOT / "leaderboards"))
     ap.add_argument("--report-only", action="store_true", help="only rewrite the ladder table/figure from the database")
     args = ap.parse_args()
 
     cfg = load_config(args.config)
     cfg["eval_trials"] = args.trials
-    base = Path(args.base)
+    cfg["_path"] = os.path.relpath(args.config, ROOT)
+    base = Path(args.base or ("runs/quickstart" if cfg["name"] == "quickstart" else f"runs/{cfg['name']}"))
     stages = dict(plan(cfg, base))
+    (base / ".stages").mkdir(parents=True, exist_ok=True)
     for name in ("data", "idm", "teacher"):  # shared stages: resume or reuse the quickstart's
         if not (base / ".stages" / f"{name}.json").exists():
             print(f"[reproduce] running shared stage {name}", flush=True)
             if v2w(stages[name]):
                 return 1
+            (base / ".stages" / f"{name}.json").write_text(json.dumps({"argv": stages[name], "seconds": 0,
+                                                                       "finished": time.strftime("%F %T")}))
     (base / "study").mkdir(parents=True, exist_ok=True)
     suite = write_suite(cfg, base / "study")
     db = str(base / "study" / "results.db")
+    tag = args.tag if args.tag is not None else ",".join(args.overrides)
     if args.report_only:
-        write_ladder(db, Path(args.out), cfg, args, float("nan"))
+        write_ladder(db, Path(args.out), cfg, base, float("nan"))
         return 0
-    regime = stages["fastwam"][2:stages["fastwam"].index("--variant")]
+    train_argv = stages["fastwam"][: stages["fastwam"].index("--variant")]  # train student + regime + config
+    distill_argv = stages["distill"]
     started = time.time()
-    runs = [("fastwam", None, ["eval", str(suite), "--policy", "fastwam", "--checkpoint", str(base / "fastwam"),
-                               "--db", db, "--workers", "2", "--label", "fastwam"]),
-            ("expert", None, ["eval", str(suite), "--policy", "expert", "--db", db, "--workers", "2"])]
+    runs = [["eval", str(suite), "--policy", "fastwam", "--checkpoint", str(base / "fastwam"),
+             "--db", db, "--workers", "2", "--label", "fastwam"],
+            ["eval", str(suite), "--policy", "expert", "--db", db, "--workers", "2"]]
     if not (base / "fastwam" / "model").exists() and v2w(stages["fastwam"]):
         return 1
+    overrides = [x for kv in args.overrides for x in ("--set", kv)]
     for spec in args.teachers.split(","):
+        teacher = str(base / "teacher") if spec == "learned" else spec
+        if args.num_frames:
+            spec = f"{spec}/{args.num_frames}f"
         slug = teacher_slug(spec)
         buf = base / "study" / f"buffer-{slug}"
-        teacher = str(base / "teacher") if spec == "learned" else spec
-        if v2w(["distill", *regime, "--teacher", teacher, "--idm", str(base / "idm"),
-                "--first-frame-trials", str(cfg["first_frame_trials"]), "--out", str(buf)]):
-            return 1
-        for variant in args.variants.split(","):
-            ckpt = base / "study" / f"{variant}-{slug}"
-            if v2w(["train", "student", *regime, "--variant", variant, "--pseudo", str(buf), "--out", str(ckpt)]):
-                return 1
-            runs.append((variant, spec, ["eval", str(suite), "--policy", "vid2wam", "--checkpoint", str(ckpt),
-                                         "--db", db, "--workers", "2", "--label", f"{variant}@{spec}"]))
-    for _, _, argv in runs:
+        argv = list(distill_argv)
+        argv[argv.index("--teacher") + 1] = teacher
+        argv[argv.index("--out") + 1] = str(buf)
+        if args.num_frames:
+            argv += ["--num-frames", str(args.num_frames)]
         if v2w(argv):
             return 1
-    v2w(["leaderboard", "--db", db, "--out", str(base / "study" / "leaderboard"), "--print", "metaworld"])
-    write_ladder(db, Path(args.out), cfg, args, time.time() - started)
+        for variant in args.variants.split(","):
+            ckpt = base / "study" / (f"{variant}-{slug}" + (f"-{teacher_slug(tag)}" if tag else ""))
+            if variant == "fastwam":  # real data only: the teacher does not enter; tagged runs only
+                argv = [*train_argv, *overrides, "--variant", "fastwam", "--out", str(ckpt)]
+                label = f"fastwam[{tag}]" if tag else "fastwam"
+            else:
+                argv = [*train_argv, *overrides, "--variant", variant, "--pseudo", str(buf), "--out", str(ckpt)]
+                label = f"{variant}@{spec}" + (f"[{tag}]" if tag else "")
+            if not (ckpt / "model").exists() and v2w(argv):
+                return 1
+            runs.append(["eval", str(suite), "--policy", "vid2wam", "--checkpoint", str(ckpt),
+                         "--db", db, "--workers", "2", "--label", label])
+    for argv in runs:
+        if v2w(argv):
+            return 1
+    v2w(["leaderboard", "--db", db, "--out", str(base / "study" / "leaderboard"), "--print", cfg["benchmark"]])
+    write_ladder(db, Path(args.out), cfg, base, time.time() - started)
     return 0
 
 
-def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
+def teacher_quality(base: Path, spec: str) -> dict | None:
+    """The distill quality gate of a teacher's buffer (all rollouts), or None."""
+    q = base / "study" / f"buffer-{teacher_slug(spec)}" / "quality.json"
+    return json.loads(q.read_text())["summary"]["all"] if q.exists() else None
+
+
+def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> None:
+    """Table and figure of success against teacher quality (moving-pixel MSE of the
+    teacher's rollouts against the expert's from the same initial states)."""
     import matplotlib
 
     from leaderboards.build import wilson_interval
@@ -113,47 +163,82 @@ def write_ladder(db: str, out: Path, cfg: dict, args, seconds: float) -> None:
     stats: dict[str, dict[str, tuple[int, int]]] = {}
     for label, novel, k, n in rows:
         stats.setdefault(label, {})["withheld" if novel else "seen"] = (int(k), int(n))
-    lines = ["# Teacher ladder (Meta-World siblings split, tiny models, CPU)", "",
-             f"Command: `python benchmarks/reproduce.py --trials {args.trials} --teachers {args.teachers} "
-             f"--variants {args.variants}` (after `v2w quickstart`); machine: 2-core x86_64 CPU, no GPU; "
-             + (f"study wall time {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
+    novel = cfg["regime"] == "novel"
+    parts = ("seen", "withheld") if novel else ("seen",)
+    name = "teacher_ladder" if cfg["name"] == "quickstart" else f"teacher_ladder-{cfg['name']}"
+    where = (f"{cfg['benchmark']} {cfg['regime']} regime" + (f", {cfg['split']} split" if novel else ""))
+    trials = max((n for s in stats.values() for (_, n) in s.values()), default=0)
+    lines = [f"# Teacher ladder ({where}, tiny models, CPU)", "",
+             f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'suites/quickstart.yaml'))}` "
+             "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
+             + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
              "",
-             f"Seen tasks: {', '.join(cfg['seen_tasks'])}; withheld: {', '.join(cfg['withheld_tasks'])}; "
-             f"{args.trials} trials per task. `oracle` is an upper bound (simulator frames, IDM labels), never "
-             "a source of real trajectories; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). "
-             "Rows cover every run recorded in the study database (see leaderboards/REPRODUCTION.md for the commands).",
+             f"Tasks: {', '.join(cfg['seen_tasks'])}" + (f"; withheld: {', '.join(cfg['withheld_tasks'])}" if novel else "")
+             + f"; evaluation init states {cfg['eval_trial_start']}-{cfg['eval_trial_start'] + cfg['eval_trials'] - 1}. "
+             "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
+             "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
+             "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
+             "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
+             "student overrides.",
              "",
-             "| policy | seen: success [95% CI] (n) | withheld: success [95% CI] (n) |", "|---|---|---|"]
+             "| policy | teacher MSE | IDM L1 | " + " | ".join(f"{p}: success [95% CI] (n)" for p in parts) + " |",
+             "|---|---:|---:|" + "---|" * len(parts)]
+    points: dict[tuple[str, str], list] = {}
     for label in sorted(stats):
+        variant, spec, tag = parse_label(label)
+        q = teacher_quality(base, spec) if spec else None
         cells = []
-        for part in ("seen", "withheld"):
+        for part in parts:
             k, n = stats[label].get(part, (0, 0))
             lo, hi = wilson_interval(k, n)
             cells.append(f"{100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}] ({n})" if n else "–")
-        lines.append(f"| {label} | {cells[0]} | {cells[1]} |")
+            if q is not None and n:
+                frames = spec.split("/")[1] if "/" in spec else ""
+                series = (variant + (" + true actions" if spec.startswith("oracle-idm") else "")
+                          + (f", {frames} rollouts" if frames else "")) + (f"[{tag}]" if tag else "")
+                points.setdefault((series, part), []).append(
+                    (q["teacher_mse"], k / n, lo, hi, spec))
+        qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
+                  f"{q['idm_l1']:.3f}" if q and q.get("idm_l1") is not None else "–"]
+        lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} |")
+    any_q = next((teacher_quality(base, parse_label(l)[1]) for l in stats if parse_label(l)[1]), None)
+    if any_q:
+        lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "
+                      f"mean training future {any_q['mean_future_mse']:.4f}; task-and-step average action L1 "
+                      f"{any_q['task_step_mean_l1']:.3f}."]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "teacher_ladder.md").write_text("\n".join(lines) + "\n")
-    labels = [l for l in sorted(stats) if l != "expert"]
-    fig, ax = plt.subplots(figsize=(1.2 * len(labels) + 2, 3.5))
-    for j, part in enumerate(("seen", "withheld")):
-        xs, ys, err = [], [], [[], []]
-        for i, label in enumerate(labels):
-            k, n = stats[label].get(part, (0, 0))
-            p = k / n if n else 0
-            lo, hi = wilson_interval(k, n)
-            xs.append(i + (j - 0.5) * 0.35)
-            ys.append(p)
-            err[0].append(p - lo)
-            err[1].append(hi - p)
-        ax.bar(xs, ys, width=0.35, yerr=err, capsize=3, label=part)
-    ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("success rate")
-    ax.set_ylim(0, 1)
-    ax.legend()
-    ax.set_title("Student success vs teacher (95% Wilson)")
+    (out / f"{name}.md").write_text("\n".join(lines) + "\n")
+
+    fig, axes = plt.subplots(1, len(parts), figsize=(5.2 * len(parts), 3.8), squeeze=False)
+    for ax, part in zip(axes[0], parts):
+        for key in ("fastwam", "expert"):
+            if part in stats.get(key, {}):
+                k, n = stats[key][part]
+                lo, hi = wilson_interval(k, n)
+                ax.axhline(k / n, ls="--", lw=1, color="k" if key == "fastwam" else "g", label=f"{key} (no teacher)")
+                if key == "fastwam":
+                    ax.axhspan(lo, hi, color="k", alpha=0.08)
+        for (series, p), pts in sorted(points.items()):
+            if p != part:
+                continue
+            pts.sort()
+            xs = [max(x, 1e-4) for x, *_ in pts]
+            ys = [y for _, y, *_ in pts]
+            err = [[y - lo for _, y, lo, _, _ in pts], [hi - y for _, y, _, hi, _ in pts]]
+            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, lw=1, label=series)
+        if any_q:
+            ax.axvline(any_q["copy_first_mse"], color="gray", lw=0.8, ls=":")
+            ax.text(any_q["copy_first_mse"], 0.98, " copy first frame", fontsize=7, va="top", color="gray")
+        ax.set_xscale("log")
+        ax.set_xlabel("teacher moving-pixel MSE vs expert (log; oracle plotted at 1e-4)")
+        ax.set_ylabel(f"success, {part} tasks")
+        ax.set_ylim(0, 1.02)
+        ax.set_title(f"{part} (95% Wilson)", fontsize=9)
+    axes[0][-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.suptitle(f"Student success vs teacher quality: {where}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(out / "teacher_ladder.png", dpi=120)
-    print((out / "teacher_ladder.md").read_text())
+    fig.savefig(out / f"{name}.png", dpi=120)
+    print((out / f"{name}.md").read_text())
 
 
 if __name__ == "__main__":

@@ -28,15 +28,25 @@ import yaml
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "quickstart.yaml"
 CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "demos_per_task", "image_size",
                "model_config", "first_frame_trials", "eval_trials", "eval_workers", "policies"}
+# Optional keys and their defaults. The low-data regime has no withheld task: the
+# teacher rolls out from `first_frame_trials` init states starting at
+# `first_frame_trial_start` (none of them a demo's), and evaluation can start at
+# `eval_trial_start` so it is held out from both.
+OPTIONAL_KEYS = {"name": "quickstart", "regime": "novel", "first_frame_trial_start": 0, "eval_trial_start": 0, "student_overrides": []}
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
     cfg = yaml.safe_load(Path(path).read_text())
-    unknown = set(cfg) - CONFIG_KEYS
+    unknown = set(cfg) - CONFIG_KEYS - set(OPTIONAL_KEYS)
     missing = CONFIG_KEYS - set(cfg)
     if unknown or missing:
         raise ValueError(f"{path}: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}; "
-                         f"valid keys: {', '.join(sorted(CONFIG_KEYS))}")
+                         f"valid keys: {', '.join(sorted(CONFIG_KEYS | set(OPTIONAL_KEYS)))}")
+    cfg = {**OPTIONAL_KEYS, **cfg}
+    if cfg["regime"] not in ("novel", "low-data"):
+        raise ValueError(f"{path}: regime {cfg['regime']!r} unknown; valid: novel, low-data")
+    if cfg["regime"] == "low-data" and cfg["withheld_tasks"]:
+        raise ValueError(f"{path}: the low-data regime withholds no task; withheld_tasks must be empty")
     return cfg
 
 
@@ -55,8 +65,15 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     tasks = ",".join(str(t) for t in sorted(seen + withheld))
     data = str(out / "data")
-    regime = ["--data", data, "--benchmark", cfg["benchmark"], "--suite", cfg["suite"], "--regime", "novel",
-              "--split", cfg["split"], "--tasks", tasks, "--config", cfg["model_config"]]
+    regime = ["--data", data, "--benchmark", cfg["benchmark"], "--suite", cfg["suite"], "--regime", cfg["regime"],
+              *(["--split", cfg["split"]] if cfg["regime"] == "novel" else []),
+              "--tasks", tasks, "--config", cfg["model_config"]]
+    first_frames = ["--first-frame-trials", str(cfg["first_frame_trials"])]
+    if cfg["first_frame_trial_start"]:
+        first_frames += ["--first-frame-trial-start", str(cfg["first_frame_trial_start"])]
+    if cfg["regime"] == "low-data":
+        first_frames += ["--seen-first-frames", "env"]
+    student = [x for kv in cfg["student_overrides"] for x in ("--set", kv)]
     stages = [
         ("data", ["data", "collect", "--benchmark", cfg["benchmark"], "--suite", cfg["suite"],
                   "--tasks", ",".join(map(str, seen)), "--demos-per-task", str(cfg["demos_per_task"]),
@@ -64,9 +81,9 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
         ("idm", ["train", "idm", *regime, "--out", str(out / "idm")]),
         ("teacher", ["train", "teacher", *regime, "--out", str(out / "teacher")]),
         ("distill", ["distill", *regime, "--teacher", str(out / "teacher"), "--idm", str(out / "idm"),
-                     "--first-frame-trials", str(cfg["first_frame_trials"]), "--out", str(out / "buffer")]),
-        ("fastwam", ["train", "student", *regime, "--variant", "fastwam", "--out", str(out / "fastwam")]),
-        ("vid2wam", ["train", "student", *regime, "--variant", "vid2wam", "--pseudo", str(out / "buffer"),
+                     *first_frames, "--out", str(out / "buffer")]),
+        ("fastwam", ["train", "student", *regime, *student, "--variant", "fastwam", "--out", str(out / "fastwam")]),
+        ("vid2wam", ["train", "student", *regime, *student, "--variant", "vid2wam", "--pseudo", str(out / "buffer"),
                      "--out", str(out / "vid2wam")]),
     ]
     suite_file = out / "suite.yaml"
@@ -88,14 +105,17 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
 def write_suite(cfg: dict, out: Path) -> Path:
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     suite = {
-        "name": "quickstart",
-        "description": f"v2w quickstart: {cfg['benchmark']} {cfg['split']} split, "
-                       f"{len(seen)} seen + {len(withheld)} withheld tasks",
+        "name": cfg["name"],
+        "description": f"v2w quickstart: {cfg['benchmark']} {cfg['regime']} regime"
+                       + (f", {cfg['split']} split" if cfg["regime"] == "novel" else "")
+                       + f", {len(seen)} seen + {len(withheld)} withheld tasks",
         "benchmark": cfg["benchmark"],
-        "regime": "novel",
-        "split": cfg["split"],
+        "regime": cfg["regime"],
+        **({"split": cfg["split"]} if cfg["regime"] == "novel" else {}),
+        **({"task_suites": [cfg["suite"]]} if cfg["benchmark"] == "libero" else {}),
         "tasks": cfg["seen_tasks"] + cfg["withheld_tasks"] if cfg["benchmark"] == "metaworld" else seen + withheld,
         "trials": cfg["eval_trials"],
+        **({"trial_start": cfg["eval_trial_start"]} if cfg["eval_trial_start"] else {}),
         "image_size": cfg["image_size"],
         "min_episodes": cfg["eval_trials"] * (len(seen) + len(withheld)),
     }

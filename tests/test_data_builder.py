@@ -141,3 +141,28 @@ def test_other_suite_in_dir_ignored_explicit_rejected(suite_dir, tmp_path):
         RegimeDataset([path], "libero", SUITE, "low-data")
     with pytest.raises(FileNotFoundError, match="no such demo file or directory"):
         RegimeDataset([os.path.join(suite_dir, "nope.hdf5")], "libero", SUITE, "low-data")
+
+
+def test_seen_first_frames_from_env_start_at_new_init_states(tmp_path):
+    """Low-data teacher rollouts: seen-task first frames from env resets at init states
+    no demo covers, marked as seen, with no actions; the demos' own stay the default."""
+    from v2w_envs.metaworld.tasks import TASK_IDS
+
+    task = TASK_IDS["faucet-open-v3"]
+    eps = []
+    for k in range(3):
+        ep = tiny(0, k)
+        ep.benchmark, ep.suite, ep.task_id, ep.instruction = "metaworld", "mt50", task, "turn the faucet"
+        eps.append(ep)
+    hdf5.write_episodes(hdf5.demo_path(str(tmp_path), "metaworld", "mt50", task), eps)
+    ds = RegimeDataset(str(tmp_path), "metaworld", "mt50", "low-data", demos_per_task=3, tasks=[task])
+    assert [f.trial for f in ds.first_frames()] == [0, 1, 2]
+    frames = ds.first_frames(trials=range(10, 12), image_size=32, seen_source="env")
+    assert [f.trial for f in frames] == [10, 11]
+    assert all(f.actions is None and not f.meta["withheld"] and f.meta["first_frame_source"] == "env" for f in frames)
+    assert frames[0].agentview.shape == (1, 32, 32, 3)
+    assert not np.array_equal(frames[0].agentview, frames[1].agentview)  # two different object placements
+    with pytest.raises(ValueError, match="explicit trials"):
+        ds.first_frames(seen_source="env")
+    with pytest.raises(ValueError, match="demos"):
+        ds.first_frames(seen_source="sim")

@@ -51,3 +51,52 @@ def test_bad_config_names_the_keys(tmp_path):
     bad.write_text("benchmark: metaworld\nsplits: x\n")
     with pytest.raises(ValueError, match="unknown keys \\['splits'\\]"):
         quickstart.load_config(bad)
+
+
+def test_low_data_study_config_holds_out_pseudo_and_eval_init_states(tmp_path):
+    from pathlib import Path
+
+    from suites.loader import load_suite
+
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "study-metaworld-lowdata.yaml")
+    stages = dict(quickstart.plan(cfg, tmp_path))
+    assert "--split" not in stages["idm"] and stages["idm"][stages["idm"].index("--regime") + 1] == "low-data"
+    distill = stages["distill"]
+    # Teacher rollouts start at init states 10-19 of the seen tasks, never a demo's (0-9) ...
+    assert distill[distill.index("--first-frame-trial-start") + 1] == "10"
+    assert distill[distill.index("--seen-first-frames") + 1] == "env"
+    # ... and evaluation at 20-29, held out from both.
+    suite = load_suite(quickstart.write_suite(cfg, tmp_path))
+    trials = {e.trial for e in suite.episodes()}
+    assert trials == set(range(20, 30)) and not any(e.expected_novel for e in suite.episodes())
+    assert suite.name == "study-metaworld-lowdata"
+
+
+def test_libero_study_config_passes_student_overrides(tmp_path):
+    from pathlib import Path
+
+    from suites.loader import load_suite
+
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "study-libero-goal-novel.yaml")
+    stages = dict(quickstart.plan(cfg, tmp_path))
+    for name in ("fastwam", "vid2wam"):
+        argv = stages[name]
+        assert argv[argv.index("--set") + 1] == "student.train.steps=2000"
+    suite = load_suite(quickstart.write_suite(cfg, tmp_path))
+    novel = {e.task_id for e in suite.episodes() if e.expected_novel}
+    assert novel == {8, 9} and {e.task_suite for e in suite.episodes()} == {"goal"}
+
+
+def test_low_data_config_rejects_withheld_tasks(tmp_path):
+    import yaml
+
+    cfg = yaml.safe_load(open(quickstart.DEFAULT_CONFIG))
+    cfg["regime"] = "low-data"
+    path = tmp_path / "q.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ValueError, match="withholds no task"):
+        quickstart.load_config(path)
+    cfg["regime"] = "few-shot"
+    path.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ValueError, match="valid: novel, low-data"):
+        quickstart.load_config(path)

@@ -221,7 +221,7 @@ class RegimeDataset:
 
     # ------------------------------------------------------------------ first frames
     def first_frames(self, source: str = "auto", trials=None, image_size: int | None = None,
-                     which: str = "all") -> list[Episode]:
+                     which: str = "all", seen_source: str = "demos") -> list[Episode]:
         """First frame, state and instruction of every (task, trial) available, withheld
         tasks included; ``actions`` is None, so none of them can be trained on as a
         trajectory.
@@ -231,12 +231,20 @@ class RegimeDataset:
         official init states (``source="env"``, `trials` default: all of them);
         ``"auto"`` uses files where a task has them and the env otherwise.
         `which`: ``"all"``, ``"seen"`` or ``"withheld"`` tasks; ``meta["withheld"]``
-        marks each frame either way.
+        marks each frame either way. ``seen_source="env"`` takes seen tasks' first
+        frames from env resets at `trials` instead of the served demos (the low-data
+        regime's teacher rollouts then start from init states no demo covers).
         """
         protocol.choose("first-frame source", source, FIRST_FRAME_SOURCES)
         protocol.choose("first-frame selection", which, ("all", "seen", "withheld"))
+        protocol.choose("seen-task first-frame source", seen_source, ("demos", "env"))
         out: list[Episode] = []
         for t in self.seen_task_ids if which != "withheld" else ():
+            if seen_source == "env":
+                if trials is None:
+                    raise ValueError("seen_source='env' needs explicit trials (init states to reset to)")
+                out += self._env_first_frames(t, trials, image_size, withheld=False)
+                continue
             out += self._first_frames_of(self.plan(t), withheld=False)
         for t in self.withheld_task_ids if which != "seen" else ():
             refs = _unique_trials(self._seeds.get(t, []))
@@ -247,7 +255,7 @@ class RegimeDataset:
                     raise ValueError(f"no stored first frames of withheld task {t}; use source='env'")
                 out += self._first_frames_of(refs, withheld=True)
             else:
-                out += self._env_first_frames(t, trials, image_size)
+                out += self._env_first_frames(t, trials, image_size, withheld=True)
         return out
 
     def _first_frames_of(self, refs: list[DemoRef], withheld: bool) -> list[Episode]:
@@ -260,7 +268,7 @@ class RegimeDataset:
         sizes = {i.image_shape[0] for i in self._infos.values() if i.image_shape}
         return sizes.pop() if len(sizes) == 1 else 128
 
-    def _env_first_frames(self, task_id: int, trials, image_size: int | None) -> list[Episode]:
+    def _env_first_frames(self, task_id: int, trials, image_size: int | None, withheld: bool) -> list[Episode]:
         from v2w_envs.data.collect import make_env, num_trials
 
         trials = list(range(num_trials(self.benchmark))) if trials is None else [int(k) for k in trials]
@@ -273,7 +281,7 @@ class RegimeDataset:
                     benchmark=self.benchmark, suite=self.suite, task_id=task_id, instruction=env.unwrapped.instruction,
                     agentview=np.asarray(obs["agentview"])[None], wrist=np.asarray(obs["wrist"])[None],
                     states=np.asarray(obs["state"], np.float32)[None], actions=None, trial=k,
-                    meta={"first_frame_source": "env", "withheld": True}))
+                    meta={"first_frame_source": "env", "withheld": withheld}))
             return out
         finally:
             env.close()

@@ -133,8 +133,15 @@ def cmd_distill(args) -> int:
                              "nor an existing checkpoint folder")
         spec, ckpt = "learned", spec
     cfg, env = _setup(args)
-    trials = range(args.first_frame_trials) if args.first_frame_trials else None
-    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size)
+    start = args.first_frame_trial_start
+    if args.first_frame_trials:
+        trials = range(start, start + args.first_frame_trials)
+    elif start or args.seen_first_frames == "env":
+        raise ValueError("--first-frame-trial-start / --seen-first-frames env need --first-frame-trials N")
+    else:
+        trials = None
+    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size,
+                                               seen_source=args.seen_first_frames)
     if args.limit:
         firsts = firsts[: args.limit]
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
@@ -187,7 +194,12 @@ def add_commands(subparsers) -> None:
     p.add_argument("--quality-rollouts", type=int, default=12,
                    help="compare this many new rollouts with the expert's from the same initial state (0: off)")
     p.add_argument("--first-frame-trials", type=int, default=None,
-                   help="withheld tasks: roll out from the first N official init states (default: all)")
+                   help="withheld tasks: roll out from N official init states (default: all)")
+    p.add_argument("--first-frame-trial-start", type=int, default=0,
+                   help="first of those init states (default 0)")
+    p.add_argument("--seen-first-frames", default="demos", choices=["demos", "env"],
+                   help="seen tasks' first frames: the served demos' (default) or env resets at the "
+                        "--first-frame-trials init states (low-data regime: new initial states)")
     p.add_argument("--first-frame-size", type=int, default=None,
                    help="camera size for withheld-task first frames rendered by the env (default: the demos')")
     p.set_defaults(func=cmd_distill)
