@@ -99,6 +99,20 @@ def test_text_encoders(tmp_path):
     assert e.shape == (3, 1, 384) and torch.allclose(e.norm(dim=-1), torch.ones(3, 1), atol=1e-4)
     sim = (e[0, 0] @ e[1, 0]).item(), (e[0, 0] @ e[2, 0]).item()
     assert sim[0] > sim[1]  # a real sentence encoder
+    # Per-token features keep the one word that differs (position 8 of [CLS] turn the fa ##uce ##t handle
+    # to open ...); the 14 word pieces are zero-padded to 16, or truncated.
+    tm = TextEncoder("minilm", tokens=16)
+    open_, close = tm.encode(["turn the faucet handle to open the faucet", "turn the faucet handle to close the faucet"])
+    assert open_.shape == (16, 384) and tm.null(2).shape == (2, 16, 384)
+    assert int((open_ - close).abs().sum(-1).argmax()) == 8
+    assert torch.equal(open_[14:], torch.zeros(2, 384)) and open_[13].abs().sum() > 0
+    assert TextEncoder("minilm", tokens=4).encode(["turn the faucet handle to open the faucet"]).shape == (1, 4, 384)
+    assert TextEncoder.from_config(tm.to_config()).tokens == 16
+    th = TextEncoder("hash", dim=16, tokens=4)
+    a, b = th.encode(["open the drawer", "close the drawer"])
+    assert torch.equal(a[1:], b[1:]) and not torch.equal(a[0], b[0]) and torch.equal(a[3], torch.zeros(16))
+    with pytest.raises(ValueError, match="positive integer"):
+        TextEncoder("hash", tokens=0)
 
 
 def test_paper_config_parameter_counts_on_meta():

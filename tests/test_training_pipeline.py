@@ -68,6 +68,27 @@ def test_resume_after_interruption_continues_from_saved_step(tmp_path):
     assert all(torch.allclose(sa[k], sb[k], atol=1e-6) for k in sa)
 
 
+def test_student_with_per_token_text_trains_and_reads_the_instruction(tmp_path):
+    """text_encoder.tokens: the student trains on (B, N, dim) text, saves the setting, and the
+    deployed policy's actions change when one word of the instruction changes."""
+    import v2w_policies
+
+    eps = make_episodes(4, length=16)
+    cfg = micro_config(**{"student.train.steps": 4, "text_encoder.tokens": 6})
+    P.train_student(eps, None, cfg, str(tmp_path / "s"), "fastwam")
+    meta = json.load(open(tmp_path / "s" / "wam_config.json"))
+    assert meta["text_encoder"]["tokens"] == 6
+    pol = v2w_policies.registry.make("fastwam", checkpoint=str(tmp_path / "s"))
+    assert pol.text.encode(["open the drawer"]).shape == (1, 6, 16)
+    obs = {"agentview": np.zeros((64, 64, 3), np.uint8), "wrist": np.zeros((64, 64, 3), np.uint8),
+           "state": np.zeros(8, np.float32)}
+    pol.seed(0)
+    a = pol.act(obs, "open the drawer")
+    pol.seed(0)
+    b = pol.act(obs, "close the drawer")
+    assert a.shape == b.shape and not np.allclose(a, b)
+
+
 def test_end_to_end_pipeline_to_policies(tmp_path):
     import v2w_policies
 
