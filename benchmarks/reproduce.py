@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def teacher_slug(spec: str) -> str:
-    return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-")
+    return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-").replace(" ", "-")
 
 
 def parse_label(label: str) -> tuple[str, str | None, str]:

@@ -32,7 +32,8 @@ CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "d
 # teacher rolls out from `first_frame_trials` init states starting at
 # `first_frame_trial_start` (none of them a demo's), and evaluation can start at
 # `eval_trial_start` so it is held out from both.
-OPTIONAL_KEYS = {"name": "quickstart", "regime": "novel", "first_frame_trial_start": 0, "eval_trial_start": 0, "student_overrides": []}
+OPTIONAL_KEYS = {"name": "quickstart", "regime": "novel", "first_frame_trial_start": 0, "eval_trial_start": 0,
+                 "student_overrides": [], "seen_first_frames": None}
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
@@ -43,6 +44,8 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
         raise ValueError(f"{path}: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}; "
                          f"valid keys: {', '.join(sorted(CONFIG_KEYS | set(OPTIONAL_KEYS)))}")
     cfg = {**OPTIONAL_KEYS, **cfg}
+    if cfg["seen_first_frames"] not in (None, "demos", "env", "none"):
+        raise ValueError(f"{path}: seen_first_frames {cfg['seen_first_frames']!r} unknown; valid: demos, env, none")
     if cfg["regime"] not in ("novel", "low-data"):
         raise ValueError(f"{path}: regime {cfg['regime']!r} unknown; valid: novel, low-data")
     if cfg["regime"] == "low-data" and cfg["withheld_tasks"]:
@@ -71,8 +74,9 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     first_frames = ["--first-frame-trials", str(cfg["first_frame_trials"])]
     if cfg["first_frame_trial_start"]:
         first_frames += ["--first-frame-trial-start", str(cfg["first_frame_trial_start"])]
-    if cfg["regime"] == "low-data":
-        first_frames += ["--seen-first-frames", "env"]
+    seen_first = cfg["seen_first_frames"] or ("env" if cfg["regime"] == "low-data" else "demos")
+    if seen_first != "demos":  # low-data: new init states; novel "none": withheld first frames only
+        first_frames += ["--seen-first-frames", seen_first]
     student = [x for kv in cfg["student_overrides"] for x in ("--set", kv)]
     stages = [
         ("data", ["data", "collect", "--benchmark", cfg["benchmark"], "--suite", cfg["suite"],

@@ -16,6 +16,9 @@ demos_per_task: 10
 image_size: 64
 model_config: tiny
 first_frame_trials: 10
+# As in the paper's novel regime, the teacher rolls out from the withheld tasks' first
+# frames only (10 init states each); a LIBERO oracle rollout costs ~10-20 s here.
+seen_first_frames: none
 eval_trials: 5
 eval_trial_start: 40
 eval_workers: 2

@@ -82,6 +82,9 @@ def test_libero_study_config_passes_student_overrides(tmp_path):
     for name in ("fastwam", "vid2wam"):
         argv = stages[name]
         assert argv[argv.index("--set") + 1] == "student.train.steps=2000"
+    distill = stages["distill"]  # the paper's novel regime: pseudo data from the withheld tasks only
+    assert distill[distill.index("--seen-first-frames") + 1] == "none"
+    assert "--seen-first-frames" not in dict(quickstart.plan(quickstart.load_config(), tmp_path))["distill"]
     suite = load_suite(quickstart.write_suite(cfg, tmp_path))
     novel = {e.task_id for e in suite.episodes() if e.expected_novel}
     assert novel == {8, 9} and {e.task_suite for e in suite.episodes()} == {"goal"}

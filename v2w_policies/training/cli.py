@@ -140,8 +140,11 @@ def cmd_distill(args) -> int:
         raise ValueError("--first-frame-trial-start / --seen-first-frames env need --first-frame-trials N")
     else:
         trials = None
-    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size,
-                                               seen_source=args.seen_first_frames)
+    if args.seen_first_frames == "none":  # the paper's novel regime: target-task first frames only
+        firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size, which="withheld")
+    else:
+        firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size,
+                                                   seen_source=args.seen_first_frames)
     if args.limit:
         firsts = firsts[: args.limit]
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
@@ -197,9 +200,10 @@ def add_commands(subparsers) -> None:
                    help="withheld tasks: roll out from N official init states (default: all)")
     p.add_argument("--first-frame-trial-start", type=int, default=0,
                    help="first of those init states (default 0)")
-    p.add_argument("--seen-first-frames", default="demos", choices=["demos", "env"],
-                   help="seen tasks' first frames: the served demos' (default) or env resets at the "
-                        "--first-frame-trials init states (low-data regime: new initial states)")
+    p.add_argument("--seen-first-frames", default="demos", choices=["demos", "env", "none"],
+                   help="seen tasks' first frames: the served demos' (default), env resets at the "
+                        "--first-frame-trials init states (low-data regime: new initial states), or none "
+                        "(novel regime: roll out from the withheld tasks' first frames only)")
     p.add_argument("--first-frame-size", type=int, default=None,
                    help="camera size for withheld-task first frames rendered by the env (default: the demos')")
     p.set_defaults(func=cmd_distill)
