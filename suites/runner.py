@@ -726,7 +726,9 @@ def _run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worke
             # Replace dead workers only while episodes wait in the queue (an idle worker told
             # "no more work" exits normally and is not replaced).
             if any(groups.values()) and len(procs) < workers:
-                start_worker()
+                new = start_worker()
+                if on_event:
+                    on_event(("replaced", new, procs[new].pid))
     finally:
         for wid in list(procs):
             send(wid, None)

@@ -148,7 +148,11 @@ def test_killed_worker_is_replaced_and_each_episode_recorded_once(tmp_path):
     db = tmp_path / "r.db"
     killed = []
 
+    replaced = []
+
     def on_event(msg):
+        if msg[0] == "replaced":
+            replaced.append(msg[2])
         # kill the worker that starts the 4th episode, mid-episode
         if msg[0] == "start" and not killed and msg[2] >= 3:
             pid = msg[3][msg[1]]
@@ -167,8 +171,9 @@ def test_killed_worker_is_replaced_and_each_episode_recorded_once(tmp_path):
     victim = load_suite(str(suite)).episodes()[idx].key("fake-push", "none")
     (row,) = [r for r in rows if _keys([r])[0] == victim]
     assert row["worker"].rsplit(":", 1)[1] != str(pid)
-    replacements = {int(r["worker"].rsplit(":", 1)[1]) for r in rows} - pids_before
-    assert replacements and s.ran == 12
+    # A replacement worker was started (whether it records an episode before the surviving
+    # worker drains the queue depends on the machine's load, so that is not asserted).
+    assert replaced and not set(replaced) & pids_before and s.ran == 12
 
 
 def test_interrupted_run_resumes_without_losing_or_duplicating(tmp_path):
