@@ -46,7 +46,9 @@ def main() -> int:
                     help="TASK:OTHER pairs (Meta-World names): frames of TASK, instruction of OTHER for `swap`")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--image-size", type=int, default=64)
+    ap.add_argument("--out", default=None, help="also write the table as Markdown to this file")
     args = ap.parse_args()
+    rows = []
 
     pairs = [p.split(":") for p in args.pairs.split(",")]
     for task, other in pairs:
@@ -86,6 +88,17 @@ def main() -> int:
                 err.append(np.abs(own[:n] - expert_chunk[:n]).mean())
             print(f"{os.path.relpath(ckpt):<48}{task:<18}{np.mean(lang):8.3f}{np.mean(noise):8.3f}"
                   f"{np.mean(err):8.3f}{cos:10.3f}")
+            rows.append(f"| `{os.path.relpath(ckpt)}` | {task} | {np.mean(lang):.3f} | {np.mean(noise):.3f} | "
+                        f"{np.mean(err):.3f} | {cos:.3f} |")
+    if args.out:
+        head = ["# Language probe: does the student's action depend on the instruction?", "",
+                f"Command: `python benchmarks/language_probe.py --trials {args.trials} --pairs {args.pairs} "
+                f"--checkpoints ...`; machine: 2-core x86_64 CPU, no GPU. Mean |action difference| of the first "
+                "chunk (action units in [-1, 1]) over the task's first init states: `lang` = own vs the other "
+                "task's instruction (same noise seed), `noise` = own instruction, another noise seed, `expert` = "
+                "vs the scripted expert's first chunk; `cos` = cosine of the two instruction embeddings.", "",
+                "| checkpoint | task | lang | noise | expert | cos(text) |", "|---|---|---:|---:|---:|---:|"]
+        Path(args.out).write_text("\n".join(head + rows) + "\n")
     return 0
 
 

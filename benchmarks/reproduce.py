@@ -230,7 +230,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
             ax.axvline(any_q["copy_first_mse"], color="gray", lw=0.8, ls=":")
             ax.text(any_q["copy_first_mse"], 0.98, " copy first frame", fontsize=7, va="top", color="gray")
         ax.set_xscale("log")
-        ax.set_xlabel("teacher moving-pixel MSE vs expert (log; oracle plotted at 1e-4)")
+        ax.set_xlabel("teacher moving-pixel MSE vs expert\n(log scale; oracle plotted at 1e-4)", fontsize=8)
         ax.set_ylabel(f"success, {part} tasks")
         ax.set_ylim(0, 1.02)
         ax.set_title(f"{part} (95% Wilson)", fontsize=9)
