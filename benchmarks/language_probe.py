@@ -48,7 +48,7 @@ def main() -> int:
     ap.add_argument("--image-size", type=int, default=64)
     ap.add_argument("--out", default=None, help="also write the table as Markdown to this file")
     args = ap.parse_args()
-    rows = []
+    table = []
 
     pairs = [p.split(":") for p in args.pairs.split(",")]
     for task, other in pairs:
@@ -88,7 +88,7 @@ def main() -> int:
                 err.append(np.abs(own[:n] - expert_chunk[:n]).mean())
             print(f"{os.path.relpath(ckpt):<48}{task:<18}{np.mean(lang):8.3f}{np.mean(noise):8.3f}"
                   f"{np.mean(err):8.3f}{cos:10.3f}")
-            rows.append(f"| `{os.path.relpath(ckpt)}` | {task} | {np.mean(lang):.3f} | {np.mean(noise):.3f} | "
+            table.append(f"| `{os.path.relpath(ckpt)}` | {task} | {np.mean(lang):.3f} | {np.mean(noise):.3f} | "
                         f"{np.mean(err):.3f} | {cos:.3f} |")
     if args.out:
         head = ["# Language probe: does the student's action depend on the instruction?", "",
@@ -98,7 +98,7 @@ def main() -> int:
                 "task's instruction (same noise seed), `noise` = own instruction, another noise seed, `expert` = "
                 "vs the scripted expert's first chunk; `cos` = cosine of the two instruction embeddings.", "",
                 "| checkpoint | task | lang | noise | expert | cos(text) |", "|---|---|---:|---:|---:|---:|"]
-        Path(args.out).write_text("\n".join(head + rows) + "\n")
+        Path(args.out).write_text("\n".join(head + table) + "\n")
     return 0
 
 

@@ -22,7 +22,7 @@ Usage::
         [--teachers learned,degraded:blur=0.5,oracle] [--variants vid2wam,no-adapter]
         [--set student.lambda_pseudo=1.0 --tag lp1]
 
-``--config suites/study-metaworld-lowdata.yaml`` runs the same ladder in the
+``--config suites/studies/metaworld-lowdata.yaml`` runs the same ladder in the
 low-data regime (its own demos, IDM and teacher under ``runs/<name>``);
 ``--set`` trains the students of this call with config overrides, labelled
 ``variant@teacher[tag]``.
@@ -173,7 +173,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
              "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
              + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
              "",
-             f"Tasks: {', '.join(cfg['seen_tasks'])}" + (f"; withheld: {', '.join(cfg['withheld_tasks'])}" if novel else "")
+             f"Tasks: {', '.join(map(str, cfg['seen_tasks']))}" + (f"; withheld: {', '.join(map(str, cfg['withheld_tasks']))}" if novel else "")
              + f"; evaluation init states {cfg['eval_trial_start']}-{cfg['eval_trial_start'] + cfg['eval_trials'] - 1}. "
              "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
              "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "

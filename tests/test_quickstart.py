@@ -58,7 +58,7 @@ def test_low_data_study_config_holds_out_pseudo_and_eval_init_states(tmp_path):
 
     from suites.loader import load_suite
 
-    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "study-metaworld-lowdata.yaml")
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "studies" / "metaworld-lowdata.yaml")
     stages = dict(quickstart.plan(cfg, tmp_path))
     assert "--split" not in stages["idm"] and stages["idm"][stages["idm"].index("--regime") + 1] == "low-data"
     distill = stages["distill"]
@@ -77,7 +77,7 @@ def test_libero_study_config_passes_student_overrides(tmp_path):
 
     from suites.loader import load_suite
 
-    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "study-libero-goal-novel.yaml")
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "studies" / "libero-goal-novel.yaml")
     stages = dict(quickstart.plan(cfg, tmp_path))
     for name in ("fastwam", "vid2wam"):
         argv = stages[name]
