@@ -211,6 +211,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
 
     fig, axes = plt.subplots(1, len(parts), figsize=(5.2 * len(parts), 3.8), squeeze=False)
     for ax, part in zip(axes[0], parts):
+        ax.set_prop_cycle(color=plt.cm.tab20.colors)  # more series than tab10 has colours
         for key in ("fastwam", "expert"):
             if part in stats.get(key, {}):
                 k, n = stats[key][part]
