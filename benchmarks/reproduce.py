@@ -87,26 +87,38 @@ def main() -> int:
     for name in ("data", "idm", "teacher"):  # shared stages: resume or reuse the quickstart's
         if not (base / ".stages" / f"{name}.json").exists():
             print(f"[reproduce] running shared stage {name}", flush=True)
+            t0 = time.time()
             if v2w(stages[name]):
                 return 1
-            (base / ".stages" / f"{name}.json").write_text(json.dumps({"argv": stages[name], "seconds": 0,
-                                                                       "finished": time.strftime("%F %T")}))
+            (base / ".stages" / f"{name}.json").write_text(json.dumps(
+                {"argv": stages[name], "seconds": time.time() - t0, "finished": time.strftime("%F %T")}))
     (base / "study").mkdir(parents=True, exist_ok=True)
     suite = write_suite(cfg, base / "study")
     db = str(base / "study" / "results.db")
     tag = args.tag if args.tag is not None else ",".join(args.overrides)
+    variants = args.variants.split(",")
+    if "fastwam" in variants and not tag:
+        raise SystemExit("--variants fastwam retrains the baseline; only useful with --set/--tag "
+                         "(the untagged Fast-WAM is the quickstart's)")
     if args.report_only:
         write_ladder(db, Path(args.out), cfg, base, float("nan"))
         return 0
     train_argv = stages["fastwam"][: stages["fastwam"].index("--variant")]  # train student + regime + config
     distill_argv = stages["distill"]
     started = time.time()
+    workers = ["--workers", str(cfg["eval_workers"])]
     runs = [["eval", str(suite), "--policy", "fastwam", "--checkpoint", str(base / "fastwam"),
-             "--db", db, "--workers", "2", "--label", "fastwam"],
-            ["eval", str(suite), "--policy", "expert", "--db", db, "--workers", "2"]]
+             "--db", db, *workers, "--label", "fastwam"],
+            ["eval", str(suite), "--policy", "expert", "--db", db, *workers]]
     if not (base / "fastwam" / "model").exists() and v2w(stages["fastwam"]):
         return 1
     overrides = [x for kv in args.overrides for x in ("--set", kv)]
+    if "fastwam" in variants:  # real data only, so one per call whatever the teachers
+        ckpt = base / "study" / f"fastwam-{teacher_slug(tag)}"
+        if not (ckpt / "model").exists() and v2w([*train_argv, *overrides, "--variant", "fastwam", "--out", str(ckpt)]):
+            return 1
+        runs.append(["eval", str(suite), "--policy", "fastwam", "--checkpoint", str(ckpt), "--db", db, *workers,
+                     "--label", f"fastwam[{tag}]"])
     for spec in args.teachers.split(","):
         teacher = str(base / "teacher") if spec == "learned" else spec
         if args.num_frames:
@@ -120,18 +132,15 @@ def main() -> int:
             argv += ["--num-frames", str(args.num_frames)]
         if v2w(argv):
             return 1
-        for variant in args.variants.split(","):
+        for variant in variants:
+            if variant == "fastwam":
+                continue
             ckpt = base / "study" / (f"{variant}-{slug}" + (f"-{teacher_slug(tag)}" if tag else ""))
-            if variant == "fastwam":  # real data only: the teacher does not enter; tagged runs only
-                argv = [*train_argv, *overrides, "--variant", "fastwam", "--out", str(ckpt)]
-                label = f"fastwam[{tag}]" if tag else "fastwam"
-            else:
-                argv = [*train_argv, *overrides, "--variant", variant, "--pseudo", str(buf), "--out", str(ckpt)]
-                label = f"{variant}@{spec}" + (f"[{tag}]" if tag else "")
+            argv = [*train_argv, *overrides, "--variant", variant, "--pseudo", str(buf), "--out", str(ckpt)]
             if not (ckpt / "model").exists() and v2w(argv):
                 return 1
-            runs.append(["eval", str(suite), "--policy", "vid2wam", "--checkpoint", str(ckpt),
-                         "--db", db, "--workers", "2", "--label", label])
+            runs.append(["eval", str(suite), "--policy", "vid2wam", "--checkpoint", str(ckpt), "--db", db, *workers,
+                         "--label", f"{variant}@{spec}" + (f"[{tag}]" if tag else "")])
     for argv in runs:
         if v2w(argv):
             return 1

@@ -26,7 +26,7 @@ from torch import nn
 
 from v2w_policies.models.student import shift_timesteps
 from v2w_policies.models.text import TextEncoder
-from v2w_policies.models.vae import VideoVAE, load_diffusers_model
+from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
 
 TEACHER_DEFAULTS = {
     "time_shift": 3.0,
@@ -62,12 +62,7 @@ def build_wan_transformer(transformer_cfg: dict, latent_channels: int, text_dim:
     cfg.setdefault("in_channels", 2 * latent_channels + 4)
     cfg.setdefault("out_channels", latent_channels)
     cfg.setdefault("text_dim", text_dim)
-    if "patch_size" in cfg:
-        cfg["patch_size"] = tuple(cfg["patch_size"])
-    if meta:
-        with torch.device("meta"):
-            return WanTransformer3DModel(**cfg)
-    return WanTransformer3DModel(**cfg)
+    return build_model(WanTransformer3DModel, cfg, meta)
 
 
 class VideoTeacher(nn.Module):

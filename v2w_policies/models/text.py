@@ -71,7 +71,7 @@ class TextEncoder:
     def _hash(self, text: str) -> torch.Tensor:
         if self.tokens:
             return self._pad(torch.from_numpy(self._hash_words(text)).float())
-        vec = self._hash_words(text).sum(0) if re.findall(r"[a-z0-9]+", text.lower()) else np.zeros(self.dim)
+        vec = self._hash_words(text).sum(0)  # zeros for a text without words
         n = np.linalg.norm(vec)
         return torch.from_numpy(vec / n if n > 0 else vec).float()
 
@@ -84,7 +84,7 @@ class TextEncoder:
 
     @torch.no_grad()
     def encode(self, texts: list[str]) -> torch.Tensor:
-        """list of instructions -> ``(B, 1, dim)`` float32 on CPU (cached per string)."""
+        """list of instructions -> ``(B, 1, dim)``, or ``(B, tokens, dim)``, float32 on CPU (cached per string)."""
         missing = [t for t in dict.fromkeys(texts) if t not in self._cache]
         if missing:
             if self.kind == "hash":

@@ -119,6 +119,18 @@ class VideoVAE(nn.Module):
         return cls(**{k: v for k, v in cfg.items() if k in ("kind", "patch", "wan_config", "wan_path")})
 
 
+def build_model(cls, kwargs: dict, meta: bool = False):
+    """``cls(**kwargs)`` from a config dict (YAML lists become the tuple ``patch_size``),
+    on the meta device when ``meta`` (parameter counts of the paper-scale models)."""
+    kwargs = dict(kwargs)
+    if "patch_size" in kwargs:
+        kwargs["patch_size"] = tuple(kwargs["patch_size"])
+    if meta:
+        with torch.device("meta"):
+            return cls(**kwargs)
+    return cls(**kwargs)
+
+
 def load_diffusers_model(cls, path: str, subfolder: str | None = None):
     """``cls.from_pretrained`` with a fallback for environments without ``accelerate``.
 

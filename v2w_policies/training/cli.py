@@ -140,11 +140,9 @@ def cmd_distill(args) -> int:
         raise ValueError("--first-frame-trial-start / --seen-first-frames env need --first-frame-trials N")
     else:
         trials = None
-    if args.seen_first_frames == "none":  # the paper's novel regime: target-task first frames only
-        firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size, which="withheld")
-    else:
-        firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size,
-                                                   seen_source=args.seen_first_frames)
+    # "none" is the paper's novel regime: the withheld (target) tasks' first frames only.
+    select = {"which": "withheld"} if args.seen_first_frames == "none" else {"seen_source": args.seen_first_frames}
+    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size, **select)
     if args.limit:
         firsts = firsts[: args.limit]
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)

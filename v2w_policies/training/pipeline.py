@@ -26,7 +26,7 @@ from v2w_policies.models.idm import IDMResNet, val_accuracy
 from v2w_policies.models.student import WAMTransformer, load_wan_video_expert
 from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
-from v2w_policies.models.vae import VideoVAE, load_diffusers_model
+from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
 from v2w_policies.training.buffer import PseudoBuffer
 from v2w_policies.training.common import DistEnv, seed_everything, train_loop
 from v2w_policies.training.data import (
@@ -267,12 +267,7 @@ def build_student(cfg: dict, variant: str, action_dim: int, state_dim: int, text
     kw = dict(cfg["student"]["model"])
     kw.update(latent_channels=latent_channels, text_dim=text_dim, action_dim=action_dim, state_dim=state_dim,
               use_adapters=v["use_adapters"], num_action_experts=v["num_action_experts"])
-    if "patch_size" in kw:
-        kw["patch_size"] = tuple(kw["patch_size"])
-    if meta:
-        with torch.device("meta"):
-            return WAMTransformer(**kw)
-    return WAMTransformer(**kw)
+    return build_model(WAMTransformer, kw, meta)
 
 
 def _student_batch(model, vae, text, raw, device, from_frames: bool):
