@@ -7,7 +7,8 @@ name: paper
 seed: 0
 device: cuda
 view_size: [224, 224]        # 224 x 448 frames
-text_encoder: {kind: umt5, path: null, dim: 4096}   # the Wan UMT5 encoder (local path)
+# Wan's UMT5 encoder (local path), per-token features padded to 512 as Wan feeds them
+text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 512}
 
 idm:
   frame_offset: 2
@@ -17,7 +18,9 @@ idm:
           warmup_steps: 5000, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 5000, save_every: 5000}
 
 teacher:
-  vae: {kind: wan, wan_path: null, wan_config: {z_dim: 16}}
+  vae: {kind: wan, wan_path: null,   # Wan2.1 VAE: 16 channels, 4x temporal / 8x spatial
+        wan_config: {base_dim: 96, z_dim: 16, dim_mult: [1, 2, 4, 4], num_res_blocks: 2,
+                     temperal_downsample: [false, true, true]}}
   transformer_path: null
   image_encoder_path: null   # Wan2.1-I2V's CLIP ViT-H vision tower (image_encoder/): I2V image tokens
   transformer: {patch_size: [1, 2, 2], num_attention_heads: 40, attention_head_dim: 128, in_channels: 36,
