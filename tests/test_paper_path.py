@@ -64,3 +64,18 @@ def test_paper_code_path_runs_every_stage_at_narrow_width(tmp_path):
     ckpt = load_file(str(tmp_path / "work" / "student" / "model" / "diffusion_pytorch_model.safetensors"))
     w0, w1 = wan["blocks.0.attn1.to_q.weight"], ckpt["blocks.0.attn1.to_q.weight"]
     assert w0.shape == w1.shape and (w0 - w1).abs().max() < 0.05  # 2 small updates from the loaded weights
+
+
+def test_cli_weights_root_fills_the_paper_paths(tmp_path):
+    import argparse
+
+    from v2w_policies.training.cli import _setup
+
+    for sub in ("Wan2.2-TI2V-5B-Diffusers", "Wan2.1-I2V-14B-Diffusers"):
+        (tmp_path / sub).mkdir()
+    args = argparse.Namespace(config="paper", weights_root=str(tmp_path), overrides=["student.train.steps=3"],
+                              seed=None, device="cpu", data=None)
+    cfg, _ = _setup(args)
+    assert cfg["teacher"]["transformer_path"] == str(tmp_path / "Wan2.1-I2V-14B-Diffusers")
+    assert cfg["student"]["video_expert_path"] == cfg["student"]["vae"]["wan_path"] == str(tmp_path / "Wan2.2-TI2V-5B-Diffusers")
+    assert cfg["text_encoder"]["path"] == cfg["teacher"]["image_encoder_path"] and cfg["student"]["train"]["steps"] == 3

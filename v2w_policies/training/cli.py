@@ -13,7 +13,7 @@ device; gloo on CPU)::
     torchrun --nproc_per_node 2 -m v2w_policies.training.cli train idm ...
 
 ``--config tiny|paper|PATH`` picks the sizes, ``--set key.sub=value`` overrides
-entries; an interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume``
+entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume``
 starts over).
 """
 
@@ -36,6 +36,9 @@ def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
     p.add_argument("--config", default="tiny", help="tiny, paper, or a YAML path")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config entry, e.g. student.train.steps=50 (repeatable)")
+    p.add_argument("--weights-root", default=None,
+                   help="folder with Wan2.2-TI2V-5B-Diffusers/ and Wan2.1-I2V-14B-Diffusers/: fills the config's "
+                        "weight paths (paper scale)")
     p.add_argument("--out", required=True, help="output folder (checkpoints, final model)")
     p.add_argument("--device", default=None, help="cpu or cuda (default: the config's)")
     p.add_argument("--seed", type=int, default=None)
@@ -47,7 +50,12 @@ def _setup(args):
     from v2w_policies.configs import apply_overrides, load_config
     from v2w_policies.training.common import init_distributed
 
-    cfg = apply_overrides(load_config(args.config), args.overrides)
+    cfg = load_config(args.config)
+    if getattr(args, "weights_root", None):
+        from v2w_policies.training.paper_path import point_at_weights
+
+        point_at_weights(cfg, args.weights_root)
+    cfg = apply_overrides(cfg, args.overrides)
     if args.seed is not None:
         cfg["seed"] = args.seed
     env = init_distributed(args.device or cfg.get("device", "cpu"))
