@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sqlite3
 import sys
 import time
@@ -155,6 +156,51 @@ def teacher_quality(base: Path, spec: str) -> dict | None:
     return json.loads(q.read_text())["summary"]["all"] if q.exists() else None
 
 
+def split_seed(tag: str) -> tuple[str, int]:
+    """``"text tokens,seed 2"`` -> ("text tokens", 2); no seed in the tag is the config's seed 0."""
+    m = re.search(r"(?:^|,)seed (\d+)$", tag)
+    return (tag[: m.start()], int(m.group(1))) if m else (tag, 0)
+
+
+def seed_table(stats: dict, parts: tuple) -> list[str]:
+    """Runs that differ only in the training seed, pooled, with Fisher's exact test against
+    Fast-WAM pooled over the same seeds (the last part: withheld in the novel regime)."""
+    from leaderboards.build import fisher_exact, wilson_interval
+
+    groups: dict[tuple, dict[int, str]] = {}
+    for label in stats:
+        variant, spec, tag = parse_label(label)
+        base_tag, seed = split_seed(tag)
+        groups.setdefault((variant, spec, base_tag), {})[seed] = label
+    rows = []
+    for (variant, spec, base_tag), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])):
+        if len(by_seed) < 2:
+            continue
+        seeds = sorted(by_seed)
+        ref = groups.get(("fastwam", None, base_tag), {})
+        cells, last = [], None
+        for part in parts:
+            k = sum(stats[by_seed[s]].get(part, (0, 0))[0] for s in seeds)
+            n = sum(stats[by_seed[s]].get(part, (0, 0))[1] for s in seeds)
+            lo, hi = wilson_interval(k, n)
+            cells.append(f"{k}/{n} = {100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]" if n else "–")
+            last = (k, n)
+        p_cell = "–"
+        if variant != "fastwam" and set(seeds) <= set(ref) and last and last[1]:
+            rk = sum(stats[ref[s]].get(parts[-1], (0, 0))[0] for s in seeds)
+            rn = sum(stats[ref[s]].get(parts[-1], (0, 0))[1] for s in seeds)
+            p_cell = f"{fisher_exact(last[0], last[1], rk, rn):.4f} ({rk}/{rn})"
+        name = f"{variant}@{spec}" if spec else variant
+        rows.append(f"| {name}" + (f"[{base_tag}]" if base_tag else "") + f" | {', '.join(map(str, seeds))} | "
+                    + " | ".join(cells) + f" | {p_cell} |")
+    if not rows:
+        return []
+    return ["", f"Pooled over training seeds (Fisher's exact test, two-sided, on {parts[-1]} tasks against Fast-WAM "
+                "with the same text and seeds):", "",
+            "| policy | seeds | " + " | ".join(f"{p}: k/n [95% CI]" for p in parts) + " | p vs Fast-WAM (its k/n) |",
+            "|---|---|" + "---|" * len(parts) + "---|", *rows]
+
+
 def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> None:
     """Table and figure of success against teacher quality (moving-pixel MSE of the
     teacher's rollouts against the expert's from the same initial states)."""
@@ -210,6 +256,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
                   f"{q['idm_l1']:.3f}" if q and q.get("idm_l1") is not None else "–"]
         lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} |")
+    lines += seed_table(stats, parts)
     any_q = next((teacher_quality(base, parse_label(l)[1]) for l in stats if parse_label(l)[1]), None)
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "

@@ -65,6 +65,22 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return (lo, hi)
 
 
+def fisher_exact(k1: int, n1: int, k2: int, n2: int) -> float:
+    """Two-sided Fisher exact test p-value for k1/n1 vs k2/n2 successes (sum of the tables
+    with the same margins that are no more likely than the observed one)."""
+    if not (0 <= k1 <= n1 and 0 <= k2 <= n2):
+        raise ValueError(f"need 0 <= k <= n, got {k1}/{n1} and {k2}/{n2}")
+    total = k1 + k2
+    denom = math.comb(n1 + n2, total)
+
+    def prob(a):
+        return math.comb(n1, a) * math.comb(n2, total - a) / denom
+
+    observed = prob(k1)
+    lo, hi = max(0, total - n2), min(n1, total)
+    return min(1.0, sum(p for a in range(lo, hi + 1) if (p := prob(a)) <= observed * (1 + 1e-9)))
+
+
 @dataclass
 class Rate:
     """A measured success-rate cell."""

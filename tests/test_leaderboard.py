@@ -42,6 +42,35 @@ def test_wilson_interval_rejects_impossible_counts():
     assert lb.wilson_interval(0, 7)[0] == 0.0 and lb.wilson_interval(7, 7)[1] == 1.0  # exact, no round-off
 
 
+@pytest.mark.parametrize("k1,n1,k2,n2,p", [
+    (3, 4, 1, 4, 0.4857),    # Fisher's lady tasting tea, two-sided
+    (1, 10, 11, 14, 0.002759),  # the textbook 2x2 [[1, 9], [11, 3]]
+    (0, 20, 0, 20, 1.0),
+    (6, 40, 0, 40, 0.02555),
+])
+def test_fisher_exact_known_values(k1, n1, k2, n2, p):
+    assert lb.fisher_exact(k1, n1, k2, n2) == pytest.approx(p, rel=1e-3)
+    assert lb.fisher_exact(k2, n2, k1, n1) == pytest.approx(p, rel=1e-3)  # symmetric
+    with pytest.raises(ValueError, match="0 <= k <= n"):
+        lb.fisher_exact(5, 4, 0, 4)
+
+
+def test_seed_table_pools_runs_that_differ_only_in_seed():
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    stats = {"fastwam[tt]": {"seen": (29, 40), "withheld": (0, 20)},
+             "fastwam[tt,seed 1]": {"seen": (21, 40), "withheld": (0, 20)},
+             "vid2wam@oracle-idm/120f[tt]": {"seen": (30, 40), "withheld": (5, 20)},
+             "vid2wam@oracle-idm/120f[tt,seed 1]": {"seen": (21, 40), "withheld": (1, 20)},
+             "no-adapter@oracle[tt]": {"seen": (30, 40), "withheld": (0, 20)}}  # one seed: not pooled
+    rows = [r for r in reproduce.seed_table(stats, ("seen", "withheld")) if "| 0, 1 |" in r]
+    assert len(rows) == 2
+    v = next(r for r in rows if r.startswith("| vid2wam"))
+    assert "| 0, 1 |" in v and "51/80" in v and "6/40 = 15.0%" in v and "0.0255 (0/40)" in v
+    assert reproduce.split_seed("tt,seed 12") == ("tt", 12) and reproduce.split_seed("tt") == ("tt", 0)
+
+
 # --------------------------------------------------------------------------- a synthetic database
 def _row(suite, benchmark, policy, task_suite, task_id, trial, success, *, regime="low-data", split="",
          is_novel=0, factor="", variant=-1, ckpt="none", error_type=None, task_name=None, act=(0, 0.0)):
