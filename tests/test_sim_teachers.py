@@ -56,3 +56,44 @@ def test_idm_augmentation_changes_windows_within_range():
     assert y.shape == x.shape and y.dtype == torch.uint8
     assert (y.float() - x.float()).abs().mean() > 1.0
     torch.testing.assert_close(augment_idm_windows(x, 1.0, seed=0), y)  # seeded
+
+
+def test_simulator_teachers_yield_the_buffer_format(tmp_path):
+    """oracle, degraded, oracle-idm and oracle-idm with blur all write the same record format from a
+    withheld task's first frame (Meta-World faucet-close), into the pseudo buffer only."""
+    import os
+
+    from v2w_envs.data.episode import Episode
+    from v2w_envs.metaworld.tasks import TASK_IDS
+    from v2w_policies.training import pipeline as P
+    from v2w_policies.training.buffer import PseudoBuffer
+    from v2w_policies.training.synthetic import make_episodes, micro_config
+    from v2w_policies.training.teachers import make_teacher
+
+    cfg = micro_config(**{"idm.train.steps": 1, "idm.train.eval_every": 1, "distill.num_frames": 9})
+    P.train_idm(make_episodes(3, action_dim=4, state_dim=4, size=16), cfg, str(tmp_path / "idm"), "action")
+    P.train_idm(make_episodes(3, action_dim=4, state_dim=4, size=16), cfg, str(tmp_path / "idm"), "state")
+    idm_a, idm_s = P.load_idm(str(tmp_path / "idm"), "action"), P.load_idm(str(tmp_path / "idm"), "state")
+    blank = np.zeros((1, 16, 16, 3), np.uint8)
+    first = Episode("metaworld", "mt50", TASK_IDS["faucet-close-v3"], "turn the faucet handle to close the faucet",
+                    blank, blank, np.zeros((1, 4), np.float32), None, trial=0)
+    recs = {}
+    for spec in ("oracle", "degraded:blur=0.5", "oracle-idm", "oracle-idm:blur=0.5"):
+        teacher = make_teacher(spec, device="cpu", config=cfg)
+        P.distill([first], teacher, idm_a, idm_s, cfg, str(tmp_path / "buf" / spec.replace(":", "_")), progress=False)
+        recs[spec] = PseudoBuffer(str(tmp_path / "buf" / spec.replace(":", "_"))).read(0)
+    keys = set(recs["oracle"])
+    for spec, rec in recs.items():
+        assert set(rec) == keys, spec
+        assert rec["latents"].shape == recs["oracle"]["latents"].shape and rec["actions"].shape == (9, 4)
+        assert np.array_equal(rec["first_frame"], recs["oracle"]["first_frame"])
+        assert rec["task_id"] == first.task_id and rec["trial"] == 0
+    assert [recs[s]["labels"] for s in recs] == ["idm", "idm", "true", "true"]
+    assert not np.allclose(recs["degraded:blur=0.5"]["latents"], recs["oracle"]["latents"])  # the frames are blurred
+    # true actions do not depend on the frames' degradation; IDM labels do
+    assert np.array_equal(recs["oracle-idm"]["actions"], recs["oracle-idm:blur=0.5"]["actions"])
+    assert not np.allclose(recs["oracle"]["actions"], recs["oracle-idm"]["actions"])
+    # nothing but the pseudo buffers and the IDM was written: no real-data split gains the withheld task
+    assert sorted(os.listdir(tmp_path)) == ["buf", "idm"]
+    with pytest.raises(ValueError, match="move frames in time.*blur, speckle"):
+        make_teacher("oracle-idm:jitter=0.5", device="cpu", config=cfg)

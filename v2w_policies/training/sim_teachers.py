@@ -19,10 +19,12 @@ distillation pays. These teachers produce the same rollout format as
     slides progressively, up to 12% of the width by the last frame, like objects
     drifting in a generated video), ``stop`` (early stop: the video freezes after
     a fraction 1 - 0.8 s of the rollout, an incomplete task).
-``oracle-idm``
-    The oracle with the expert's *true* actions attached (``last_actions``), used
-    by ``v2w distill --teacher-kind oracle-idm`` instead of IDM labels. A labelled
-    upper bound on what the IDM could recover, never the default.
+``oracle-idm`` / ``oracle-idm:<blur|speckle>=<s>``
+    The oracle (or its blurred / speckled frames) with the expert's *true* actions
+    attached (``last_actions``), used by ``v2w distill --teacher oracle-idm`` instead of
+    IDM labels. A labelled upper bound on what the IDM could recover, never the default.
+    Degradations that move frames in time (jitter, drift, stop) are refused: the true
+    actions would no longer label the frames.
 """
 
 from __future__ import annotations
@@ -186,7 +188,22 @@ class DegradedTeacher(OracleTeacher):
         return degrade(frames, self.degradations, zlib.crc32(key.encode()))
 
 
-def make_oracle_idm(**kwargs) -> OracleTeacher:
-    teacher = OracleTeacher(with_actions=True, **kwargs)
-    teacher.name = "oracle-idm"
+# Degradations that leave every frame where it was in time, so the expert's actions still label them.
+TRUE_ACTION_DEGRADATIONS = ("blur", "speckle")
+
+
+def make_oracle_idm(spec: str = "oracle-idm", **kwargs) -> OracleTeacher:
+    """``oracle-idm``: oracle frames + true actions; ``oracle-idm:blur=0.5``: degraded frames + true
+    actions, the bound on how noisy frames may get when the labels are perfect."""
+    body = spec.split(":", 1)[1] if ":" in spec else ""
+    if body:
+        degradations = parse_degradations(body)
+        timing = sorted(set(degradations) - set(TRUE_ACTION_DEGRADATIONS))
+        if timing:
+            raise ValueError(f"oracle-idm:{body}: {', '.join(timing)} move frames in time, so the true actions no longer "
+                             f"label them; with true actions use {', '.join(TRUE_ACTION_DEGRADATIONS)}")
+        teacher = DegradedTeacher(spec="degraded:" + body, with_actions=True, **kwargs)
+    else:
+        teacher = OracleTeacher(with_actions=True, **kwargs)
+    teacher.name = spec
     return teacher
