@@ -238,7 +238,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
              "",
              "| policy | teacher MSE | IDM L1 | " + " | ".join(f"{p}: success [95% CI] (n)" for p in parts) + " |",
              "|---|---:|---:|" + "---|" * len(parts)]
-    points: dict[tuple[str, str], list] = {}
+    # runs that differ only in the training seed are pooled into one point
+    points: dict[tuple[str, str], dict[str, list]] = {}
     for label in sorted(stats):
         variant, spec, tag = parse_label(label)
         q = teacher_quality(base, spec) if spec else None
@@ -249,10 +250,13 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
             cells.append(f"{100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}] ({n})" if n else "–")
             if q is not None and n:
                 frames = spec.split("/")[1] if "/" in spec else ""
+                base_tag, seed = split_seed(tag)
                 series = (variant + (" + true actions" if spec.startswith("oracle-idm") else "")
-                          + (f", {frames} rollouts" if frames else "")) + (f"[{tag}]" if tag else "")
-                points.setdefault((series, part), []).append(
-                    (q["teacher_mse"], k / n, lo, hi, spec))
+                          + (f", {frames} rollouts" if frames else "")) + (f"[{base_tag}]" if base_tag else "")
+                pt = points.setdefault((series, part), {}).setdefault(spec, [q["teacher_mse"], 0, 0, set()])
+                pt[1] += k
+                pt[2] += n
+                pt[3].add(seed)
         qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
                   f"{q['idm_l1']:.3f}" if q and q.get("idm_l1") is not None else "–"]
         lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} |")
@@ -275,14 +279,16 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                 ax.axhline(k / n, ls="--", lw=1, color="k" if key == "fastwam" else "g", label=f"{key} (no teacher)")
                 if key == "fastwam":
                     ax.axhspan(lo, hi, color="k", alpha=0.08)
-        for (series, p), pts in sorted(points.items()):
+        for (series, p), by_spec in sorted(points.items()):
             if p != part:
                 continue
-            pts.sort()
+            pts = sorted((x, k / n, *wilson_interval(k, n)) for x, k, n, _ in by_spec.values())
             xs = [max(x, 1e-4) for x, *_ in pts]
             ys = [y for _, y, *_ in pts]
-            err = [[y - lo for _, y, lo, _, _ in pts], [hi - y for _, y, _, hi, _ in pts]]
-            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, lw=1, label=series)
+            err = [[y - lo for _, y, lo, _ in pts], [hi - y for _, y, _, hi in pts]]
+            most = max(len(seeds) for *_, seeds in by_spec.values())
+            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, lw=1,
+                        label=series + (f" (up to {most} seeds pooled)" if most > 1 else ""))
         if any_q:
             ax.axvline(any_q["copy_first_mse"], color="gray", lw=0.8, ls=":")
             ax.text(any_q["copy_first_mse"], 0.98, " copy first frame", fontsize=7, va="top", color="gray")
