@@ -178,18 +178,21 @@ def seed_table(stats: dict, parts: tuple) -> list[str]:
             continue
         seeds = sorted(by_seed)
         ref = groups.get(("fastwam", None, base_tag), {})
-        cells, last = [], None
+
+        def pooled(labels: dict[int, str], part: str) -> tuple[int, int]:
+            counts = [stats[labels[s]].get(part, (0, 0)) for s in seeds]
+            return sum(k for k, _ in counts), sum(n for _, n in counts)
+
+        cells = []
         for part in parts:
-            k = sum(stats[by_seed[s]].get(part, (0, 0))[0] for s in seeds)
-            n = sum(stats[by_seed[s]].get(part, (0, 0))[1] for s in seeds)
+            k, n = pooled(by_seed, part)
             lo, hi = wilson_interval(k, n)
             cells.append(f"{k}/{n} = {100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]" if n else "–")
-            last = (k, n)
         p_cell = "–"
-        if variant != "fastwam" and set(seeds) <= set(ref) and last and last[1]:
-            rk = sum(stats[ref[s]].get(parts[-1], (0, 0))[0] for s in seeds)
-            rn = sum(stats[ref[s]].get(parts[-1], (0, 0))[1] for s in seeds)
-            p_cell = f"{fisher_exact(last[0], last[1], rk, rn):.4f} ({rk}/{rn})"
+        k, n = pooled(by_seed, parts[-1])
+        if variant != "fastwam" and set(seeds) <= set(ref) and n:
+            rk, rn = pooled(ref, parts[-1])
+            p_cell = f"{fisher_exact(k, n, rk, rn):.4f} ({rk}/{rn})"
         name = f"{variant}@{spec}" if spec else variant
         rows.append(f"| {name}" + (f"[{base_tag}]" if base_tag else "") + f" | {', '.join(map(str, seeds))} | "
                     + " | ".join(cells) + f" | {p_cell} |")

@@ -42,11 +42,16 @@ def apply_overrides(cfg: dict, overrides: list[str] | None) -> dict:
         if "=" not in item:
             raise ValueError(f"override {item!r} must look like key.sub=value")
         key, val = item.split("=", 1)
-        node = cfg
-        parts = key.split(".")
-        for p in parts[:-1]:
-            if not isinstance(node.get(p), dict):
-                raise ValueError(f"override {item!r}: {p!r} is not a section of the config")
-            node = node[p]
-        node[parts[-1]] = yaml.safe_load(val)
+        node, last = config_node(cfg, key, what=f"override {item!r}")
+        node[last] = yaml.safe_load(val)
     return cfg
+
+
+def config_node(cfg: dict, key: str, what: str | None = None) -> tuple[dict, str]:
+    """``"student.train.steps"`` -> (the ``student.train`` section, ``"steps"``); the sections must exist."""
+    node, parts = cfg, key.split(".")
+    for p in parts[:-1]:
+        if not isinstance(node.get(p), dict):
+            raise ValueError(f"{what or key}: {p!r} is not a section of the config")
+        node = node[p]
+    return node, parts[-1]

@@ -13,8 +13,8 @@ device; gloo on CPU)::
     torchrun --nproc_per_node 2 -m v2w_policies.training.cli train idm ...
 
 ``--config tiny|paper|PATH`` picks the sizes, ``--set key.sub=value`` overrides
-entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume``
-starts over).
+entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an
+interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume`` starts over).
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ import time
 import numpy as np
 import torch
 
-from v2w_policies.configs import load_config
+from v2w_policies.configs import config_node, load_config
 
 # Folder names a user gets from the model hubs; write_local_weights mirrors their layouts.
 STUDENT_FOLDER = "Wan2.2-TI2V-5B-Diffusers"  # vae/ (48-channel TI2V VAE), transformer/ (the video expert)
@@ -61,18 +61,16 @@ def narrow_paper_config(**sizes) -> dict:
     """The ``paper`` config with widths, depths, resolution and steps cut (``NARROW``, updated by ``sizes``)."""
     cfg = copy.deepcopy(load_config("paper"))
     for key, val in {**NARROW, **sizes}.items():
-        node, *path = [cfg, *key.split(".")]
-        for p in path[:-1]:
-            node = node[p]
+        node, last = config_node(cfg, key)
         if isinstance(val, dict):
-            unknown = set(val) - set(node[path[-1]])
+            unknown = set(val) - set(node[last])
             if unknown:
                 raise ValueError(f"narrowing {key}: {sorted(unknown)} are not keys of the paper config")
-            node[path[-1]].update(copy.deepcopy(val))
+            node[last].update(copy.deepcopy(val))
         else:
-            if path[-1] not in node:
+            if last not in node:
                 raise ValueError(f"narrowing {key}: not a key of the paper config")
-            node[path[-1]] = copy.deepcopy(val)
+            node[last] = copy.deepcopy(val)
     cfg["name"] = "paper-narrow"
     return cfg
 
@@ -141,6 +139,7 @@ def point_at_weights(cfg: dict, root: str) -> dict:
 
 def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=print) -> dict:
     """Every stage of the pipeline once, through the package's entry points; returns what it measured."""
+    from v2w_envs.protocol import TaskSpec
     from v2w_policies.registry import make as make_policy
     from v2w_policies.training import pipeline as P
     from v2w_policies.training.buffer import PseudoBuffer
@@ -162,19 +161,21 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
         res = {t: P.train_idm(episodes, cfg, idm_dir, t, env=env, resume=False) for t in ("action", "state")}
         return {"val_loss": {t: round(r["last_eval"]["val_loss"], 4) for t, r in res.items()}}
 
+    learned = {}  # the trained teacher, loaded once for the report and for distillation
+
     def teacher():
+        from v2w_policies.training.teachers import make_teacher
+
         res = P.train_teacher(episodes, cfg, teacher_dir, env=env, resume=False)
-        t = P.build_teacher(cfg)
+        learned["teacher"] = make_teacher("learned", checkpoint=teacher_dir, device=device, config=cfg)
+        t = learned["teacher"].model
         return {"loss": round(float(res["logs"]["loss"]), 4),
                 "in_channels": int(t.transformer.config.in_channels), "image_tokens": t.uses_image,
                 "vae_latent_channels": t.vae.latent_channels}
 
     def distill():
-        from v2w_policies.training.teachers import make_teacher
-
-        t = make_teacher("learned", checkpoint=teacher_dir, device=device, config=cfg)
         firsts = [first_frame(e) for e in episodes[:1]]
-        P.distill(firsts, t, P.load_idm(idm_dir, "action", device), P.load_idm(idm_dir, "state", device), cfg,
+        P.distill(firsts, learned["teacher"], P.load_idm(idm_dir, "action", device), P.load_idm(idm_dir, "state", device), cfg,
                   os.path.join(workdir, "buffer"), env=env, progress=False)
         rec = PseudoBuffer(os.path.join(workdir, "buffer")).read(0)
         return {"latents": list(rec["latents"].shape), "actions": list(rec["actions"].shape)}
@@ -189,7 +190,7 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
     def policies():
         ep = episodes[0]
         obs = {"agentview": ep.agentview[0], "wrist": ep.wrist[0], "state": ep.states[0]}
-        task = _Task(ep)
+        task = TaskSpec(ep.benchmark, ep.suite, ep.task_id, ep.task_id, ep.instruction, False, int(ep.actions.shape[1]))
         out = {}
         for name, kwargs in (("vid2wam", {"checkpoint": os.path.join(workdir, "student")}),
                              ("teacher-idm", {"checkpoint": teacher_dir, "idm": idm_dir})):
@@ -206,11 +207,3 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
         stage(name, fn)
     return report
 
-
-class _Task:
-    """The fields a policy's ``reset`` reads, from a recorded episode."""
-
-    def __init__(self, ep):
-        self.benchmark, self.suite, self.task_id = ep.benchmark, ep.suite, ep.task_id
-        self.instruction, self.is_novel = ep.instruction, False
-        self.action_dim = int(ep.actions.shape[1])
