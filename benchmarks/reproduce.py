@@ -42,19 +42,14 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from leaderboards.paired import (REFERENCE_POLICY, PairedCounts, pair_outcomes, parse_label,  # noqa: E402
+                                 pooled_over_seeds, reference_label, split_seed)
 
 
 def teacher_slug(spec: str) -> str:
     return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-").replace(" ", "-")
-
-
-def parse_label(label: str) -> tuple[str, str | None, str]:
-    """``variant@teacher[tag]`` -> (variant, teacher, tag); plain labels have no teacher."""
-    tag = ""
-    if label.endswith("]") and "[" in label:
-        label, tag = label[:-1].split("[", 1)
-    variant, _, teacher = label.partition("@")
-    return variant, teacher or None, tag
 
 
 def main() -> int:
@@ -156,16 +151,18 @@ def teacher_quality(base: Path, spec: str) -> dict | None:
     return json.loads(q.read_text())["summary"]["all"] if q.exists() else None
 
 
-def split_seed(tag: str) -> tuple[str, int]:
-    """``"text tokens,seed 2"`` -> ("text tokens", 2); no seed in the tag is the config's seed 0."""
-    m = re.search(r"(?:^|,)seed (\d+)$", tag)
-    return (tag[: m.start()], int(m.group(1))) if m else (tag, 0)
+def paired_cell(c: PairedCounts | None) -> str:
+    if c is None or not c.n:
+        return "–"
+    return f"{100 * c.difference:+.1f} ({c.only_policy}/{c.only_reference} of {c.n}), p = {c.p_value:.4f}"
 
 
-def seed_table(stats: dict, parts: tuple) -> list[str]:
-    """Runs that differ only in the training seed, pooled, with Fisher's exact test against
-    Fast-WAM pooled over the same seeds (the last part: withheld in the novel regime)."""
-    from leaderboards.build import fisher_exact, wilson_interval
+def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
+    """Runs that differ only in the training seed, pooled, each paired episode by episode
+    with Fast-WAM trained with the same seed and text (exact McNemar test on the pooled
+    matched table; the last part: withheld in the novel regime). ``outcome_maps`` is
+    ``{(label, part): {episode key: success}}``."""
+    from leaderboards.build import wilson_interval
 
     groups: dict[tuple, dict[int, str]] = {}
     for label in stats:
@@ -177,7 +174,7 @@ def seed_table(stats: dict, parts: tuple) -> list[str]:
         if len(by_seed) < 2:
             continue
         seeds = sorted(by_seed)
-        ref = groups.get(("fastwam", None, base_tag), {})
+        ref = groups.get((REFERENCE_POLICY, None, base_tag), {})
 
         def pooled(labels: dict[int, str], part: str) -> tuple[int, int]:
             counts = [stats[labels[s]].get(part, (0, 0)) for s in seeds]
@@ -189,19 +186,32 @@ def seed_table(stats: dict, parts: tuple) -> list[str]:
             lo, hi = wilson_interval(k, n)
             cells.append(f"{k}/{n} = {100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]" if n else "–")
         p_cell = "–"
-        k, n = pooled(by_seed, parts[-1])
-        if variant != "fastwam" and set(seeds) <= set(ref) and n:
-            rk, rn = pooled(ref, parts[-1])
-            p_cell = f"{fisher_exact(k, n, rk, rn):.4f} ({rk}/{rn})"
+        if variant != REFERENCE_POLICY:
+            maps = {lab: outcome_maps.get((lab, parts[-1]), {}) for lab in (*by_seed.values(), *ref.values())}
+            p_cell = paired_cell(pooled_over_seeds(by_seed, ref, maps))
         name = f"{variant}@{spec}" if spec else variant
         rows.append(f"| {name}" + (f"[{base_tag}]" if base_tag else "") + f" | {', '.join(map(str, seeds))} | "
                     + " | ".join(cells) + f" | {p_cell} |")
     if not rows:
         return []
-    return ["", f"Pooled over training seeds (Fisher's exact test, two-sided, on {parts[-1]} tasks against Fast-WAM "
-                "with the same text and seeds):", "",
-            "| policy | seeds | " + " | ".join(f"{p}: k/n [95% CI]" for p in parts) + " | p vs Fast-WAM (its k/n) |",
+    return ["", f"Pooled over training seeds, paired with Fast-WAM trained with the same text and seed on the same "
+                f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
+                "solved, of the matched ones), two-sided exact McNemar p:", "",
+            "| policy | seeds | " + " | ".join(f"{p}: k/n [95% CI]" for p in parts) + f" | {parts[-1]} vs Fast-WAM, paired |",
             "|---|---|" + "---|" * len(parts) + "---|", *rows]
+
+
+def load_outcomes(con: sqlite3.Connection) -> dict:
+    """``{(label, part): {episode key: success}}`` of the counted episodes, part in
+    all/seen/withheld (a label evaluated twice keeps its latest episode per key)."""
+    maps: dict = {}
+    for label, task, trial, factor, variant, seed, novel, ok in con.execute(
+            "SELECT policy, task_key, trial, factor, variant, seed, is_novel, success FROM episodes "
+            "WHERE error_type IS NULL OR error_type IN ('policy', 'chunk') ORDER BY finished_at"):
+        key = (task, trial, factor, variant, seed)
+        for part in ("all", "withheld" if novel else "seen"):
+            maps.setdefault((label, part), {})[key] = bool(ok)
+    return maps
 
 
 def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> None:
@@ -221,6 +231,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     stats: dict[str, dict[str, tuple[int, int]]] = {}
     for label, novel, k, n in rows:
         stats.setdefault(label, {})["withheld" if novel else "seen"] = (int(k), int(n))
+    outcome_maps = load_outcomes(con)
+    con.close()
     novel = cfg["regime"] == "novel"
     parts = ("seen", "withheld") if novel else ("seen",)
     name = "teacher_ladder" if cfg["name"] == "quickstart" else f"teacher_ladder-{cfg['name']}"
@@ -239,8 +251,10 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
              "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
              "student overrides.",
              "",
-             "| policy | teacher MSE | IDM L1 | " + " | ".join(f"{p}: success [95% CI] (n)" for p in parts) + " |",
-             "|---|---:|---:|" + "---|" * len(parts)]
+             "| policy | teacher MSE | IDM L1 | " + " | ".join(f"{p}: success [95% CI] (n)" for p in parts)
+             + f" | {parts[-1]} vs Fast-WAM, paired: Δ pts (only policy/only Fast-WAM of matched), McNemar p |",
+             "|---|---:|---:|" + "---|" * len(parts) + "---|"]
+    references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
     # runs that differ only in the training seed are pooled into one point
     points: dict[tuple[str, str], dict[str, list]] = {}
     for label in sorted(stats):
@@ -262,8 +276,11 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                 pt[3].add(seed)
         qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
                   f"{q['idm_l1']:.3f}" if q and q.get("idm_l1") is not None else "–"]
-        lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} |")
-    lines += seed_table(stats, parts)
+        ref = reference_label(label, references) if variant != REFERENCE_POLICY else None
+        pcell = paired_cell(pair_outcomes(outcome_maps.get((label, parts[-1]), {}),
+                                          outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"
+        lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} | {pcell} |")
+    lines += seed_table(stats, parts, outcome_maps)
     any_q = next((teacher_quality(base, parse_label(l)[1]) for l in stats if parse_label(l)[1]), None)
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "

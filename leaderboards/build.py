@@ -33,6 +33,7 @@ from typing import Iterable
 
 import yaml
 
+from leaderboards import paired
 from suites import db as results_db
 
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
@@ -130,6 +131,7 @@ class Table:
     source: str = ""  # paper label the reference rows come from
     figure_sections: int = 0  # label column that splits the figure into panels (0: first)
     success_table: bool = True
+    legend: str = ""  # replaces the default legend line when set
 
     def headers(self) -> list[str]:
         return self.label_headers + [h for _, h in self.columns]
@@ -294,6 +296,76 @@ def _summary(episodes: list[dict], m: int) -> Table:
     return t
 
 
+PAIRED_LEGEND = ("Paired against Fast-WAM on the same episodes (task, trial, perturbation variant, seed): "
+                 "Δ = paired success difference in points; discordant = episodes only the policy solved / only "
+                 "Fast-WAM solved; p = two-sided exact McNemar test. Seed-pooled rows add the matched tables of "
+                 "each training seed against Fast-WAM trained with the same seed.")
+
+
+def _paired_cells(c: paired.PairedCounts) -> dict:
+    if not c.n:
+        return {"n": "0", "policy": "–", "reference": "–", "discordant": "–", "diff": "–", "p": "–"}
+    return {"n": str(c.n), "policy": f"{c.policy_successes}/{c.n}", "reference": f"{c.reference_successes}/{c.n}",
+            "discordant": f"{c.only_policy} / {c.only_reference}", "diff": f"{100 * c.difference:+.1f}",
+            "p": f"{c.p_value:.4f}"}
+
+
+def _paired(episodes: list[dict]) -> Table:
+    """Every policy of a suite against Fast-WAM on the matched episodes of that suite."""
+    columns = [("n", "Matched"), ("policy", "Policy k/n"), ("reference", "Fast-WAM k/n"),
+               ("discordant", "Discordant"), ("diff", "Δ pts"), ("p", "McNemar p")]
+    t = Table("paired", "Paired comparisons against Fast-WAM",
+              "Each policy against Fast-WAM evaluated on the same suite, matched episode by episode.",
+              ["Suite", "Model", "Fast-WAM", "Tasks"], columns, success_table=False, legend=PAIRED_LEGEND)
+    counted = [e for e in episodes if _counted(e)]
+    for suite, eps in sorted(_group(counted, lambda e: e["suite"]).items()):
+        by_label = _group(eps, lambda e: e["policy"])
+        refs = sorted(l for l, g in by_label.items() if g[0]["policy_name"] == paired.REFERENCE_POLICY)
+        parts = [("all", lambda e: True)]
+        if any(e["is_novel"] for e in eps) and not all(e["is_novel"] for e in eps):
+            parts += [("seen", lambda e: not e["is_novel"]), ("withheld", lambda e: bool(e["is_novel"]))]
+        maps: dict[tuple[str, str], dict] = {}
+
+        def outcome_map(label: str, part: str) -> dict:
+            if (label, part) not in maps:
+                keep = dict(parts)[part]
+                # one checkpoint per label: the latest one if a label was evaluated twice
+                g = by_label[label]
+                latest = max(g, key=lambda e: e["finished_at"])["checkpoint_hash"]
+                maps[label, part] = paired.outcomes(e for e in g if keep(e) and e["checkpoint_hash"] == latest)
+            return maps[label, part]
+
+        seeds: dict[tuple, dict[int, str]] = {}
+        for label in sorted(by_label):
+            if label in refs:
+                continue
+            ref = paired.reference_label(label, refs)
+            if ref is None:
+                continue
+            variant, teacher, tag = paired.parse_label(label)
+            base_tag, seed = paired.split_seed(tag)
+            seeds.setdefault((variant, teacher, base_tag), {})[seed] = label
+            for part, _ in parts:
+                c = paired.pair_outcomes(outcome_map(label, part), outcome_map(ref, part))
+                t.rows.append(Row([suite, label, ref, part], _paired_cells(c)))
+        ref_by_seed: dict[str, dict[int, str]] = {}
+        for r in refs:
+            base_tag, seed = paired.split_seed(paired.parse_label(r)[2])
+            ref_by_seed.setdefault(base_tag, {})[seed] = r
+        for (variant, teacher, base_tag), labels in sorted(seeds.items(), key=lambda kv: repr(kv[0])):
+            if len(labels) < 2:
+                continue
+            name = (f"{variant}@{teacher}" if teacher else variant) + (f"[{base_tag}]" if base_tag else "")
+            for part, _ in parts:
+                maps_part = {l: outcome_map(l, part) for l in (*labels.values(), *ref_by_seed.get(base_tag, {}).values())}
+                c = paired.pooled_over_seeds(labels, ref_by_seed.get(base_tag, {}), maps_part)
+                if c is None:
+                    continue
+                t.rows.append(Row([suite, f"{name} (seeds {', '.join(map(str, sorted(labels)))} pooled)",
+                                   "fastwam, same seeds", part], _paired_cells(c)))
+    return t
+
+
 def load_latency(path: str | os.PathLike | None) -> dict | None:
     """Read ``benchmarks/latency.py``'s JSON (see :data:`LATENCY_FORMAT`); None if absent."""
     if path is None or not Path(path).is_file():
@@ -388,6 +460,7 @@ def build_tables(episodes: list[dict], reference: dict | None = None, latency: d
         _ablation(ref["ablation"], episodes, m),
         _latency(ref["latency"], latency, episodes),
         _metaworld(episodes, m),
+        _paired(episodes),
     ]
 
 
@@ -418,7 +491,7 @@ def cell_text(cell: Cell, style: str = "md") -> str:
 
 _TEX_SPECIAL = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
                 "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "†": r"$^\dagger$",
-                "–": "--"}
+                "–": "--", "Δ": r"$\Delta$"}
 
 
 def _tex_escape(s: str) -> str:
@@ -430,6 +503,8 @@ def _md_escape(s: str) -> str:
 
 
 def _legend(t: Table) -> str:
+    if t.legend:
+        return t.legend
     if not t.success_table:
         return "Reference rows (paper) are the paper's numbers."
     return (f"Cells: success % [95% Wilson interval] n=episodes; {FEW_MARK} = fewer than the minimum episode count "
@@ -461,6 +536,8 @@ def to_latex(t: Table) -> str:
         prev = r.labels[0]
         labels = [f"\\textit{{{_tex_escape(x)}}}" if r.reference else _tex_escape(x) for x in r.labels]
         out.append(" & ".join(labels + [cell_text(r.cells.get(k), "tex") for k, _ in t.columns]) + " \\\\")
+    if not t.rows:
+        out.append(" & ".join(["(no rows)"] + [""] * (len(t.headers()) - 1)) + " \\\\")
     out += ["\\bottomrule", "\\end{tabular}",
             f"\\caption{{{_tex_escape(t.caption)}}}", f"\\label{{tab:leaderboard_{t.id}}}", "\\end{table}", ""]
     return "\n".join(out)

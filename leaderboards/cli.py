@@ -19,7 +19,8 @@ def add_commands(subparsers) -> None:
                         "skipped if missing)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG bar charts")
     p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
-                   help="print this table's Markdown at the end (default summary; 'none' to skip)")
+                   help="print these tables' Markdown at the end, comma-separated (default summary; e.g. "
+                        "metaworld,paired; 'none' to skip)")
     p.set_defaults(func=_cmd_leaderboard)
 
 
@@ -28,9 +29,12 @@ def _cmd_leaderboard(args) -> int:
                       figures=not args.no_figures)
     tables = {t.id: t for t in result["tables"]}
     if args.print_table != "none":
-        if args.print_table not in tables:
-            raise ValueError(f"Unknown table {args.print_table!r}. Valid tables: {', '.join(tables)}, none.")
-        print(lb.to_markdown(tables[args.print_table]))
+        names = [n.strip() for n in args.print_table.split(",")]
+        for name in names:
+            if name not in tables:
+                raise ValueError(f"Unknown table {name!r}. Valid tables: {', '.join(tables)}, none.")
+        for name in names:
+            print(lb.to_markdown(tables[name]))
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
           f"(open {args.out}/index.html)")
     return 0

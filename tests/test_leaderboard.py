@@ -64,10 +64,15 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
              "vid2wam@oracle-idm/120f[tt]": {"seen": (30, 40), "withheld": (5, 20)},
              "vid2wam@oracle-idm/120f[tt,seed 1]": {"seen": (21, 40), "withheld": (1, 20)},
              "no-adapter@oracle[tt]": {"seen": (30, 40), "withheld": (0, 20)}}  # one seed: not pooled
-    rows = [r for r in reproduce.seed_table(stats, ("seen", "withheld")) if "| 0, 1 |" in r]
+    keys = [("bin-picking-v3", i, "", -1, 1000 + i) for i in range(20)]
+    wins = {"fastwam[tt]": 0, "fastwam[tt,seed 1]": 0, "vid2wam@oracle-idm/120f[tt]": 5,
+            "vid2wam@oracle-idm/120f[tt,seed 1]": 1, "no-adapter@oracle[tt]": 0}
+    maps = {(lab, "withheld"): {k: i < w for i, k in enumerate(keys)} for lab, w in wins.items()}
+    rows = [r for r in reproduce.seed_table(stats, ("seen", "withheld"), maps) if "| 0, 1 |" in r]
     assert len(rows) == 2
     v = next(r for r in rows if r.startswith("| vid2wam"))
-    assert "| 0, 1 |" in v and "51/80" in v and "6/40 = 15.0%" in v and "0.0255 (0/40)" in v
+    # paired: 6 episodes only Vid2WAM solved, none only Fast-WAM, of 40 matched -> exact McNemar 2 / 2^6
+    assert "| 0, 1 |" in v and "51/80" in v and "6/40 = 15.0%" in v and "+15.0 (6/0 of 40), p = 0.0312" in v
     assert reproduce.split_seed("tt,seed 12") == ("tt", 12) and reproduce.split_seed("tt") == ("tt", 0)
 
 
