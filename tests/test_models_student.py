@@ -191,23 +191,3 @@ def test_save_and_load_diffusers_format(tmp_path):
 def test_invalid_expert_count():
     with pytest.raises(ValueError, match="Dual Action DiT"):
         make(num_action_experts=3)
-
-
-def test_video_expert_loads_wan_weights_by_name(tmp_path):
-    from diffusers import WanTransformer3DModel
-
-    from v2w_policies.models.student import load_wan_video_expert
-
-    torch.manual_seed(0)
-    wan = WanTransformer3DModel(patch_size=(1, 2, 2), num_attention_heads=2, attention_head_dim=8, in_channels=12,
-                                out_channels=12, text_dim=16, freq_dim=32, ffn_dim=64, num_layers=2,
-                                cross_attn_norm=True, qk_norm="rms_norm_across_heads")
-    wan.save_pretrained(tmp_path / "wan" / "transformer")
-    m = make(video_hidden_dim=16, video_ffn_dim=64)  # Wan: hidden = heads * head_dim
-    info = load_wan_video_expert(m, str(tmp_path / "wan"))
-    video_params = [n for n, _ in m.named_parameters() if not n.startswith(("action_streams", "adapter"))]
-    assert set(video_params) <= set(info["loaded"]), set(video_params) - set(info["loaded"])
-    sd = m.state_dict()
-    assert torch.equal(sd["blocks.1.attn1.to_q.weight"], wan.state_dict()["blocks.1.attn1.to_q.weight"])
-    assert torch.equal(sd["condition_embedder.time_embedder.0.weight"],
-                       wan.state_dict()["condition_embedder.time_embedder.linear_1.weight"])

@@ -52,14 +52,49 @@ def sinusoidal(x: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.
     return emb
 
 
-def pos_embed_3d(f: int, h: int, w: int, dim: int, device) -> torch.Tensor:
-    """Fixed factorised (frame, row, col) sinusoidal embedding, ``(f*h*w, dim)``."""
-    d = (dim // 6) * 2
+ROPE_THETA = 10000.0  # Wan (diffusers ``WanRotaryPosEmbed``) and Fast-WAM (``precompute_freqs_cis``)
+
+
+def rope_angles(dim: int, positions: torch.Tensor, theta: float = ROPE_THETA) -> torch.Tensor:
+    """Rotary angles ``(len(positions), dim // 2)``: one frequency per (even, odd) channel pair."""
+    inv_freq = 1.0 / theta ** (torch.arange(0, dim, 2, dtype=torch.float64, device=positions.device)[: dim // 2] / dim)
+    return positions.double()[:, None] * inv_freq
+
+
+def video_rope(grid: tuple[int, int, int], head_dim: int, device=None):
+    """3D RoPE of the video tokens, laid out as diffusers' Wan does it.
+
+    The head dimension is split (frame, row, col) into ``head_dim - 4 (head_dim // 6)``,
+    ``2 (head_dim // 6)``, ``2 (head_dim // 6)`` channels (44/42/42 for 128), each rotated by
+    its own 1D RoPE over the token's frame / row / column index. Returns ``(cos, sin)``, each
+    ``(f*h*w, head_dim // 2)`` float32, tokens in (frame, row, col) order.
+    """
+    f, h, w = grid
+    hw_dim = 2 * (head_dim // 6)
+    t_dim = head_dim - 2 * hw_dim
     ff, hh, ww = torch.meshgrid(
         torch.arange(f, device=device), torch.arange(h, device=device), torch.arange(w, device=device), indexing="ij"
     )
-    emb = torch.cat([sinusoidal(ff.flatten(), d), sinusoidal(hh.flatten(), d), sinusoidal(ww.flatten(), d)], dim=-1)
-    return F.pad(emb, (0, dim - emb.shape[-1]))
+    ang = torch.cat([rope_angles(t_dim, ff.flatten()), rope_angles(hw_dim, hh.flatten()),
+                     rope_angles(hw_dim, ww.flatten())], dim=-1)
+    return ang.cos().float(), ang.sin().float()
+
+
+def action_rope(n: int, head_dim: int, device=None):
+    """1D RoPE over the whole head dimension for ``n`` action tokens (Fast-WAM's ActionDiT)."""
+    ang = rope_angles(head_dim, torch.arange(n, device=device))
+    return ang.cos().float(), ang.sin().float()
+
+
+def apply_rope(x: torch.Tensor, rope) -> torch.Tensor:
+    """Rotate ``x (B, heads, N, head_dim)`` by ``rope = (cos, sin)`` of shape ``(N, head_dim // 2)``.
+
+    Channels ``(2i, 2i+1)`` form one complex pair (the interleaved convention of Wan and Fast-WAM).
+    """
+    cos, sin = rope
+    x1, x2 = x.float().unflatten(-1, (-1, 2)).unbind(-1)
+    out = torch.stack([x1 * cos - x2 * sin, x1 * sin + x2 * cos], dim=-1).flatten(-2)
+    return out.type_as(x)
 
 
 def joint_attention_mask(
@@ -247,8 +282,11 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     def _heads(self, x):
         return x.unflatten(-1, (self.config.num_heads, self.config.head_dim)).transpose(1, 2)  # B, H, N, hd
 
-    def _qkv(self, proj: Projections, x):
-        return self._heads(proj.norm_q(proj.to_q(x))), self._heads(proj.norm_k(proj.to_k(x))), self._heads(proj.to_v(x))
+    def _qkv(self, proj: Projections, x, rope):
+        """Self-attention q/k/v: q/k RMSNorm across heads, then RoPE on q and k (as Wan and Fast-WAM)."""
+        q = apply_rope(self._heads(proj.norm_q(proj.to_q(x))), rope)
+        k = apply_rope(self._heads(proj.norm_k(proj.to_k(x))), rope)
+        return q, k, self._heads(proj.to_v(x))
 
     def _cross(self, blk: ExpertBlock, x, text, text_mask):
         p = blk.attn2
@@ -264,8 +302,8 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     def _patchify(self, z):
         x = self.patch_embedding(z)  # B, D, f, h, w
         b, d, f, h, w = x.shape
-        x = x.flatten(2).transpose(1, 2) + pos_embed_3d(f, h, w, d, z.device).to(x.dtype)
-        return x, (f, h, w)
+        # No additive position embedding: positions enter attention through 3D RoPE, as in Wan.
+        return x.flatten(2).transpose(1, 2), (f, h, w)
 
     def _unpatchify(self, x, grid, c):
         pt, ph, pw = self.config.patch_size
@@ -275,7 +313,7 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         return x.reshape(b, c, f * pt, h * ph, w * pw)
 
     def _video_tokens(self, video_latents, video_t, text, video_mask):
-        """Embed the video stream. Returns tokens, per-token modulation, text, key mask, n_first, grid."""
+        """Embed the video stream. Returns tokens, per-token modulation, temb, text, key mask, n_first, grid, rope."""
         x, grid = self._patchify(video_latents)
         f, h, w = grid
         per_frame = h * w
@@ -290,20 +328,21 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         key_mask = None
         if video_mask is not None:  # temporal latent mask (B, f) -> per-token
             key_mask = video_mask.bool().repeat_interleave(per_frame * 1, dim=1)[:, : x.shape[1]]
-        return x, mod, tok_temb, emb.text_embedder(text), key_mask, n_first, grid
+        rope = video_rope(grid, self.config.head_dim, x.device)
+        return x, mod, tok_temb, emb.text_embedder(text), key_mask, n_first, grid, rope
 
     def _action_tokens(self, stream, noisy_actions, action_t, state, text, source):
         a = stream.action_in(noisy_actions)
         s = stream.state_in(state)[:, None]
         x = torch.cat([s, a], dim=1)
-        x = x + sinusoidal(torch.arange(x.shape[1], device=x.device), x.shape[-1]).to(x.dtype)
         if self.config.use_adapters:
             x = self.adapter_in(x, source)
         ts = torch.stack([torch.zeros_like(action_t), action_t], dim=1)  # clean proprio token, noisy actions
         temb, tproj = stream.embedder.time(ts)
         idx = torch.ones(x.shape[1], dtype=torch.long, device=x.device)
         idx[0] = 0
-        return x, tproj[:, idx], temb[:, idx], stream.embedder.text_embedder(text)
+        rope = action_rope(x.shape[1], self.config.head_dim, x.device)  # 1D RoPE, as Fast-WAM's ActionDiT
+        return x, tproj[:, idx], temb[:, idx], stream.embedder.text_embedder(text), rope
 
     def _action_head(self, stream, x, temb, source):
         if self.config.use_adapters:
@@ -338,12 +377,13 @@ class WAMTransformer(ModelMixin, ConfigMixin):
             ``(video_velocity (B, C, F-1, h, w) or None, action_velocity (B, H, A) or None)``.
         """
         # 1. Embeddings
-        xv, mod_v, temb_v, txt_v, key_mask_v, n_first, grid = self._video_tokens(video_latents, video_t, text, video_mask)
+        xv, mod_v, temb_v, txt_v, key_mask_v, n_first, grid, rope_v = self._video_tokens(
+            video_latents, video_t, text, video_mask)
         nv = xv.shape[1]
         use_action = noisy_actions is not None
         if use_action:
             stream = self._stream(source)
-            xa, mod_a, temb_a, txt_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+            xa, mod_a, temb_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
             na = xa.shape[1]
         else:
             na = 0
@@ -357,12 +397,12 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         # 3. Blocks
         for i, vblk in enumerate(self.blocks):
             v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
-            qv, kv, vv = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift)
+            qv, kv, vv = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift, rope_v)
             q, k, v = qv, kv, vv
             if use_action:
                 ablk = stream.blocks[i]
                 a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
-                qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift)
+                qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift, rope_a)
                 q, k, v = torch.cat([qv, qa], 2), torch.cat([kv, ka], 2), torch.cat([vv, va], 2)
             o = F.scaled_dot_product_attention(q, k, v, attn_mask=mask).transpose(1, 2).flatten(2)
             xv = xv + vblk.attn1.to_out[0](o[:, :nv]) * v_gate
@@ -386,11 +426,11 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         """One pass of the video expert over the current frame; returns per-layer first-frame K/V."""
         b = first_latent.shape[0]
         t0 = torch.zeros(b, device=first_latent.device, dtype=first_latent.dtype)
-        xv, mod_v, _, txt_v, _, n_first, _ = self._video_tokens(first_latent, t0, text, None)
+        xv, mod_v, _, txt_v, _, n_first, _, rope_v = self._video_tokens(first_latent, t0, text, None)
         cache = []
         for vblk in self.blocks:
             v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
-            q, k, v = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift)
+            q, k, v = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift, rope_v)
             cache.append((k, v))
             o = F.scaled_dot_product_attention(q, k, v).transpose(1, 2).flatten(2)
             xv = xv + vblk.attn1.to_out[0](o) * v_gate
@@ -400,10 +440,10 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     def action_velocity_cached(self, cache, noisy_actions, action_t, state, text, text_mask=None, source="real"):
         """Action-expert pass against cached first-frame K/V (no video tokens recomputed)."""
         stream = self._stream(source)
-        xa, mod_a, temb_a, txt_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+        xa, mod_a, temb_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
         for (kv, vv), ablk in zip(cache, stream.blocks):
             a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
-            qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift)
+            qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift, rope_a)
             o = F.scaled_dot_product_attention(qa, torch.cat([kv, ka], 2), torch.cat([vv, va], 2))
             xa = xa + ablk.attn1.to_out[0](o.transpose(1, 2).flatten(2)) * a_gate
             xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
