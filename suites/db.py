@@ -145,6 +145,39 @@ def delete_errors(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_
     return cur.rowcount
 
 
+def recorded_counts(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_hash: str) -> tuple[int, int]:
+    """(episodes, successes) recorded for one (suite, policy, checkpoint)."""
+    n, k = conn.execute(
+        "SELECT COUNT(*), IFNULL(SUM(success), 0) FROM episodes WHERE suite=? AND policy=? AND checkpoint_hash=?",
+        (suite, policy, checkpoint_hash)).fetchone()
+    return int(n), int(k)
+
+
+def summary_by_policy(conn: sqlite3.Connection, suite: str | None = None, policy: str | None = None) -> list:
+    """Episodes, successes and errors per (suite, policy, checkpoint), optionally filtered."""
+    where, params = [], []
+    if suite:
+        where.append("suite=?")
+        params.append(suite)
+    if policy:
+        where.append("policy=?")
+        params.append(policy)
+    sql = ("SELECT suite, policy, checkpoint_hash, COUNT(*) n, SUM(success) k, SUM(error IS NOT NULL) e "
+           "FROM episodes" + (" WHERE " + " AND ".join(where) if where else "") +
+           " GROUP BY suite, policy, checkpoint_hash ORDER BY suite, policy")
+    return conn.execute(sql, params).fetchall()
+
+
+def remember_meta(conn: sqlite3.Connection, key: str, value: str) -> str:
+    """Store ``value`` under ``key`` unless a value is there already; return the stored value."""
+    row = conn.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+    if row is not None:
+        return row[0]
+    with conn:
+        conn.execute("INSERT OR IGNORE INTO meta VALUES (?, ?)", (key, value))
+    return conn.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()[0]
+
+
 def rows(conn: sqlite3.Connection, where: str = "", params: Iterable = ()) -> list[dict]:
     sql = "SELECT * FROM episodes" + (f" WHERE {where}" if where else "") + " ORDER BY id"
     return [dict(r) for r in conn.execute(sql, tuple(params))]

@@ -102,17 +102,8 @@ def _cmd_merge(args) -> int:
 
 def _cmd_list(args) -> int:
     conn = results_db.connect(args.db, create=False)
-    where, params = [], []
-    if args.suite:
-        where.append("suite=?")
-        params.append(args.suite)
-    if args.policy:
-        where.append("policy=?")
-        params.append(args.policy)
-    sql = ("SELECT suite, policy, checkpoint_hash, COUNT(*) n, SUM(success) k, SUM(error IS NOT NULL) e "
-           "FROM episodes" + (" WHERE " + " AND ".join(where) if where else "") +
-           " GROUP BY suite, policy, checkpoint_hash ORDER BY suite, policy")
-    rows = conn.execute(sql, params).fetchall()
+    rows = results_db.summary_by_policy(conn, suite=args.suite, policy=args.policy)
+    where = args.suite or args.policy
     if not rows:
         print(f"no episodes in {args.db}" + (" matching the filter" if where else ""))
         return 0
