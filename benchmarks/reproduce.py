@@ -18,11 +18,11 @@ Wilson intervals.
 
 Usage::
 
-    python benchmarks/reproduce.py [--config suites/quickstart.yaml] [--base runs/quickstart] [--trials 10]
+    python benchmarks/reproduce.py [--config v2w_cli/quickstart.yaml] [--base runs/quickstart] [--trials 10]
         [--teachers learned,degraded:blur=0.5,oracle] [--variants vid2wam,no-adapter]
         [--set student.lambda_pseudo=1.0 --tag lp1]
 
-``--config suites/studies/metaworld-lowdata.yaml`` runs the same ladder in the
+``--config v2w_cli/studies/metaworld-lowdata.yaml`` runs the same ladder in the
 low-data regime (its own demos, IDM and teacher under ``runs/<name>``);
 ``--set`` trains the students of this call with config overrides, labelled
 ``variant@teacher[tag]``.
@@ -53,13 +53,13 @@ def teacher_slug(spec: str) -> str:
 
 
 def main() -> int:
-    from suites.cli import main as v2w
-    from suites.quickstart import load_config, plan, write_suite
+    from v2w_cli.main import main as v2w
+    from v2w_cli.quickstart import load_config, plan, write_suite
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--base", default=None, help="working folder (default: runs/quickstart for the embedded "
                                                   "config, runs/<config name> otherwise)")
-    ap.add_argument("--config", default=str(ROOT / "suites" / "quickstart.yaml"),
+    ap.add_argument("--config", default=str(ROOT / "v2w_cli" / "quickstart.yaml"),
                     help="a quickstart-style YAML: the tasks, regime and trials of the study")
     ap.add_argument("--trials", type=int, default=10, help="evaluation trials per task")
     ap.add_argument("--teachers", default="learned,degraded:blur=0.5,oracle")
@@ -239,7 +239,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     where = (f"{cfg['benchmark']} {cfg['regime']} regime" + (f", {cfg['split']} split" if novel else ""))
     trials = max((n for s in stats.values() for (_, n) in s.values()), default=0)
     lines = [f"# Teacher ladder ({where}, tiny models, CPU)", "",
-             f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'suites/quickstart.yaml'))}` "
+             f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'v2w_cli/quickstart.yaml'))}` "
              "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
              + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
              "",

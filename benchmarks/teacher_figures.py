@@ -37,7 +37,7 @@ def main() -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from suites.quickstart import load_config, plan
+    from v2w_cli.quickstart import load_config, plan
     from v2w_policies.training.quality import QualityGate
     from v2w_policies.training.sim_teachers import OracleTeacher
     from v2w_policies.training.teachers import make_teacher

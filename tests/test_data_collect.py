@@ -101,11 +101,11 @@ def test_real_libero_recording_cli_and_first_frames(tmp_path):
     """A real (short) recording through the LIBERO env, then the env's first frame for
     the same init state equals the stored one."""
     import v2w_policies
-    from v2w_envs.data.cli import main
+    from v2w_cli.main import main
 
     v2w_policies.register("data-test-fixed", FixedPolicy, overwrite=True)
     out = str(tmp_path / "demos")
-    args = ["collect", "--benchmark", "libero", "--suite", "goal", "--tasks", "9", "--demos-per-task", "1",
+    args = ["data", "collect", "--benchmark", "libero", "--suite", "goal", "--tasks", "9", "--demos-per-task", "1",
             "--out", out, "--image-size", "32", "--policy", "data-test-fixed", "--max-steps", "4",
             "--max-trials", "1", "--keep-failed", "--no-progress"]
     assert main(args) == 1  # the fixed policy never turns the stove on: task reported short
@@ -119,7 +119,7 @@ def test_real_libero_recording_cli_and_first_frames(tmp_path):
     assert ep.states.shape == (4, 8) and ep.extras["sim_states"].shape[0] == 4
     assert ep.extras["joint_states"].shape == (4, 7)
     assert np.all(np.diff(ep.states[:, 0]) > 0)  # +x actions move the end effector along +x
-    assert main(["info", out, "--verify"]) == 0
+    assert main(["data", "info", out, "--verify"]) == 0
     assert main(args) == 1 and hdf5.inspect(path).demos == info.demos  # resume: trial 0 is not re-run
 
     ds = RegimeDataset([out], "libero", "goal", "novel", split="8/9", tasks=[9])
@@ -144,9 +144,9 @@ class FixedPolicy4:
 
 @pytest.mark.slow
 def test_workers_record_metaworld_tasks_in_parallel(tmp_path):
-    # Worker processes are spawned: the policy is given as an importable module:factory.
+    # Worker processes are spawned: the policy factory (a module-level class) is pickled to them.
     reports = collect.collect("metaworld", "mt50", [3, 4], 1, str(tmp_path), image_size=16,
-                              policy="test_data_collect:FixedPolicy4", max_steps=3, max_trials=1,
+                              policy=FixedPolicy4, policy_name="fixed4", max_steps=3, max_trials=1,
                               keep_failed=True, workers=2, progress=False)
     assert [(r.task_id, r.failed, r.stored) for r in reports] == [(3, 1, 0), (4, 1, 0)]
     for t in (3, 4):

@@ -138,10 +138,10 @@ def test_official_file_upright_and_task_id(tmp_path):
     assert ep.trial == -1 and ep.actions.shape == (5, 7)
 
     # Imported into our layout: upright on disk, paper task id in the name, re-import skips.
-    from v2w_envs.data.cli import main
+    from v2w_cli.main import main
 
     out = tmp_path / "out"
-    assert main(["import", path, "--out", str(out), "--no-progress"]) == 0
+    assert main(["data", "import", path, "--out", str(out), "--no-progress"]) == 0
     dest = hdf5.demo_path(str(out), "libero", "goal", 3)
     mine = hdf5.inspect(dest)
     assert not mine.official and mine.image_orientation == hdf5.UPRIGHT and len(mine.demos) == 2
@@ -239,22 +239,22 @@ def test_writer_refuses_other_task(tmp_path):
 
 
 def test_info_cli_reports_damaged_file(tmp_path, capsys):
-    from v2w_envs.data.cli import main
+    from v2w_cli.main import main
 
     good, cut = str(tmp_path / "a_demo.hdf5"), str(tmp_path / "b_demo.hdf5")
     hdf5.write_episodes(good, [make_episode(trial=k, seed=k, T=10, size=24) for k in range(3)])
     shutil.copyfile(good, cut)
     with open(cut, "r+b") as fh:
         fh.truncate(int(os.path.getsize(good) * 0.6))
-    assert main(["info", good]) == 0
+    assert main(["data", "info", good]) == 0
     assert "3 successful of 3 demos, trials [0, 1, 2]" in capsys.readouterr().out
-    assert main(["info", str(tmp_path)]) == 1
+    assert main(["data", "info", str(tmp_path)]) == 1
     out = capsys.readouterr().out
     assert f"ERROR {cut}: file is truncated" in out and "is damaged" in out and "turn on the stove" in out
 
 
 def test_repair_keeps_intact_demos(tmp_path):
-    from v2w_envs.data.cli import main
+    from v2w_cli.main import main
 
     eps = [make_episode(trial=k, seed=k, T=12, size=24) for k in range(5)]
     cut, holed = str(tmp_path / "cut.hdf5"), str(tmp_path / "holed.hdf5")
@@ -273,7 +273,7 @@ def test_repair_keeps_intact_demos(tmp_path):
     assert [d.trial for d in info.demos] == [0, 1] and info.failed_trials == [7]
     for a, b in zip(eps, hdf5.read_episodes(cut)):
         assert_same(a, b)
-    assert main(["repair", holed]) == 0
+    assert main(["data", "repair", holed]) == 0
     info = hdf5.verify(holed)
     assert [d.trial for d in info.demos] == [0, 1, 2, 4] and info.attempted_trials == {0, 1, 2, 4, 7}
     # Appending (a resumed recording) works again.

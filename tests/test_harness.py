@@ -25,7 +25,7 @@ from test_harness_fakes import PushPolicy, fake_suite_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 FAKES = str(Path(__file__).resolve().parent / "test_harness_fakes.py")
-V2W = [sys.executable, "-m", "suites.eval_cli"]
+V2W = [sys.executable, "-m", "v2w_cli"]
 
 
 class HalfPushPolicy(PushPolicy):

@@ -328,7 +328,7 @@ def test_html_page_and_figures(board):
 def test_cli_builds_tables_and_reports_a_missing_database(tmp_path):
     db = tmp_path / "r.db"
     _make_db(db)
-    cmd = [sys.executable, "-c", "import sys; from suites.cli import main; sys.exit(main(sys.argv[1:]))"]
+    cmd = [sys.executable, "-c", "import sys; from v2w_cli.main import main; sys.exit(main(sys.argv[1:]))"]
     out = subprocess.run(cmd + ["leaderboard", "--db", str(db), "--out", str(tmp_path / "o"), "--no-figures",
                                 "--print", "libero"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert out.returncode == 0, out.stderr

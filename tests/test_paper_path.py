@@ -69,7 +69,7 @@ def test_paper_code_path_runs_every_stage_at_narrow_width(tmp_path):
 def test_cli_weights_root_fills_the_paper_paths(tmp_path):
     import argparse
 
-    from v2w_policies.training.cli import _setup
+    from v2w_cli.train import _setup
 
     for sub in ("Wan2.2-TI2V-5B-Diffusers", "Wan2.1-I2V-14B-Diffusers"):
         (tmp_path / sub).mkdir()

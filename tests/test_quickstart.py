@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-import suites.cli
-from suites import quickstart
+import v2w_cli.main
+from v2w_cli import quickstart
 
 
 def test_plan_covers_the_pipeline_and_all_four_policies(tmp_path):
@@ -24,7 +24,7 @@ def test_plan_covers_the_pipeline_and_all_four_policies(tmp_path):
 
 def test_second_run_reuses_finished_stages(tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(suites.cli, "main", lambda argv: calls.append(argv) or 0)
+    monkeypatch.setattr(v2w_cli.main, "main", lambda argv: calls.append(argv) or 0)
     assert quickstart.run(out=tmp_path) == 0
     n = len(calls)
     assert n == len(quickstart.plan(quickstart.load_config(), tmp_path))
@@ -40,7 +40,7 @@ def test_second_run_reuses_finished_stages(tmp_path, monkeypatch):
 
 
 def test_failed_stage_stops_and_is_not_marked(tmp_path, monkeypatch):
-    monkeypatch.setattr(suites.cli, "main", lambda argv: 3 if argv[:2] == ["train", "idm"] else 0)
+    monkeypatch.setattr(v2w_cli.main, "main", lambda argv: 3 if argv[:2] == ["train", "idm"] else 0)
     assert quickstart.run(out=tmp_path) == 3
     assert (tmp_path / ".stages" / "data.json").exists()
     assert not (tmp_path / ".stages" / "idm.json").exists()

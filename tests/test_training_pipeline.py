@@ -139,7 +139,7 @@ def test_end_to_end_pipeline_to_policies(tmp_path):
 
 
 def test_cli_commands_register():
-    from v2w_policies.training.cli import add_commands, cmd_distill
+    from v2w_cli.train import add_commands, cmd_distill
 
     parser = argparse.ArgumentParser()
     add_commands(parser.add_subparsers(dest="command"))

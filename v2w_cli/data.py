@@ -7,7 +7,8 @@
 
 from __future__ import annotations
 
-import argparse
+import functools
+import importlib
 import json
 import sys
 
@@ -56,13 +57,24 @@ def add_commands(subparsers) -> None:
     n.set_defaults(func=_info)
 
 
+def make_policy(name: str):
+    """A registered policy name, or ``"module:attr"`` (a factory importable in worker
+    processes too, which do not see policies registered at run time)."""
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        return getattr(importlib.import_module(module), attr)()
+    import v2w_policies
+
+    return v2w_policies.make(name)
+
+
 def _collect(args) -> int:
     from v2w_envs.data import collect, hdf5
 
     suite = args.suite or ("spatial" if args.benchmark == "libero" else "mt50")
     reports = collect.collect(
         args.benchmark, suite, args.tasks, args.demos_per_task, args.out, image_size=args.image_size,
-        policy=args.policy, workers=args.workers, max_steps=args.max_steps, max_trials=args.max_trials,
+        policy=functools.partial(make_policy, args.policy), policy_name=args.policy, workers=args.workers, max_steps=args.max_steps, max_trials=args.max_trials,
         keep_failed=args.keep_failed, image_orientation=hdf5.ROBOSUITE_RAW if args.raw_images else hdf5.UPRIGHT,
         progress=not args.no_progress)
     short = []
@@ -132,14 +144,3 @@ def _info(args) -> int:
                   f"failed trials {r['failed_trials'] or '-'}\n"
                   f"  images {r['image_shape']} stored {r['image_orientation']}, action dim {r['action_dim']}, {steps}")
     return 1 if bad else 0
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="v2w")
-    add_commands(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["data", *(argv if argv is not None else sys.argv[1:])])
-    return int(args.func(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

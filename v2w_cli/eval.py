@@ -15,7 +15,6 @@ run resumes where it stopped.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from suites import db as results_db
@@ -112,9 +111,3 @@ def _cmd_list(args) -> int:
         print(f"{r['suite']:24s} {r['policy']:20s} {r['checkpoint_hash'][:12]:12s} {r['n']:8d} {r['k']:8d} "
               f"{100.0 * r['k'] / r['n']:5.1f}% {r['e']:6d}")
     return 0
-
-
-if __name__ == "__main__":  # python -m suites.eval_cli ... (same as `v2w ...`)
-    from suites.cli import main
-
-    sys.exit(main(sys.argv[1:]))

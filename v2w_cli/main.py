@@ -1,6 +1,6 @@
 """The ``v2w`` command line.
 
-Each command group lives next to the code it drives and contributes its
+Each command group is one module of this package that contributes its
 sub-parsers through an ``add_commands(subparsers)`` function; this module only
 collects them, so adding a command never touches unrelated code.
 """
@@ -14,12 +14,12 @@ import sys
 
 # (module, what it adds). Order is the order in `v2w --help`.
 COMMAND_MODULES = (
-    "suites.quickstart",  # quickstart
-    "suites.eval_cli",  # eval, results
-    "leaderboards.cli",  # leaderboard
-    "v2w_envs.data.cli",  # data collect|import|info
-    "v2w_envs.liberoplus.cli",  # plus list|sheet
-    "v2w_policies.training.cli",  # train idm|teacher|student, distill
+    "v2w_cli.quickstart",  # quickstart
+    "v2w_cli.eval",  # eval, results
+    "v2w_cli.leaderboard",  # leaderboard
+    "v2w_cli.data",  # data collect|import|info|repair
+    "v2w_cli.plus",  # plus list|sheet|catalog
+    "v2w_cli.train",  # train idm|teacher|student, distill
 )
 
 
@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as err:
-            if err.name != name:
-                raise
-            continue  # command group not installed in this checkout
-        module.add_commands(sub)
+        importlib.import_module(name).add_commands(sub)
     return parser
 
 

@@ -7,12 +7,12 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections import Counter
 
 from v2w_envs import protocol
 from v2w_envs.liberoplus import catalog
+from v2w_envs.liberoplus.sheet import render_sheet
 
 LIST_COLUMNS = ("suite", "factor", "variant", "task_id", "trial", "strength", "seed")
 
@@ -38,7 +38,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--suite", action="append", help="only these suites (repeatable; default: all four)")
     p.set_defaults(func=cmd_sheet)
 
-    p = sub.add_parser("catalog", help="regenerate or verify the stored catalog (suites/liberoplus/catalog.yaml)")
+    p = sub.add_parser("catalog", help="regenerate or verify the stored catalog (v2w_envs/liberoplus/catalog.yaml)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--write", action="store_true", help="regenerate and overwrite the stored file")
     g.add_argument("--check", action="store_true", help="exit 1 if the stored file differs from a fresh generation")
@@ -76,63 +76,6 @@ def cmd_catalog(args) -> int:
     return 0
 
 
-def _label(tile, lines, size):
-    from PIL import ImageDraw
-
-    draw = ImageDraw.Draw(tile)
-    h = 11 * len(lines) + 4
-    draw.rectangle([0, 0, size, h], fill=(0, 0, 0))
-    for i, line in enumerate(lines):
-        draw.text((3, 2 + 11 * i), line, fill=(255, 255, 255))
-
-
-def _wrap(text: str, width: int) -> list[str]:
-    words, lines, cur = text.split(), [], ""
-    for w in words:
-        if len(cur) + len(w) + 1 > width and cur:
-            lines.append(cur)
-            cur = w
-        else:
-            cur = f"{cur} {w}".strip()
-    return lines + ([cur] if cur else [])
-
-
-def render_sheet(out: str, variant: int = 0, task_id: int | None = None, trial: int = 0, size: int = 160,
-                 suites=None, log=print) -> str:
-    """Rows: suites; columns: the unperturbed scene, then one variant of each factor (same task and trial)."""
-    from PIL import Image
-
-    from v2w_envs.libero.env import LiberoEnv
-    from v2w_envs.liberoplus.env import LiberoPlusEnv
-
-    suites = [protocol.canonical_suite(s) for s in (suites or protocol.LIBERO_TASKS)]
-    cols = ("none",) + catalog.FACTORS
-    sheet = Image.new("RGB", (size * len(cols), size * len(suites)), (40, 40, 40))
-    for row, suite in enumerate(suites):
-        tid = task_id if task_id is not None else catalog.lookup(suite, "light", variant)["task_id"]
-        for col, factor in enumerate(cols):
-            if factor == "none":
-                env = LiberoEnv(suite=suite, task_id=tid, image_size=size)
-            else:
-                env = LiberoPlusEnv(suite=suite, task_id=tid, factor=factor, variant=variant, image_size=size)
-            try:
-                obs, _ = env.reset(options={"trial": trial})
-                tile = Image.fromarray(obs["agentview"])
-                if factor == "none":
-                    lines = [f"{suite}/{tid} trial {trial}", "unperturbed"]
-                else:
-                    lines = [f"{factor} #{variant}", f"strength {env.strength:g}"]
-                if factor in ("none", "language"):
-                    lines += _wrap(env.instruction, size // 6)[:4]
-                _label(tile, lines, size)
-                sheet.paste(tile, (col * size, row * size))
-                log(f"  {suite}/{tid} {factor}: done")
-            finally:
-                env.close()
-    sheet.save(out)
-    return out
-
-
 def cmd_sheet(args) -> int:
     if not 32 <= args.size <= 512:
         raise ValueError(f"--size must be in 32-512, got {args.size}")
@@ -146,14 +89,3 @@ def cmd_sheet(args) -> int:
                        log=lambda m: print(m, file=sys.stderr))
     print(f"wrote {out}")
     return 0
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="v2w")
-    add_commands(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["plus", *(argv if argv is not None else sys.argv[1:])])
-    return int(args.func(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

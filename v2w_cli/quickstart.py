@@ -129,7 +129,7 @@ def write_suite(cfg: dict, out: Path) -> Path:
 
 
 def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart", force: bool = False) -> int:
-    from suites.cli import main as v2w
+    from v2w_cli.main import main as v2w
 
     cfg = load_config(config)
     out = Path(out)

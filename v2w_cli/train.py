@@ -10,7 +10,7 @@ device; gloo on CPU)::
     v2w distill       --data demos/ ... --teacher runs/teacher --idm runs/idm --out runs/buffer
     v2w train student --data demos/ ... --variant vid2wam --pseudo runs/buffer --out runs/vid2wam
     v2w train student --data demos/ ... --variant fastwam --out runs/fastwam
-    torchrun --nproc_per_node 2 -m v2w_policies.training.cli train idm ...
+    torchrun --nproc_per_node 2 -m v2w_cli train idm ...
 
 ``--config tiny|paper|PATH`` picks the sizes, ``--set key.sub=value`` overrides
 entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an
@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 
 def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
@@ -59,9 +58,14 @@ def _setup(args):
     if args.seed is not None:
         cfg["seed"] = args.seed
     env = init_distributed(args.device or cfg.get("device", "cpu"))
-    if getattr(args, "data", None) and len(args.data) == 1:
-        args.data = args.data[0]
     return cfg, env
+
+
+def _selection(args) -> dict:
+    """The demonstrations a stage reads: ``regime_dataset``/``load_trajectories`` keyword arguments."""
+    data = args.data[0] if args.data and len(args.data) == 1 else args.data
+    return dict(data=data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
+                tasks=args.tasks, demos_per_task=args.demos_per_task, allow_fewer=args.allow_fewer)
 
 
 def _report(env, res: dict, extra: dict | None = None) -> int:
@@ -77,7 +81,7 @@ def cmd_train_idm(args) -> int:
     from v2w_policies.training.pipeline import train_idm
 
     cfg, env = _setup(args)
-    eps = load_trajectories(args, "idm")
+    eps = load_trajectories("idm", **_selection(args))
     targets = ["action", "state"] if args.target == "both" else [args.target]
     out = {}
     for t in targets:
@@ -93,7 +97,7 @@ def cmd_train_teacher(args) -> int:
     from v2w_policies.training.pipeline import train_teacher
 
     cfg, env = _setup(args)
-    res = train_teacher(load_trajectories(args, "teacher"), cfg, args.out, env, resume=args.resume,
+    res = train_teacher(load_trajectories("teacher", **_selection(args)), cfg, args.out, env, resume=args.resume,
                         stop_after=args.stop_after)
     return _report(env, res, {"model": f"{args.out}/model"})
 
@@ -110,7 +114,7 @@ def cmd_train_student(args) -> int:
         if not args.pseudo:
             raise ValueError(f"variant {args.variant!r} needs --pseudo BUFFER_DIR (from `v2w distill`)")
         records = PseudoBuffer(args.pseudo).load_all()
-    res = train_student(load_trajectories(args, "student"), records, cfg, args.out, args.variant, env,
+    res = train_student(load_trajectories("student", **_selection(args)), records, cfg, args.out, args.variant, env,
                         resume=args.resume, stop_after=args.stop_after)
     res.pop("model", None)
     res.pop("history", None)
@@ -150,7 +154,7 @@ def cmd_distill(args) -> int:
         trials = None
     # "none" is the paper's novel regime: the withheld (target) tasks' first frames only.
     select = {"which": "withheld"} if args.seen_first_frames == "none" else {"seen_source": args.seen_first_frames}
-    firsts = regime_dataset(args).first_frames(trials=trials, image_size=args.first_frame_size, **select)
+    firsts = regime_dataset(**_selection(args)).first_frames(trials=trials, image_size=args.first_frame_size, **select)
     if args.limit:
         firsts = firsts[: args.limit]
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
@@ -159,7 +163,7 @@ def cmd_distill(args) -> int:
         from v2w_policies.training.data import load_trajectories
         from v2w_policies.training.quality import QualityGate
 
-        gate = QualityGate(load_trajectories(args, "student"), max_rollouts=args.quality_rollouts)
+        gate = QualityGate(load_trajectories("student", **_selection(args)), max_rollouts=args.quality_rollouts)
     res = distill(firsts, teacher, load_idm(args.idm, "action", env.device), load_idm(args.idm, "state", env.device),
                   cfg, args.out, env, num_frames=args.num_frames, on_rollout=gate)
     if env.is_main:
@@ -213,14 +217,3 @@ def add_commands(subparsers) -> None:
     p.add_argument("--first-frame-size", type=int, default=None,
                    help="camera size for withheld-task first frames rendered by the env (default: the demos')")
     p.set_defaults(func=cmd_distill)
-
-
-def main(argv=None) -> int:
-    """``python -m v2w_policies.training.cli ...`` (the form torchrun launches) is ``v2w ...``."""
-    from suites.cli import main as v2w_main
-
-    return v2w_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

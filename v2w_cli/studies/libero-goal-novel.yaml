@@ -4,7 +4,7 @@
 # each (tasks 1 and 7 are left out: the scripted expert solves them 2/10 and 0/10).
 # LIBERO-Goal keeps one fixed scene, so a small student can leave the floor here.
 # Evaluation on init states 40-44, held out from demos (0-15) and teacher first frames (0-9).
-# Used by `python benchmarks/reproduce.py --config suites/studies/libero-goal-novel.yaml`.
+# Used by `python benchmarks/reproduce.py --config v2w_cli/studies/libero-goal-novel.yaml`.
 name: study-libero-goal-novel
 benchmark: libero
 suite: goal

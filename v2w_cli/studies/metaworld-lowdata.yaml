@@ -3,7 +3,7 @@
 # (MT1 variations 0-9). The teacher rolls out from 10 further initial states per
 # task (variations 10-19, none a demo's): an equal number of pseudo trajectories,
 # as in the paper. Evaluation on variations 20-29, held out from both.
-# Used by `python benchmarks/reproduce.py --config suites/studies/metaworld-lowdata.yaml`.
+# Used by `python benchmarks/reproduce.py --config v2w_cli/studies/metaworld-lowdata.yaml`.
 name: study-metaworld-lowdata
 benchmark: metaworld
 suite: mt50

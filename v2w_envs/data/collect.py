@@ -113,19 +113,6 @@ def make_env(benchmark: str, suite: str, task_id: int, image_size: int = DEFAULT
     return make_task_env(benchmark, suite, task_id, image_size, **({"max_steps": max_steps} if max_steps else {}))
 
 
-def make_policy(name: str):
-    """A registered policy name, or ``"module:attr"`` (a factory importable in worker
-    processes too, which do not see policies registered at run time)."""
-    import importlib
-
-    import v2w_policies
-
-    if ":" in name:
-        module, _, attr = name.partition(":")
-        return getattr(importlib.import_module(module), attr)()
-    return v2w_policies.make(name)
-
-
 def _extras(env) -> dict[str, np.ndarray]:
     """Per-step privileged arrays kept in the file (joint positions, simulator state)."""
     u = env.unwrapped
@@ -157,7 +144,7 @@ def record_episode(env, policy, trial: int, *, action_dim: int | None = None,
     Frame t is the observation the policy saw before action t; the final
     observation (after the last action) is not stored, as in LIBERO's files.
     """
-    from v2w_policies.base import as_chunk
+    from v2w_envs.chunks import as_chunk
 
     u = env.unwrapped
     if hasattr(policy, "bind"):
@@ -256,9 +243,9 @@ def collect_task(env, policy, path: str, demos: int, *, policy_name: str = "", m
 def _run_task(job: dict, events=None) -> dict:
     env = make_env(job["benchmark"], job["suite"], job["task_id"], job["image_size"], job["max_steps"])
     try:
-        policy = make_policy(job["policy"])
+        policy = job["policy"]()
         report = collect_task(
-            env, policy, job["path"], job["demos"], policy_name=job["policy"], max_trials=job["max_trials"],
+            env, policy, job["path"], job["demos"], policy_name=job["policy_name"], max_trials=job["max_trials"],
             keep_failed=job["keep_failed"], image_orientation=job["image_orientation"],
             on_episode=(lambda ok: events.put((job["task_id"], ok))) if events is not None else job.get("callback"),
         )
@@ -275,9 +262,19 @@ def _worker(job, events, results):
 
 
 def collect(benchmark: str, suite: str, tasks, demos_per_task: int, out: str, *, image_size: int = DEFAULT_IMAGE_SIZE,
-            policy: str = "expert", workers: int = 1, max_steps: int | None = None, max_trials: int | None = None,
-            keep_failed: bool = False, image_orientation: str = hdf5.UPRIGHT, progress: bool = True) -> list[TaskReport]:
-    """Record `demos_per_task` successful demos of each task into ``out/`` (one file per task)."""
+            policy, policy_name: str = "", workers: int = 1, max_steps: int | None = None,
+            max_trials: int | None = None, keep_failed: bool = False, image_orientation: str = hdf5.UPRIGHT,
+            progress: bool = True) -> list[TaskReport]:
+    """Record `demos_per_task` successful demos of each task into ``out/`` (one file per task).
+
+    `policy` is a zero-argument factory returning a fresh policy (``v2w data collect``
+    builds one from a policy name); with ``workers > 1`` it is sent to spawned
+    worker processes, so it must be picklable (a module-level class or function,
+    or a ``functools.partial`` of one). `policy_name` is stored in each demo's metadata.
+    """
+    if not callable(policy):
+        raise ValueError(f"policy must be a zero-argument factory returning a policy, got {policy!r}")
+    policy_name = policy_name or getattr(policy, "__name__", type(policy).__name__)
     from tqdm.auto import tqdm
 
     suite = canonical_suite(benchmark, suite)
@@ -296,7 +293,8 @@ def collect(benchmark: str, suite: str, tasks, demos_per_task: int, out: str, *,
         if os.path.exists(path):
             already += min(len(hdf5.inspect(path).successful), demos_per_task)
         jobs.append(dict(benchmark=benchmark, suite=suite, task_id=t, path=path, demos=demos_per_task,
-                         image_size=image_size, max_steps=max_steps, policy=policy, max_trials=max_trials,
+                         image_size=image_size, max_steps=max_steps, policy=policy, policy_name=policy_name,
+                         max_trials=max_trials,
                          keep_failed=keep_failed, image_orientation=image_orientation))
     bar = tqdm(total=len(tasks) * demos_per_task, initial=already, unit="demo", disable=not progress,
                desc=f"{benchmark}/{suite}")

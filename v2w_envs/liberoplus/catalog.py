@@ -7,7 +7,7 @@ evaluated on in the paper's protocol, spread uniformly over the tasks (50 per
 task) and over the factors (71 or 72 per factor).
 
 The catalog is data: :func:`generate` builds it, ``v2w plus catalog --write``
-stores it in ``suites/liberoplus/catalog.yaml`` (committed), and the env and the
+stores it beside this module (``catalog.yaml``, committed), and the env and the
 suites read the stored file, so an evaluation is identical on every machine.
 """
 
@@ -27,7 +27,7 @@ VARIANTS_PER_SUITE = 500
 # Five strength levels per factor; each factor module maps a level in (0, 1] to its own ranges.
 STRENGTH_LEVELS = (0.2, 0.4, 0.6, 0.8, 1.0)
 CATALOG_VERSION = 1
-CATALOG_PATH = Path(__file__).resolve().parents[2] / "suites" / "liberoplus" / "catalog.yaml"
+CATALOG_PATH = Path(__file__).resolve().parent / "catalog.yaml"
 
 
 def factor_counts(total: int = VARIANTS_PER_SUITE) -> dict[str, int]:

@@ -2,7 +2,7 @@
 
 The official LIBERO-Plus assets cannot be fetched here, so every factor is
 generated procedurally on the real LIBERO scenes. A variant is an index into
-the stored catalog (``suites/liberoplus/catalog.yaml``) of its suite and factor;
+the stored catalog (``v2w_envs/liberoplus/catalog.yaml``) of its suite and factor;
 its record fixes a seed and a strength level, so ``(suite, factor, variant)``
 determines the perturbation on every machine. The perturbation applies to
 whichever ``task_id`` is asked for; the catalog also names the task and init

@@ -1,7 +1,6 @@
 """Sampling training examples from :class:`~v2w_envs.data.episode.Episode` lists.
 
-Episodes come from the regime-aware builder (``v2w_envs.data.builder``, imported
-lazily so this module works before and without it). Frames are always the
+Episodes come from the regime-aware builder (``v2w_envs.data.builder``). Frames are always the
 composite ``[agentview | wrist]`` at the config's view size.
 """
 
@@ -16,31 +15,33 @@ from v2w_policies.models.idm import val_split_size, window_indices
 CONSUMERS = ("teacher", "idm", "student")
 
 
-def regime_dataset(args):
-    try:
-        from v2w_envs.data.builder import RegimeDataset
-    except ImportError as err:
-        raise ValueError(
-            "the regime-aware data builder (v2w_envs.data.builder.RegimeDataset) is not available in this "
-            f"checkout: {err}"
-        ) from err
-    if not args.data:
+def regime_dataset(data, *, benchmark: str = "libero", suite: str = "spatial", regime: str = "low-data",
+                   split: str | None = None, tasks=None, demos_per_task: int | None = None,
+                   allow_fewer: bool = False):
+    """The regime-aware view of the demonstration files in `data` (a path or a list of paths).
+
+    `tasks` restricts to paper task ids (a list or a ``"0,1,2"`` string); the other
+    arguments are :class:`~v2w_envs.data.builder.RegimeDataset`'s.
+    """
+    from v2w_envs.data.builder import RegimeDataset
+
+    if not data:
         raise ValueError("--data PATH (HDF5 file or folder of demonstrations) is required")
     kw = {}
-    if getattr(args, "tasks", None):
-        kw["tasks"] = [int(t) for t in str(args.tasks).split(",") if t.strip()]
-    if getattr(args, "demos_per_task", None):
-        kw["demos_per_task"] = args.demos_per_task
-    if getattr(args, "allow_fewer", False):
+    if tasks:
+        kw["tasks"] = [int(t) for t in str(tasks).split(",") if t.strip()] if isinstance(tasks, str) else list(tasks)
+    if demos_per_task:
+        kw["demos_per_task"] = demos_per_task
+    if allow_fewer:
         kw["allow_fewer"] = True
-    return RegimeDataset(args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
-                         **kw)
+    return RegimeDataset(data, benchmark=benchmark, suite=suite, regime=regime, split=split, **kw)
 
 
-def load_trajectories(args, consumer: str):
+def load_trajectories(consumer: str, data, **selection):
+    """The full trajectories `consumer` may train on; `selection` as in :func:`regime_dataset`."""
     if consumer not in CONSUMERS:
         raise ValueError(f"unknown consumer {consumer!r}; valid: {', '.join(CONSUMERS)}")
-    eps = [e for e in regime_dataset(args).trajectories(consumer=consumer) if not e.first_frame_only]
+    eps = [e for e in regime_dataset(data, **selection).trajectories(consumer=consumer) if not e.first_frame_only]
     if not eps:
         raise ValueError(f"the builder returned no trajectories for consumer {consumer!r} with these arguments")
     return eps

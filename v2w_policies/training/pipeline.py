@@ -1,7 +1,7 @@
 """The four stages of the method, as functions over Episode lists.
 
 ``train_idm`` -> ``train_teacher`` -> ``distill`` -> ``train_student``. The CLI
-(:mod:`v2w_policies.training.cli`) only loads data and calls these; tests call
+(:mod:`v2w_cli.train`) only loads data and calls these; tests call
 them directly with synthetic episodes.
 
 Output layout of each stage's ``out`` folder:
