@@ -129,6 +129,3 @@ def variants(suite: str | None = None, factor: str | None = None) -> list[dict]:
     return [r for (s, f), recs in load().items() for r in recs
             if (suite is None or s == suite) and (factor is None or f == factor)]
 
-
-if __name__ == "__main__":
-    print(write())
