@@ -49,7 +49,7 @@ def _env(extra_path=()):
 # a worker finds the plugin only because it imports the plugin itself.
 def _eval(tmp_path, suite, *args, extra_path=(), cwd=None):
     db = tmp_path / "r.db"
-    out = subprocess.run([sys.executable, "-P", "-m", "suites.cli", "eval", str(suite), "--no-progress",
+    out = subprocess.run([sys.executable, "-P", "-m", "v2w_cli", "eval", str(suite), "--no-progress",
                           "--db", str(db), "--plugin", "test_harness_fakes", *args],
                          capture_output=True, text=True, env=_env(extra_path), cwd=cwd or tmp_path, timeout=240)
     assert out.returncode == 0, out.stdout + out.stderr
