@@ -176,9 +176,16 @@ class Suite:
 
     def episodes(self, trials: int | None = None) -> list[EpisodeSpec]:
         """All episodes of the suite, in a fixed order (``trials`` overrides trials per task)."""
+        given = trials is not None
         trials = self.trials if trials is None else trials
         if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
             raise ValueError(f"trials must be a positive integer, got {trials!r}")
+        if given and self.benchmark != "libero-plus" and self.trial_start + trials > protocol.NUM_LIBERO_TRIALS:
+            # Meta-World also has 50 fixed variations per task (metaworld.tasks.N_TRIALS).
+            n = protocol.NUM_LIBERO_TRIALS
+            raise ValueError(f"--trials {trials}: trials {self.trial_start}..{self.trial_start + trials - 1} of suite "
+                             f"{self.name!r} exceed the benchmark's {n} fixed initial states (0-{n - 1}); "
+                             f"use at most {n - self.trial_start}")
         base = dict(suite=self.name, benchmark=self.benchmark, env_id=self.env_id, regime=self.regime,
                     split=self.split or "", max_steps=self.max_steps, replan_every=self.replan_every)
         common = self._common()
@@ -417,6 +424,11 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
     env_kwargs = data.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"{where}: env_kwargs must be a mapping, got {env_kwargs!r}")
+    for key in ("max_steps", "image_size"):  # checked here too, so a bad value fails before any episode runs
+        if key in env_kwargs:
+            v = env_kwargs[key]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{where}: env_kwargs.{key} must be a positive integer, got {v!r}")
     paper_table = data.get("paper_table") or ()
     paper_table = (paper_table,) if isinstance(paper_table, str) else tuple(paper_table)
 

@@ -24,11 +24,11 @@ import numpy as np
 from suites.loader import EpisodeSpec
 from suites.plugins import PolicyConfig, import_plugins
 from suites.video import VideoConfig, frame, video_path, write_video
+from v2w_envs.validation import out_of_range
 from v2w_policies import as_chunk
 
 MAX_ATTEMPTS = 2  # an episode whose worker dies twice is recorded as an error
 ERROR_TEXT_LIMIT = 4000
-ACTION_TOLERANCE = 1e-6
 
 
 class EvalError(RuntimeError):
@@ -57,7 +57,7 @@ def _check_range(chunk: np.ndarray, space, who: str) -> None:
     high = getattr(space, "high", None)
     if low is None or high is None:
         return
-    bad = np.argwhere((chunk < low - ACTION_TOLERANCE) | (chunk > high + ACTION_TOLERANCE))
+    bad = out_of_range(chunk, low, high)  # the envs' own tolerance
     if bad.size:
         k, d = bad[0]
         raise ValueError(f"{who} returned an action outside the action space [{float(np.min(low)):g}, "

@@ -231,7 +231,7 @@ def test_bad_trials_and_actions(goal_env):
         goal_env.reset(options={"trial": 50})
     with pytest.raises(ValueError, match="trial must be an integer"):
         goal_env.reset(options={"trial": 1.5})
-    with pytest.raises(ValueError, match="unknown reset options"):
+    with pytest.raises(ValueError, match="Unknown reset option"):
         goal_env.reset(options={"init": 1})
     goal_env.reset(options={"trial": 0})
     with pytest.raises(ValueError, match=r"shape \(6,\); expected \(7,\)"):

@@ -32,9 +32,14 @@ _ENVS = {
     "Vid2WAM/MetaWorldNovel-v0": ("v2w_envs.metaworld.env:MetaWorldEnv", {"regime": "novel"}),
 }
 
+# Gymnasium's PassiveEnvChecker is off: in gymnasium 1.4 a first reset() that raises
+# (e.g. trial 50) leaves the checker without its reset data, and every later step()
+# then fails inside the checker with a TypeError, even after a valid reset. The envs
+# check their own arguments, options and actions (v2w_envs/validation.py), and the
+# tests run gymnasium's full check_env on every id instead.
 for _env_id, (_entry_point, _kwargs) in _ENVS.items():
     if _env_id not in gym.registry:
-        gym.register(id=_env_id, entry_point=_entry_point, kwargs=_kwargs, disable_env_checker=False)
+        gym.register(id=_env_id, entry_point=_entry_point, kwargs=_kwargs, disable_env_checker=True)
 
 ENV_IDS = tuple(_ENVS)
 __all__ = ["ENV_IDS"]

@@ -28,7 +28,10 @@ count against the step limit. Without a trial, one is drawn from the reset seed.
 ## Episode end
 Terminates when LIBERO's BDDL goal predicates hold (``info["is_success"]``),
 truncates at the suite's step limit (``step_protocol="openvla"``: spatial 220,
-object 280, goal 300, long 520; ``"lerobot"`` uses 280 for spatial).
+object 280, goal 300, long 520; ``"lerobot"`` uses 280 for spatial). A
+``step()`` after the end raises ``RuntimeError`` until ``reset()``; bad
+arguments, options and actions raise ``ValueError`` (:mod:`v2w_envs.validation`,
+the same checks as Meta-World's).
 
 ## Arguments
 | arg | default | |
@@ -39,7 +42,7 @@ object 280, goal 300, long 520; ``"lerobot"`` uses 280 for spatial).
 | ``split`` | ``"8/9"`` (novel) | ``0/1``, ``3/6``, ``8/9`` |
 | ``image_size`` | ``224`` | square camera resolution |
 | ``step_protocol`` | ``"openvla"`` | step-limit protocol |
-| ``max_steps`` | ``None`` | overrides the protocol's limit (gym.make's own ``max_episode_steps`` would add a TimeLimit instead) |
+| ``max_steps`` | ``None`` | positive int: overrides the protocol's limit (gym.make's own ``max_episode_steps`` would add a TimeLimit instead) |
 """
 
 from __future__ import annotations
@@ -51,14 +54,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from v2w_envs import protocol
+from v2w_envs import protocol, validation
 from v2w_envs.lazy_obs import LazyObs
 from v2w_envs.libero import tasks as libero_tasks
 
 CAMERAS = {"agentview": "agentview", "wrist": "robot0_eye_in_hand"}
 STATE_DIM = 8
 ACTION_DIM = 7
-ACTION_TOLERANCE = 1e-6  # float32 round-off on [-1, 1] bounds
 
 
 def quat_xyzw_to_axis_angle(quat: np.ndarray) -> np.ndarray:
@@ -69,25 +71,6 @@ def quat_xyzw_to_axis_angle(quat: np.ndarray) -> np.ndarray:
     if sin_half < 1e-8:
         return np.zeros(3, dtype=np.float32)
     return (quat[:3] * (2.0 * np.arccos(w) / sin_half)).astype(np.float32)
-
-
-def validate_action(action: Any, space: spaces.Box) -> np.ndarray:
-    """Return ``action`` as float64 or raise a ValueError that names the problem."""
-    try:
-        arr = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"action must be a numeric array of shape {space.shape}, got {action!r}") from err
-    if arr.shape != space.shape:
-        raise ValueError(f"action has shape {arr.shape}; expected {space.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"action contains NaN or inf: {arr.tolist()}")
-    low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-    bad = np.flatnonzero((arr < low - ACTION_TOLERANCE) | (arr > high + ACTION_TOLERANCE))
-    if bad.size:
-        raise ValueError(
-            f"action out of range [{low.min():g}, {high.max():g}] at dims {bad.tolist()}: {arr[bad].tolist()}"
-        )
-    return np.clip(arr, low, high)
 
 
 class LiberoEnv(gym.Env):
@@ -113,11 +96,9 @@ class LiberoEnv(gym.Env):
         if render_mode is not None:
             protocol.choose("render_mode", render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
-        if not isinstance(image_size, (int, np.integer)) or not 16 <= image_size <= 1024:
-            raise ValueError(f"image_size must be an integer in 16-1024, got {image_size!r}")
-        self.image_size = int(image_size)
+        self.image_size = validation.check_image_size(image_size, 16, 1024)
         protocol.choose("step_protocol", step_protocol, protocol.STEP_LIMITS)
-        self.max_episode_steps = int(max_steps or protocol.STEP_LIMITS[step_protocol][self.suite])
+        self.max_steps = validation.check_max_steps(max_steps, protocol.STEP_LIMITS[step_protocol][self.suite])
 
         self.libero_task = libero_tasks.resolve(self.suite, self.task_id)
         self.instruction = self.libero_task.instruction
@@ -145,6 +126,7 @@ class LiberoEnv(gym.Env):
         self.render_count = 0
         self.trial: int | None = None
         self.steps = 0
+        self._episode = validation.EpisodeState()
         self.raw_obs: dict | None = None  # robosuite's (privileged) observation, for scripted experts
 
     # ------------------------------------------------------------------ simulator
@@ -268,18 +250,10 @@ class LiberoEnv(gym.Env):
             np.random.set_state(saved)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._episode.begin_reset()
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"trial"}
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; valid options: ['trial']")
-        trial = options.get("trial")
-        if trial is None:
-            trial = int(self.np_random.integers(protocol.NUM_LIBERO_TRIALS))
-        if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)):
-            raise ValueError(f"trial must be an integer in 0-{protocol.NUM_LIBERO_TRIALS - 1}, got {trial!r}")
-        protocol.choose("trial", int(trial), range(protocol.NUM_LIBERO_TRIALS))
-        self.trial = int(trial)
+        options = validation.check_reset_options(options, ("trial",))
+        self.trial = validation.check_trial(options, protocol.NUM_LIBERO_TRIALS, self.np_random)
 
         if self._env is None:
             self._make_sim()
@@ -295,22 +269,29 @@ class LiberoEnv(gym.Env):
             self.raw_obs, _, _, _ = self._env.step(settle)
         self.steps = 0
         success = bool(self._env.check_success())
+        self._episode.on_reset()
         return self._observation(), self._info(success)
 
     def _info(self, success: bool) -> dict:
         return {"is_success": success, "trial": self.trial, "task_id": self.task_id, "steps": self.steps}
 
     def step(self, action):
-        if self._env is None:
-            raise RuntimeError("call reset() before step()")
-        action = validate_action(action, self.action_space)
+        self._episode.before_step()
+        action = validation.check_action(action, self.action_space)
         self.raw_obs, _, _, _ = self._env.step(action)
         self.steps += 1
         success = bool(self._env.check_success())
-        truncated = self.steps >= self.max_episode_steps and not success
+        truncated = self.steps >= self.max_steps and not success
+        self._episode.after_step(success, truncated)
         return self._observation(), float(success), success, truncated, self._info(success)
 
+    @property
+    def max_episode_steps(self) -> int:
+        """Same as ``max_steps`` (the name Meta-World's env and the suite YAML use)."""
+        return self.max_steps
+
     def close(self):
+        self._episode.on_close()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -20,6 +20,10 @@ owned by this env, with shadows and multisampling off. Each observation keeps a
 snapshot of the simulator's configuration, so reading it late (after further
 steps, or after the next reset) still gives the image of its own time step.
 
+Bad arguments, reset options and actions raise ``ValueError``, and ``step()``
+after the episode ended raises ``RuntimeError`` until ``reset()``: the checks
+of :mod:`v2w_envs.validation`, shared with the LIBERO envs.
+
 Simulator and renderer are created lazily (first ``reset`` / first image), so a
 constructed env pickles cheaply and forks (``AsyncVectorEnv`` with "fork", a fork
 ``Pool``). Fork before the parent process renders its first image, or use the
@@ -40,7 +44,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from v2w_envs import protocol
+from v2w_envs import protocol, validation
 from v2w_envs.metaworld import tasks as T
 from v2w_envs.lazy_obs import LazyObs
 
@@ -52,7 +56,6 @@ VIEWS = {"agentview": (AGENTVIEW_CAMERA, True), "wrist": (WRIST_CAMERA, False)}
 # Meta-World's own bounds on hand xyz (SawyerXYZEnv._HAND_SPACE) and gripper opening.
 STATE_LOW = np.array([-0.525, 0.348, -0.0525, -1.0], np.float32)
 STATE_HIGH = np.array([0.525, 1.025, 0.7, 1.0], np.float32)
-ACTION_TOLERANCE = 1e-6  # float round-off allowed past +-1 before an action is rejected
 
 # Envs holding a GL context. They are closed at exit *before* MuJoCo's EGL module
 # terminates the display (atexit runs last-registered first, so the hook is
@@ -88,14 +91,6 @@ class _Snapshot:
     mocap_quat: np.ndarray
 
 
-def _check_index(name: str, value, n: int) -> int:
-    if isinstance(value, bool) or not hasattr(value, "__index__"):
-        raise ValueError(f"{name} must be an integer in 0-{n - 1}, got {value!r}.")
-    value = int(value)
-    protocol.choose(name, value, range(n))
-    return value
-
-
 def resolve_task_id(task=None, task_id=None) -> int:
     """MT50 index from a Meta-World name (``task``) and/or an index (``task_id``)."""
     if isinstance(task, (int, np.integer)) and not isinstance(task, bool):
@@ -109,7 +104,7 @@ def resolve_task_id(task=None, task_id=None) -> int:
         name = T.resolve_task(task)
         protocol.choose("task", name, T.MT50_TASKS)
         from_name = T.TASK_IDS[name]
-    from_id = None if task_id is None else _check_index("task_id", task_id, T.N_TASKS)
+    from_id = None if task_id is None else validation.check_index("task_id", task_id, T.N_TASKS)
     if from_name is not None and from_id is not None and from_name != from_id:
         raise ValueError(f"task={task!r} is task_id {from_name}, but task_id={task_id} was given "
                          f"({T.MT50_TASKS[from_id]!r}); pass one of them.")
@@ -146,18 +141,12 @@ class MetaWorldEnv(gym.Env):
             action_dim=T.ACTION_DIM, name=name,
             extra={"difficulty": T.TASK_DIFFICULTY[name], "split": self.regime.split},
         )
-        if isinstance(image_size, bool) or not isinstance(image_size, (int, np.integer)) or not 8 <= image_size <= 2048:
-            raise ValueError(f"image_size must be an integer in 8-2048, got {image_size!r}.")
-        self.image_size = int(image_size)
+        self.image_size = validation.check_image_size(image_size, 8, 2048)
         protocol.choose("render_mode", render_mode, [None, *self.metadata["render_modes"]])
         self.render_mode = render_mode
         protocol.choose("step_protocol", step_protocol, T.STEP_LIMITS)
         self.step_protocol = step_protocol
-        if max_steps is None:
-            max_steps = T.STEP_LIMITS[step_protocol]
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}.")
-        self.max_steps = int(max_steps)
+        self.max_steps = validation.check_max_steps(max_steps, T.STEP_LIMITS[step_protocol])
 
         s = self.image_size
         image = spaces.Box(0, 255, (s, s, 3), np.uint8)
@@ -177,7 +166,7 @@ class MetaWorldEnv(gym.Env):
         self._layout = None
         self._snapshot: _Snapshot | None = None
         self._steps = 0
-        self._episode_over = True
+        self._episode = validation.EpisodeState()
 
     # ------------------------------------------------------------ simulator
     @property
@@ -231,15 +220,10 @@ class MetaWorldEnv(gym.Env):
 
     # ----------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._episode.begin_reset()
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - {"trial"})
-        if unknown:
-            raise ValueError(f"Unknown reset option(s) {unknown}. Valid options: trial.")
-        trial = options.get("trial")
-        if trial is None:  # a seeded draw, so reset(seed=s) is reproducible
-            trial = int(self.np_random.integers(T.N_TRIALS))
-        trial = _check_index("trial", trial, T.N_TRIALS)
+        options = validation.check_reset_options(options, ("trial",))
+        trial = validation.check_trial(options, T.N_TRIALS, self.np_random)  # seeded draw without one
 
         raw = self._ensure_sim()
         raw.set_task(self._trials[trial])
@@ -253,22 +237,19 @@ class MetaWorldEnv(gym.Env):
         self.raw_obs = obs
         self.trial = trial
         self._steps = 0
-        self._episode_over = False
+        self._episode.on_reset()
         info = {"is_success": False, "trial": trial, "task": self.task.native_task_id}
         return self._observe(), info
 
     def step(self, action):
-        if self._raw is None:
-            raise RuntimeError("call reset() before step().")
-        if self._episode_over:
-            raise RuntimeError("the episode has ended (success or step limit); call reset().")
-        action = self._check_action(action)
+        self._episode.before_step()
+        action = validation.check_action(action, self.action_space, " (dx, dy, dz, gripper)").astype(np.float32)
         obs, reward, _, _, mw_info = self._raw.step(action)
         self.raw_obs = obs
         self._steps += 1
         success = bool(mw_info["success"])
         truncated = not success and self._steps >= self.max_steps
-        self._episode_over = success or truncated
+        self._episode.after_step(success, truncated)
         info = {k: float(v) for k, v in mw_info.items()}
         info.update(is_success=success, trial=self.trial, steps=self._steps)
         return self._observe(), float(reward), success, truncated, info
@@ -288,6 +269,7 @@ class MetaWorldEnv(gym.Env):
         _WITH_RENDERER.discard(self)
 
     def close(self):
+        self._episode.on_close()
         self._close_renderer()
         if self._raw is not None:
             self._raw.close()
@@ -296,20 +278,6 @@ class MetaWorldEnv(gym.Env):
         self._snapshot = None
 
     # ------------------------------------------------------------ helpers
-    def _check_action(self, action) -> np.ndarray:
-        try:
-            arr = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be a numeric array of shape ({T.ACTION_DIM},): {exc}") from None
-        if arr.shape != (T.ACTION_DIM,):
-            raise ValueError(f"action has shape {arr.shape}; Meta-World actions have shape ({T.ACTION_DIM},) "
-                             "(dx, dy, dz, gripper).")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"action contains NaN or inf: {arr.tolist()}.")
-        if np.any(np.abs(arr) > 1.0 + ACTION_TOLERANCE):
-            raise ValueError(f"action {arr.tolist()} is outside [-1, 1].")
-        return np.clip(arr, -1.0, 1.0).astype(np.float32)
-
     def _observe(self) -> LazyObs:
         d = self._raw.data
         snap = _Snapshot(self._layout, d.qpos.copy(), d.mocap_pos.copy(), d.mocap_quat.copy())
