@@ -1,21 +1,32 @@
-"""Shared training machinery: distributed set-up, seeds, AdamW + cosine schedule,
-gradient all-reduce, atomic checkpoints and resume.
+"""Shared training machinery: distributed set-up, seeds, AdamW + cosine schedule, sharding,
+batch planning, sharded checkpoints and resume.
 
-Works unchanged under ``torchrun``: ``WORLD_SIZE`` > 1 initialises a process
-group (gloo on CPU, nccl on CUDA); gradients are averaged by an explicit
-all-reduce (not DDP's wrapper) because the student runs two forwards per update
-(real, pseudo) that touch different parameters.
+Runs unchanged under ``torchrun`` (gloo on CPU, nccl on CUDA). Sharding uses PyTorch FSDP2
+(``torch.distributed.fsdp.fully_shard``): it ships with the pinned torch (no new dependency),
+shards parameters, gradients and AdamW state ZeRO-3 style (the Fast-WAM code uses DeepSpeed
+ZeRO through accelerate; FSDP2 gives the same memory saving without a second engine and its
+launcher), composes with per-block activation checkpointing, keeps fp32 master weights
+under a bf16 ``MixedPrecisionPolicy``, and ``torch.distributed.checkpoint`` saves and reshards
+its state for any number of ranks. Gradients are reduce-scattered by FSDP; nothing here
+averages them by hand.
+
+Batch semantics follow the paper: ``batch_size`` in a stage's ``train`` section is the GLOBAL
+batch per update. Each rank runs ``grad_accum`` micro-batches of ``micro_batch`` samples
+(:func:`plan_batch`), and micro-batch ``k`` of the global update draws its samples and noise
+from ``step_generator(seed, step, k)``, so one process and N processes see the same samples.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
 import random
+import re
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -83,68 +94,320 @@ def make_scheduler(opt, tcfg: dict, total_steps: int):
 
 
 def broadcast_parameters(modules, env: DistEnv) -> None:
+    """Rank 0's initial weights everywhere (before sharding: each rank keeps its slice of them)."""
     if env.world_size > 1:
         for m in modules:
             for t in list(m.parameters()) + list(m.buffers()):
+                if t.device.type == "meta":
+                    continue
                 dist.broadcast(t.data, 0)
 
 
-def allreduce_gradients(params, env: DistEnv) -> None:
+def step_generator(seed: int, step: int, micro: int) -> torch.Generator:
+    """RNG of micro-batch ``micro`` (0 .. world_size * grad_accum - 1) of update ``step``: the same
+    samples and noise whatever the number of ranks, and again after a resume."""
+    return torch.Generator().manual_seed(seed * 1_000_003 + step * 7919 + micro * 104_729)
+
+
+# ----------------------------------------------------------------------------- batch planning
+@dataclass
+class BatchPlan:
+    """How a global batch is split: ``global_batch = world_size * grad_accum * micro_batch``."""
+
+    global_batch: int
+    world_size: int
+    micro_batch: int
+    grad_accum: int
+    source: str = "config"  # what set the micro-batch: config, memory plan, or the per-rank share
+
+    def describe(self, desc: str) -> str:
+        return (f"[{desc}] global batch {self.global_batch} = {self.world_size} rank(s) x {self.grad_accum} "
+                f"accumulation step(s) x micro-batch {self.micro_batch} (micro-batch from {self.source})")
+
+
+def plan_batch(tcfg: dict, world_size: int, max_micro: int | None = None, desc: str = "train") -> BatchPlan:
+    """Per-rank micro-batch and accumulation for the config's global ``batch_size``.
+
+    ``micro_batch`` in the config caps the per-rank micro-batch; else ``max_micro`` (the largest that fits
+    the memory budget, from :mod:`v2w_policies.training.memory_plan`); else the whole per-rank share."""
+    if "grad_accum" in tcfg:
+        raise ValueError(f"{desc}.train.grad_accum is no longer read: batch_size is the global batch per update and "
+                         "accumulation follows from it, the world size and micro_batch (the per-rank cap); "
+                         f"drop grad_accum and set batch_size to the global batch (was batch_size "
+                         f"{tcfg.get('batch_size')} x grad_accum {tcfg['grad_accum']})")
+    global_batch = int(tcfg["batch_size"])
+    if global_batch < 1 or global_batch % world_size:
+        raise ValueError(f"{desc}.train.batch_size (the global batch) is {global_batch}, which does not split over "
+                         f"{world_size} ranks; use a multiple of the world size")
+    per_rank = global_batch // world_size
+    cap, source = tcfg.get("micro_batch"), "config"
+    if cap in (None, "auto"):
+        cap, source = (max_micro, "memory plan") if max_micro else (per_rank, "per-rank share")
+    cap = int(cap)
+    if cap < 1:
+        raise ValueError(f"{desc}.train.micro_batch must be a positive integer or auto, got {tcfg.get('micro_batch')!r}")
+    micro = max(d for d in range(1, min(cap, per_rank) + 1) if per_rank % d == 0)  # even accumulation steps
+    return BatchPlan(global_batch, world_size, micro, per_rank // micro, source)
+
+
+# ----------------------------------------------------------------------------- sharding (FSDP2)
+_UNIT_PARENT = re.compile(r"(^|\.)(blocks|layer\d+)$")
+
+
+def shard_units(model: torch.nn.Module) -> list[torch.nn.Module]:
+    """The repeated blocks that are sharded (and checkpointed) one by one: members of a ``blocks``
+    ModuleList (Wan / WAM transformer blocks, action-stream blocks) or of a ResNet ``layerN`` stage."""
+    units = []
+    for name, mod in model.named_modules():
+        if isinstance(mod, (torch.nn.ModuleList, torch.nn.Sequential)) and _UNIT_PARENT.search(name):
+            units.extend(c for c in mod.children() if any(True for _ in c.parameters()))
+    return units
+
+
+def _checkpointed(forward):
+    from torch.utils.checkpoint import checkpoint
+
+    @functools.wraps(forward)
+    def run(*args, **kwargs):
+        if not torch.is_grad_enabled():
+            return forward(*args, **kwargs)
+        return checkpoint(forward, *args, use_reentrant=False, **kwargs)
+
+    return run
+
+
+def enable_activation_checkpointing(model: torch.nn.Module) -> int:
+    """Recompute each block's activations in backward instead of keeping them. The block's ``forward``
+    is wrapped in place (parameter names unchanged); FSDP's hooks stay outside, so the recompute runs
+    with the block's parameters gathered. Returns the number of blocks wrapped."""
+    units = shard_units(model)
+    for u in units:
+        if not getattr(u, "_v2w_checkpointed", False):
+            u.forward = _checkpointed(u.forward)
+            u._v2w_checkpointed = True
+    return len(units)
+
+
+def is_sharded(model) -> bool:
+    from torch.distributed.fsdp import FSDPModule
+
+    return isinstance(model, FSDPModule)
+
+
+def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool) -> torch.nn.Module:
+    """FSDP2 in place: every block, then the root (the rest). Moves the model to ``env.device`` block by
+    block, so a rank never holds more than one unsharded block besides its shards. bf16 compute with
+    fp32 master weights, optimizer state and gradient reduction when ``bf16``."""
+    from torch.distributed.device_mesh import init_device_mesh
+    from torch.distributed.fsdp import MixedPrecisionPolicy, fully_shard
+
+    device_type = env.device.split(":")[0]
+    if not dist.is_initialized():  # one rank, sharded anyway (a GPU run): a single-member process group
+        dist.init_process_group("nccl" if device_type == "cuda" else "gloo", store=dist.HashStore(), rank=0,
+                                world_size=1)
+    mesh = init_device_mesh(device_type, (env.world_size,))
+    mp = MixedPrecisionPolicy(param_dtype=torch.bfloat16, reduce_dtype=torch.float32) if bf16 else MixedPrecisionPolicy()
+    for unit in shard_units(model):
+        fully_shard(unit, mesh=mesh, mp_policy=mp)
+    fully_shard(model, mesh=mesh, mp_policy=mp)
+    return model
+
+
+def gather_plain(model: torch.nn.Module, env: DistEnv):
+    """A sharded model's full weights as an ordinary (unsharded, CPU) model of the original class on rank 0
+    (``None`` elsewhere); collective, so every rank calls it. An unsharded model is returned as is."""
+    if not is_sharded(model):
+        return model
+    from torch.distributed.checkpoint.state_dict import StateDictOptions, get_model_state_dict
+
+    full = get_model_state_dict(model, options=StateDictOptions(full_state_dict=True, cpu_offload=True))
+    if not env.is_main:
+        return None
+    cls = next(c for c in type(model).__mro__[1:] if c.__name__ != "FSDPModule" and not c.__name__.startswith("FSDP"))
+    with torch.device("meta"):
+        plain = cls.from_config(dict(model.config)) if hasattr(cls, "from_config") else None
+    if plain is None:
+        raise TypeError(f"cannot rebuild an unsharded {cls.__name__}: it has no from_config")
+    plain.load_state_dict(full, strict=True, assign=True)
+    buffers = dict(model.named_buffers())
+    for name, buf in list(plain.named_buffers()):  # non-persistent buffers are not in the state dict
+        if buf.device.type == "meta":
+            owner, _, attr = name.rpartition(".")
+            plain.get_submodule(owner).register_buffer(attr, buffers[name].detach().cpu().clone(), persistent=False)
+    return plain.eval()
+
+
+def save_model(model, path: str, env: DistEnv) -> None:
+    """``save_pretrained`` of a possibly sharded model (collective when sharded; rank 0 writes)."""
+    plain = gather_plain(model, env)
+    if env.is_main:
+        plain.save_pretrained(path)
+    if env.world_size > 1:
+        dist.barrier()
+
+
+def sync_running_stats(models, env: DistEnv) -> None:
+    """Average BatchNorm running statistics over ranks (each rank updates them from its own micro-batches)."""
     if env.world_size == 1:
         return
-    for p in params:
-        if not p.requires_grad:
-            continue
-        if p.grad is None:  # unused on this rank this step: contributes zero
-            p.grad = torch.zeros_like(p)
-        dist.all_reduce(p.grad, op=dist.ReduceOp.SUM)
-        p.grad.div_(env.world_size)
+    for m in models:
+        for mod in m.modules():
+            if isinstance(mod, torch.nn.modules.batchnorm._BatchNorm) and mod.running_mean is not None:
+                for t in (mod.running_mean, mod.running_var):
+                    dist.all_reduce(t, op=dist.ReduceOp.SUM)
+                    t.div_(env.world_size)
 
 
-def step_generator(seed: int, step: int, rank: int) -> torch.Generator:
-    """Per-step RNG so an interrupted-then-resumed run draws the same batches and noise."""
-    return torch.Generator().manual_seed(seed * 1_000_003 + step * 7919 + rank * 104_729)
+# ----------------------------------------------------------------------------- weights on disk
+def load_safetensors_folder(root: str, weights_name: str = "diffusion_pytorch_model") -> dict:
+    """One ``save_pretrained`` folder's weights, single file or diffusers-sharded
+    (``NAME-0000k-of-0000n.safetensors`` + ``NAME.safetensors.index.json``), with an error naming what is missing."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    single = os.path.join(root, f"{weights_name}.safetensors")
+    index = os.path.join(root, f"{weights_name}.safetensors.index.json")
+    if os.path.exists(index):
+        with open(index) as f:
+            files = sorted(set(json.load(f)["weight_map"].values()))
+    elif os.path.exists(single):
+        files = [os.path.basename(single)]
+    else:
+        raise FileNotFoundError(f"{root} holds neither {os.path.basename(single)} nor {os.path.basename(index)} "
+                                f"(found: {sorted(os.listdir(root)) if os.path.isdir(root) else 'no such folder'})")
+    sd = {}
+    for name in files:
+        path = os.path.join(root, name)
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"weight shard {name} listed in {index} is missing from {root}")
+        try:
+            sd.update(load_file(path))
+        except (SafetensorError, OSError) as err:
+            raise ValueError(f"weight shard {path} is unreadable (truncated?): {err}") from err
+    return sd
+
+
+# ----------------------------------------------------------------------------- checkpoints
+class CheckpointError(RuntimeError):
+    pass
 
 
 class Checkpointer:
-    """``out/checkpoint-last/``: each model via ``save_pretrained`` (safetensors + config.json),
-    optimizer / scheduler state and ``trainer_state.json``. Written to a temp folder and renamed, so an
-    interruption mid-save never leaves a half checkpoint."""
+    """``out/checkpoint-last/``: ``state/`` (``torch.distributed.checkpoint``: every model and the optimizer,
+    each rank writing its shards; loads onto any number of ranks, sharded or not), ``rng_rank{r}.pt`` and
+    ``trainer_state.json`` (step = data position, scheduler, batch plan). Written to a temporary folder and
+    renamed, so a kill mid-save leaves the previous checkpoint intact. Also resumes checkpoints of the
+    earlier layout (``NAME/diffusion_pytorch_model*.safetensors`` + ``optimizer.pt``, sharded or not)."""
 
-    def __init__(self, out_dir: str):
+    def __init__(self, out_dir: str, env: DistEnv | None = None):
         self.out = out_dir
+        self.env = env or DistEnv()
         self.last = os.path.join(out_dir, "checkpoint-last")
 
     def exists(self) -> bool:
         return os.path.exists(os.path.join(self.last, "trainer_state.json"))
 
+    def _barrier(self):
+        if self.env.world_size > 1:
+            dist.barrier()
+
     def save(self, step: int, models: dict, opt, sched, extra: dict | None = None) -> None:
+        import torch.distributed.checkpoint as dcp
+        from torch.distributed.checkpoint.state_dict import get_state_dict
+
         tmp = self.last + ".tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        os.makedirs(tmp)
-        for name, m in models.items():
-            m.save_pretrained(os.path.join(tmp, name))
-        torch.save({"optimizer": opt.state_dict(), "scheduler": sched.state_dict()}, os.path.join(tmp, "optimizer.pt"))
-        with open(os.path.join(tmp, "trainer_state.json"), "w") as f:
-            json.dump({"step": step, "time": time.time(), **(extra or {})}, f, indent=2)
-        old = self.last + ".old"
-        shutil.rmtree(old, ignore_errors=True)
-        if os.path.exists(self.last):
-            os.replace(self.last, old)
-        os.replace(tmp, self.last)
-        shutil.rmtree(old, ignore_errors=True)
+        if self.env.is_main:
+            shutil.rmtree(tmp, ignore_errors=True)
+            os.makedirs(os.path.join(tmp, "state"))
+        self._barrier()
+        msd, osd = get_state_dict(torch.nn.ModuleDict(models), opt)  # keys "NAME.param", the same sharded or not
+        dcp.save({"model": msd, "optimizer": osd}, checkpoint_id=os.path.join(tmp, "state"))
+        torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
+                   os.path.join(tmp, f"rng_rank{self.env.rank}.pt"))
+        self._barrier()
+        if self.env.is_main:
+            with open(os.path.join(tmp, "trainer_state.json"), "w") as f:
+                json.dump({"step": step, "time": time.time(), "world_size": self.env.world_size,
+                           "models": list(models), "scheduler": sched.state_dict(), **(extra or {})}, f, indent=2)
+            old = self.last + ".old"
+            shutil.rmtree(old, ignore_errors=True)
+            if os.path.exists(self.last):
+                os.replace(self.last, old)
+            os.replace(tmp, self.last)
+            shutil.rmtree(old, ignore_errors=True)
+        self._barrier()
+
+    def check(self) -> None:
+        """Every shard the checkpoint's metadata names exists and is long enough, or an error naming the folder."""
+        from torch.distributed.checkpoint import FileSystemReader
+
+        state = os.path.join(self.last, "state")
+        if not os.path.exists(os.path.join(state, ".metadata")):
+            raise CheckpointError(f"checkpoint {self.last} is incomplete: {state}/.metadata is missing; "
+                                  "delete the folder or pass --no-resume to start over")
+        try:
+            meta = FileSystemReader(state).read_metadata()
+        except Exception as err:  # a truncated pickle
+            raise CheckpointError(f"checkpoint {self.last}: cannot read {state}/.metadata ({err})") from err
+        need: dict[str, int] = {}
+        for info in meta.storage_data.values():
+            need[info.relative_path] = max(need.get(info.relative_path, 0), info.offset + info.length)
+        for rel, size in sorted(need.items()):
+            path = os.path.join(state, rel)
+            if not os.path.exists(path):
+                raise CheckpointError(f"checkpoint {self.last} is missing shard {rel} (written by one of "
+                                      f"{len(need)} ranks); delete the folder or pass --no-resume to start over")
+            have = os.path.getsize(path)
+            if have < size:
+                raise CheckpointError(f"checkpoint {self.last}: shard {rel} is truncated ({have} of {size} bytes); "
+                                      "delete the folder or pass --no-resume to start over")
 
     def load(self, models: dict, opt, sched) -> dict:
-        from safetensors.torch import load_file
+        with open(os.path.join(self.last, "trainer_state.json")) as f:
+            state = json.load(f)
+        if os.path.exists(os.path.join(self.last, "optimizer.pt")):
+            self._load_legacy(models, opt, sched)
+            return state
+        import torch.distributed.checkpoint as dcp
+        from torch.distributed.checkpoint.state_dict import get_state_dict, set_state_dict
 
+        self.check()
+        target = torch.nn.ModuleDict(models)
+        msd, osd = get_state_dict(target, opt)
+        sd = {"model": msd, "optimizer": osd}
+        try:
+            dcp.load(sd, checkpoint_id=os.path.join(self.last, "state"))
+        except Exception as err:
+            raise CheckpointError(f"checkpoint {self.last} does not load into this run's models "
+                                  f"({', '.join(models)}): {err}") from err
+        set_state_dict(target, opt, model_state_dict=sd["model"], optim_state_dict=sd["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        rng = os.path.join(self.last, f"rng_rank{self.env.rank}.pt")
+        if os.path.exists(rng):  # not there when resuming on more ranks than wrote it
+            r = torch.load(rng, weights_only=False)
+            torch.set_rng_state(r["torch"])
+            np.random.set_state(r["numpy"])
+            random.setstate(r["python"])
+        return state
+
+    def _load_legacy(self, models, opt, sched) -> None:
+        if any(is_sharded(m) for m in models.values()):
+            raise CheckpointError(f"checkpoint {self.last} has the earlier single-process layout; resume it without "
+                                  "sharding (one process on the CPU, or train.shard=false), then continue sharded")
         for name, m in models.items():
-            sd = load_file(os.path.join(self.last, name, "diffusion_pytorch_model.safetensors"))
-            m.load_state_dict(sd, strict=True)
+            m.load_state_dict(load_safetensors_folder(os.path.join(self.last, name)), strict=True)
         st = torch.load(os.path.join(self.last, "optimizer.pt"), map_location="cpu", weights_only=False)
         opt.load_state_dict(st["optimizer"])
         sched.load_state_dict(st["scheduler"])
-        with open(os.path.join(self.last, "trainer_state.json")) as f:
-            return json.load(f)
+
+
+# ----------------------------------------------------------------------------- the loop
+def wants_sharding(tcfg: dict, env: DistEnv) -> bool:
+    """``train.shard``: true, false or auto (default: shard on several ranks or on a GPU)."""
+    mode = tcfg.get("shard", "auto")
+    if mode not in (True, False, "auto"):
+        raise ValueError(f"train.shard must be true, false or auto, got {mode!r}")
+    return env.world_size > 1 or env.device.startswith("cuda") if mode == "auto" else bool(mode)
 
 
 def train_loop(
@@ -160,30 +423,53 @@ def train_loop(
     resume: bool = True,
     stop_after: int | None = None,
     extra_state: dict | None = None,
+    max_micro: int | None = None,
 ) -> dict:
-    """Run ``tcfg["steps"]`` updates of ``step_fn(step, generator) -> (loss, logs)``.
+    """Run ``tcfg["steps"]`` updates; each update runs ``step_fn(step, generator, micro_batch) -> (loss, logs)``
+    on every micro-batch this rank owns (see :func:`plan_batch`).
 
-    Resumes from ``out_dir/checkpoint-last`` when present. ``stop_after`` ends this invocation after that
-    many updates (used to simulate an interruption). Returns the last logs and the step reached.
+    Models are sharded (FSDP2) when :func:`wants_sharding`, else moved to ``env.device``; after the loop
+    ``res["models"]`` holds them unsharded (rank 0; see :func:`gather_plain`). Resumes from
+    ``out_dir/checkpoint-last`` when present, on any number of ranks. ``stop_after`` ends this invocation
+    after that many updates (used to simulate an interruption). Logged values are averaged over the
+    global batch, so rank 0's history is the run's loss curve.
     """
     total = int(tcfg["steps"])
-    params = [p for m in models.values() for p in m.parameters() if p.requires_grad]
-    opt = make_optimizer(params, tcfg)
-    sched = make_scheduler(opt, tcfg, total)
-    ckpt = Checkpointer(out_dir)
-    start = 0
-    if resume and ckpt.exists():
-        start = int(ckpt.load(models, opt, sched)["step"])
-        if env.is_main:
-            print(f"[{desc}] resuming from {ckpt.last} at step {start}/{total}")
-    broadcast_parameters(models.values(), env)
-    clip = float(tcfg.get("grad_clip", 0) or 0)
+    plan = plan_batch(tcfg, env.world_size, max_micro, desc)
     dtype = str(tcfg.get("dtype", "float32"))
     if dtype not in ("float32", "bfloat16"):
         raise ValueError(f"train dtype must be float32 or bfloat16, got {dtype!r}")
-    # BF16 autocast (paper precision) only on CUDA; fp32 master weights and optimizer state either way.
+    # BF16 compute (paper precision) only on CUDA; fp32 master weights and optimizer state either way.
     use_bf16 = dtype == "bfloat16" and env.device.startswith("cuda")
-    accum = max(1, int(tcfg.get("grad_accum", 1)))
+    sharded = wants_sharding(tcfg, env)
+    ckpt_blocks = tcfg.get("activation_checkpointing", "auto")
+    if ckpt_blocks not in (True, False, "auto"):
+        raise ValueError(f"train.activation_checkpointing must be true, false or auto, got {ckpt_blocks!r}")
+    if ckpt_blocks == "auto":  # on by default at paper scale (bf16 on a GPU), off for CPU runs
+        ckpt_blocks = use_bf16
+    broadcast_parameters(models.values(), env)
+    for m in models.values():
+        if ckpt_blocks:
+            enable_activation_checkpointing(m)
+        if sharded:
+            shard_model(m, env, use_bf16)
+        else:
+            m.to(env.device)
+    if env.is_main:
+        print(plan.describe(desc) + (f"; FSDP2 over {env.world_size} rank(s)" if sharded else "; unsharded")
+              + ("; activation checkpointing per block" if ckpt_blocks else ""), flush=True)
+    params = [p for m in models.values() for p in m.parameters() if p.requires_grad]
+    opt = make_optimizer(params, tcfg)
+    sched = make_scheduler(opt, tcfg, total)
+    ckpt = Checkpointer(out_dir, env)
+    start = 0
+    if resume and ckpt.exists():
+        state = ckpt.load(models, opt, sched)
+        start = int(state["step"])
+        if env.is_main:
+            print(f"[{desc}] resuming from {ckpt.last} at step {start}/{total} "
+                  f"(written by {state.get('world_size', 1)} rank(s))")
+    clip = float(tcfg.get("grad_clip", 0) or 0)
     save_every = int(tcfg.get("save_every", max(1, total)))
     logs: dict = {}
     history = []
@@ -195,21 +481,25 @@ def train_loop(
     while step < total:
         if stop_after is not None and done_here >= stop_after:
             break
-        torch.manual_seed(seed * 31 + step * 17 + env.rank)  # dropout etc. also replay on resume
         opt.zero_grad(set_to_none=True)
-        for micro in range(accum):
-            g = step_generator(seed, step * accum + micro, env.rank)
+        sums: dict = {}
+        for j in range(plan.grad_accum):
+            micro = env.rank * plan.grad_accum + j  # index of this micro-batch in the global batch
+            torch.manual_seed(seed * 31 + step * 17 + micro * 7)  # dropout etc. also replay on resume
+            g = step_generator(seed, step, micro)
             with torch.autocast(env.device.split(":")[0], dtype=torch.bfloat16, enabled=use_bf16):
-                loss, logs = step_fn(step, g)
-            (loss / accum).backward()
-        allreduce_gradients(params, env)
+                loss, micro_logs = step_fn(step, g, plan.micro_batch)
+            (loss / plan.grad_accum).backward()
+            for k, v in micro_logs.items():
+                sums[k] = sums.get(k, 0.0) + float(v)
+        sync_running_stats(models.values(), env)
         if clip > 0:
             torch.nn.utils.clip_grad_norm_(params, clip)
         opt.step()
         sched.step()
         step += 1
         done_here += 1
-        logs = {k: float(v) for k, v in logs.items()}
+        logs = _mean_logs(sums, plan.grad_accum, env)
         history.append({"step": step, **logs})
         bar.update(1)
         bar.set_postfix({k: f"{v:.4f}" for k, v in list(logs.items())[:4]})
@@ -217,12 +507,12 @@ def train_loop(
             eval_fn(step)
             for m in models.values():
                 m.train()
-        if env.is_main and (step % save_every == 0 or step == total):
-            ckpt.save(step, models, opt, sched, extra_state)
-        if env.world_size > 1:
-            dist.barrier()
+        if step % save_every == 0 or step == total:
+            ckpt.save(step, models, opt, sched, {**(extra_state or {}), "batch_plan": asdict(plan)})
     bar.close()
-    res = {"step": step, "logs": logs, "history": history, "finished": step >= total}
+    res = {"step": step, "logs": logs, "history": history, "finished": step >= total, "batch_plan": asdict(plan),
+           "sharded": sharded}
+    res["models"] = {name: gather_plain(m, env) for name, m in models.items()} if sharded else dict(models)
     if len(history) >= 2:  # mean of the first / last tenth of this invocation's updates
         k = max(1, len(history) // 10)
         for name in history[0]:
@@ -230,3 +520,14 @@ def train_loop(
                 res.setdefault("first_tenth", {})[name] = sum(h[name] for h in history[:k]) / k
                 res.setdefault("last_tenth", {})[name] = sum(h[name] for h in history[-k:]) / k
     return res
+
+
+def _mean_logs(sums: dict, accum: int, env: DistEnv) -> dict:
+    """Per-update logs averaged over this rank's micro-batches and then over ranks (the global batch)."""
+    keys = sorted(sums)
+    vals = torch.tensor([sums[k] / accum for k in keys], dtype=torch.float64)
+    if env.world_size > 1 and keys:
+        vals = vals.to(env.device)  # nccl reduces device tensors only
+        dist.all_reduce(vals, op=dist.ReduceOp.SUM)
+        vals = vals.cpu() / env.world_size
+    return {k: float(v) for k, v in zip(keys, vals)}
