@@ -64,7 +64,7 @@ def main() -> int:
         cfg = load_config("paper")
         point_at_weights(cfg, args.weights_root)
         apply_overrides(cfg, ["idm.train.steps=2", "idm.train.eval_every=2", "idm.train.batch_size=2",
-                              "teacher.train.steps=1", "teacher.train.batch_size=1", "teacher.train.grad_accum=1",
+                              "teacher.train.steps=1", "teacher.train.batch_size=1", "teacher.train.micro_batch=1",
                               "teacher.sample_steps=2", "student.train.steps=1", "student.train.batch_size=1",
                               "student.sample_steps=2", "distill.num_frames=49"])
     else:

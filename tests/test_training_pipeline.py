@@ -58,7 +58,7 @@ def test_resume_after_interruption_continues_from_saved_step(tmp_path):
     r1 = P.train_student(eps, None, cfg, str(tmp_path / "a"), "fastwam", stop_after=5)
     assert not r1["finished"]
     state = json.load(open(tmp_path / "a" / "checkpoint-last" / "trainer_state.json"))
-    assert state["step"] == 3 and (tmp_path / "a" / "checkpoint-last" / "model" / "diffusion_pytorch_model.safetensors").exists()
+    assert state["step"] == 3 and (tmp_path / "a" / "checkpoint-last" / "state" / ".metadata").exists()
     assert not (tmp_path / "a" / "model").exists()
     r2 = P.train_student(eps, None, cfg, str(tmp_path / "a"), "fastwam")
     assert r2["finished"] and r2["history"][0]["step"] == 4 and len(r2["history"]) == 5

@@ -41,7 +41,9 @@ teacher:
   cfg_history: 1.0
   cutoff_seconds: 8.0
   fps: 15.0
-  train: {steps: 20000, batch_size: 4, grad_accum: 4, lr: 8.0e-6, betas: [0.9, 0.95], weight_decay: 0.05,
+  # batch_size is the GLOBAL batch per update (paper: batch 4 x gradient accumulation 4); micro_batch caps the
+  # per-rank micro-batch (accumulation follows from the world size). Sharded (FSDP2) and checkpointed per block on GPUs.
+  train: {steps: 20000, batch_size: 16, micro_batch: 4, lr: 8.0e-6, betas: [0.9, 0.95], weight_decay: 0.05,
           warmup_steps: 100, min_lr_ratio: 0.0, grad_clip: 1.0, save_every: 500, dtype: bfloat16}
 
 student:
@@ -68,7 +70,8 @@ student:
   time_shift_action: 5.0
   sample_steps: 10
   execute_steps: 16
-  train: {steps: 20000, batch_size: 128, lr: 1.0e-4, betas: [0.9, 0.95], weight_decay: 0.01,
+  # Global batch 128 per domain (128 real + 128 pseudo per update); micro_batch auto: the memory plan's largest.
+  train: {steps: 20000, batch_size: 128, micro_batch: auto, lr: 1.0e-4, betas: [0.9, 0.95], weight_decay: 0.01,
           warmup_ratio: 0.05, min_lr_ratio: 0.01, grad_clip: 1.0, save_every: 1000, dtype: bfloat16}
 
 distill:

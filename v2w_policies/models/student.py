@@ -226,7 +226,7 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         num_action_experts (`int`): 1, or 2 for the Dual Action DiT ablation (expert 0 real, 1 pseudo).
     """
 
-    _supports_gradient_checkpointing = False
+    _supports_gradient_checkpointing = True  # per layer (enable_gradient_checkpointing)
 
     @register_to_config
     def __init__(
@@ -253,6 +253,7 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         eps: float = 1e-6,
     ):
         super().__init__()
+        self.gradient_checkpointing = False
         if num_action_experts not in (1, 2):
             raise ValueError(f"num_action_experts must be 1 or 2 (2 = Dual Action DiT), got {num_action_experts}")
         inner = num_heads * head_dim
@@ -351,6 +352,27 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         return stream.proj_out(stream.norm_out(x) * (1 + scale) + shift)[:, 1:]
 
     # ------------------------------------------------------------------ forward
+    def _joint_layer(self, i, stream, xv, xa, mod_v, mod_a, rope_v, rope_a, mask, txt_v, txt_a, text_mask):
+        """Layer ``i`` of the mixture of transformers: joint self-attention over video (and action) tokens,
+        then each expert's cross-attention and FFN. ``stream`` None: video only."""
+        use_action, nv = stream is not None, xv.shape[1]
+        vblk = self.blocks[i]
+        v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
+        qv, kv, vv = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift, rope_v)
+        q, k, v = qv, kv, vv
+        if use_action:
+            ablk = stream.blocks[i]
+            a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
+            qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift, rope_a)
+            q, k, v = torch.cat([qv, qa], 2), torch.cat([kv, ka], 2), torch.cat([vv, va], 2)
+        o = F.scaled_dot_product_attention(q, k, v, attn_mask=mask).transpose(1, 2).flatten(2)
+        xv = xv + vblk.attn1.to_out[0](o[:, :nv]) * v_gate
+        xv = self._ffn(vblk, self._cross(vblk, xv, txt_v, text_mask), vc_shift, vc_scale, vc_gate)
+        if use_action:
+            xa = xa + ablk.attn1.to_out[0](o[:, nv:]) * a_gate
+            xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
+        return xv, xa
+
     def forward(
         self,
         video_latents: torch.Tensor,
@@ -394,22 +416,16 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         if key_mask_v is not None:
             mask[:, :, :nv] &= key_mask_v[:, None, :]
         mask = mask[:, None]
-        # 3. Blocks
-        for i, vblk in enumerate(self.blocks):
-            v_shift, v_scale, v_gate, vc_shift, vc_scale, vc_gate = vblk.modulation(mod_v)
-            qv, kv, vv = self._qkv(vblk.attn1, vblk.norm1(xv) * (1 + v_scale) + v_shift, rope_v)
-            q, k, v = qv, kv, vv
-            if use_action:
-                ablk = stream.blocks[i]
-                a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
-                qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift, rope_a)
-                q, k, v = torch.cat([qv, qa], 2), torch.cat([kv, ka], 2), torch.cat([vv, va], 2)
-            o = F.scaled_dot_product_attention(q, k, v, attn_mask=mask).transpose(1, 2).flatten(2)
-            xv = xv + vblk.attn1.to_out[0](o[:, :nv]) * v_gate
-            xv = self._ffn(vblk, self._cross(vblk, xv, txt_v, text_mask), vc_shift, vc_scale, vc_gate)
-            if use_action:
-                xa = xa + ablk.attn1.to_out[0](o[:, nv:]) * a_gate
-                xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
+        # 3. Blocks (each layer recomputed in backward under activation checkpointing)
+        checkpointed = self.gradient_checkpointing and torch.is_grad_enabled()
+        for i in range(len(self.blocks)):
+            args = (i, stream if use_action else None, xv, xa if use_action else None, mod_v,
+                    mod_a if use_action else None, rope_v, rope_a if use_action else None, mask, txt_v,
+                    txt_a if use_action else None, text_mask)
+            if checkpointed:
+                xv, xa = torch.utils.checkpoint.checkpoint(self._joint_layer, *args, use_reentrant=False)
+            else:
+                xv, xa = self._joint_layer(*args)
         # 4. Heads
         video_out = None
         if predict_video and nv > n_first:

@@ -18,6 +18,7 @@ from ``step_generator(seed, step, k)``, so one process and N processes see the s
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -103,6 +104,15 @@ def broadcast_parameters(modules, env: DistEnv) -> None:
                 dist.broadcast(t.data, 0)
 
 
+def agree(flag: bool, env: DistEnv) -> bool:
+    """Rank 0's decision on every rank (so collective work that follows runs everywhere or nowhere)."""
+    if env.world_size == 1:
+        return bool(flag)
+    t = torch.tensor([1 if flag else 0], device=env.device)
+    dist.broadcast(t, 0)
+    return bool(t.item())
+
+
 def step_generator(seed: int, step: int, micro: int) -> torch.Generator:
     """RNG of micro-batch ``micro`` (0 .. world_size * grad_accum - 1) of update ``step``: the same
     samples and noise whatever the number of ranks, and again after a resume."""
@@ -151,16 +161,20 @@ def plan_batch(tcfg: dict, world_size: int, max_micro: int | None = None, desc: 
 
 
 # ----------------------------------------------------------------------------- sharding (FSDP2)
+FSDP_FORWARD_METHODS = ("flow_matching_losses",)
 _UNIT_PARENT = re.compile(r"(^|\.)(blocks|layer\d+)$")
 
 
 def shard_units(model: torch.nn.Module) -> list[torch.nn.Module]:
     """The repeated blocks that are sharded (and checkpointed) one by one: members of a ``blocks``
-    ModuleList (Wan / WAM transformer blocks, action-stream blocks) or of a ResNet ``layerN`` stage."""
+    ModuleList (Wan transformer blocks) or of a ResNet ``layerN`` stage that are called as modules.
+    The student's expert blocks are not (a layer mixes a video and an action block, used piece by
+    piece), so the student is one FSDP unit and checkpoints per layer itself."""
     units = []
     for name, mod in model.named_modules():
         if isinstance(mod, (torch.nn.ModuleList, torch.nn.Sequential)) and _UNIT_PARENT.search(name):
-            units.extend(c for c in mod.children() if any(True for _ in c.parameters()))
+            units.extend(c for c in mod.children() if any(True for _ in c.parameters())
+                         and type(c).forward is not torch.nn.Module.forward)
     return units
 
 
@@ -181,6 +195,9 @@ def enable_activation_checkpointing(model: torch.nn.Module) -> int:
     is wrapped in place (parameter names unchanged); FSDP's hooks stay outside, so the recompute runs
     with the block's parameters gathered. Returns the number of blocks wrapped."""
     units = shard_units(model)
+    if not units and getattr(model, "_supports_gradient_checkpointing", False):
+        model.enable_gradient_checkpointing()  # the model checkpoints its own layers (the student)
+        return len(getattr(model, "blocks", ()))
     for u in units:
         if not getattr(u, "_v2w_checkpointed", False):
             u.forward = _checkpointed(u.forward)
@@ -199,7 +216,7 @@ def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool) -> torch.nn.Mo
     block, so a rank never holds more than one unsharded block besides its shards. bf16 compute with
     fp32 master weights, optimizer state and gradient reduction when ``bf16``."""
     from torch.distributed.device_mesh import init_device_mesh
-    from torch.distributed.fsdp import MixedPrecisionPolicy, fully_shard
+    from torch.distributed.fsdp import MixedPrecisionPolicy, fully_shard, register_fsdp_forward_method
 
     device_type = env.device.split(":")[0]
     if not dist.is_initialized():  # one rank, sharded anyway (a GPU run): a single-member process group
@@ -210,6 +227,9 @@ def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool) -> torch.nn.Mo
     for unit in shard_units(model):
         fully_shard(unit, mesh=mesh, mp_policy=mp)
     fully_shard(model, mesh=mesh, mp_policy=mp)
+    for method in FSDP_FORWARD_METHODS:  # loss methods that call self.forward directly need FSDP's hooks too
+        if hasattr(model, method):
+            register_fsdp_forward_method(model, method)
     return model
 
 
@@ -292,6 +312,16 @@ class CheckpointError(RuntimeError):
     pass
 
 
+@contextlib.contextmanager
+def _quiet_single_process():
+    """DCP warns that it saves "in a single process" on every unsharded save; that is intended here."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="torch.distributed is disabled")
+        yield
+
+
 class Checkpointer:
     """``out/checkpoint-last/``: ``state/`` (``torch.distributed.checkpoint``: every model and the optimizer,
     each rank writing its shards; loads onto any number of ranks, sharded or not), ``rng_rank{r}.pt`` and
@@ -321,7 +351,8 @@ class Checkpointer:
             os.makedirs(os.path.join(tmp, "state"))
         self._barrier()
         msd, osd = get_state_dict(torch.nn.ModuleDict(models), opt)  # keys "NAME.param", the same sharded or not
-        dcp.save({"model": msd, "optimizer": osd}, checkpoint_id=os.path.join(tmp, "state"))
+        with _quiet_single_process():
+            dcp.save({"model": msd, "optimizer": osd}, checkpoint_id=os.path.join(tmp, "state"))
         torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
                    os.path.join(tmp, f"rng_rank{self.env.rank}.pt"))
         self._barrier()
@@ -376,7 +407,8 @@ class Checkpointer:
         msd, osd = get_state_dict(target, opt)
         sd = {"model": msd, "optimizer": osd}
         try:
-            dcp.load(sd, checkpoint_id=os.path.join(self.last, "state"))
+            with _quiet_single_process():
+                dcp.load(sd, checkpoint_id=os.path.join(self.last, "state"))
         except Exception as err:
             raise CheckpointError(f"checkpoint {self.last} does not load into this run's models "
                                   f"({', '.join(models)}): {err}") from err

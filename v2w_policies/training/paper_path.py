@@ -44,7 +44,7 @@ NARROW = {
     "teacher.clip_frames": 9,
     "teacher.chunk_latent_frames": 3,
     "teacher.sample_steps": 2,
-    "teacher.train": {"steps": 1, "batch_size": 2, "grad_accum": 2, "warmup_steps": 1, "save_every": 1},
+    "teacher.train": {"steps": 1, "batch_size": 4, "micro_batch": 2, "warmup_steps": 1, "save_every": 1},
     "student.vae.wan_config": {"base_dim": 8, "decoder_base_dim": 8, "num_res_blocks": 1},
     "student.model": {"video_hidden_dim": 16, "video_ffn_dim": 32, "action_hidden_dim": 16, "action_ffn_dim": 32,
                       "num_layers": 2, "num_heads": 2, "head_dim": 8, "freq_dim": 16, "adapter_bottleneck": 8},

@@ -28,7 +28,8 @@ from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
 from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
 from v2w_policies.training.buffer import PseudoBuffer
-from v2w_policies.training.common import DistEnv, seed_everything, train_loop
+from v2w_policies.training.text_cache import cache_text_features
+from v2w_policies.training.common import DistEnv, agree, save_model, seed_everything, train_loop
 from v2w_policies.training.data import (
     FramesCache,
     IDMSamples,
@@ -80,14 +81,12 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
             print(f"[idm/{target}] loaded torchvision weights; missing {len(info['missing'])} keys")
     model.target_mean.copy_(torch.from_numpy(samples.mean))
     model.target_std.copy_(torch.from_numpy(samples.std))
-    model.to(env.device)
-    bs = int(tcfg["batch_size"])
     best_path = os.path.join(out_t, "best.json")
     best = json.load(open(best_path)) if (resume and os.path.exists(best_path)) else {"val_loss": math.inf}
 
     augment = float(tcfg.get("augment", 0.0))
 
-    def step_fn(step, g):
+    def step_fn(step, g, bs):
         x, y = samples.sample(bs, g)
         if augment > 0:  # generation-like artefacts, so the IDM copes with teacher frames
             x = augment_idm_windows(x, augment, int(torch.randint(2**31, (1,), generator=g)))
@@ -115,16 +114,17 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
         if env.is_main:
             print(f"[idm/{target}] step {step}: val_loss {metrics['val_loss']:.4f} val_acc {metrics['val_acc']:.3f} "
                   f"val_l1 {metrics['val_l1']:.4f}")
-            if metrics["val_loss"] < best["val_loss"]:  # best-checkpoint selection by validation loss
-                best.update(metrics)
-                model.save_pretrained(os.path.join(out_t, "model"))
+        if agree(metrics["val_loss"] < best["val_loss"], env):  # best-checkpoint selection by validation loss
+            best.update(metrics)
+            save_model(model, os.path.join(out_t, "model"), env)  # collective when sharded
+            if env.is_main:
                 json.dump(best, open(best_path, "w"), indent=2)
         evaluate.last = metrics
 
     evaluate.last = {}
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out_t, env=env, seed=seed,
                      desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after)
-    res.update({"best": best, "last_eval": evaluate.last, "model": model})
+    res.update({"best": best, "last_eval": evaluate.last, "model": res["models"]["model"]})
     return res
 
 
@@ -164,16 +164,19 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
     seed = int(cfg.get("seed", 0))
     seed_everything(seed)
     tc, tcfg = cfg["teacher"], cfg["teacher"]["train"]
-    teacher = build_teacher(cfg, env.device)
+    teacher = build_teacher(cfg, "cpu")  # the transformer goes to the device in train_loop (sharded or not)
+    teacher.vae.to(env.device)
+    if teacher.image_encoder is not None:
+        teacher.image_encoder.to(env.device)
+    teacher.text_encoder.device = env.device
     cache = FramesCache(episodes, cfg["view_size"])
     ts = teacher.vae.temporal_stride
     length = int(tc["clip_frames"])
     if (length - 1) % ts:
         raise ValueError(f"teacher.clip_frames must be 1 + {ts}k for this VAE, got {length}")
-    teacher.text_encoder.encode(sorted({e.instruction for e in episodes}))  # fill the cache once
-    bs = int(tcfg["batch_size"])
+    cache_text_features(teacher.text_encoder, {e.instruction for e in episodes}, out, env)
 
-    def step_fn(step, g):
+    def step_fn(step, g, bs):
         clips, valid, texts = sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
         z = teacher.vae.encode(clips.to(env.device))
         image = teacher.image_tokens(clips[:, 0]) if teacher.uses_image else None
@@ -184,6 +187,7 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
     res = train_loop(step_fn=step_fn, models={"transformer": teacher.transformer}, tcfg=tcfg, out_dir=out, env=env,
                      seed=seed, desc="teacher", resume=resume, stop_after=stop_after)
     if env.is_main and res["finished"]:
+        teacher.transformer = res["models"]["transformer"]  # unsharded
         teacher.save_pretrained(os.path.join(out, "model"))
     return res
 
@@ -300,7 +304,7 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
     vae = VideoVAE.from_config(sc["vae"]).to(env.device)
     text = TextEncoder.from_config(cfg["text_encoder"], device=env.device)
     a_dim, s_dim = dims_of(real_episodes)
-    model = build_student(cfg, variant, a_dim, s_dim, text.dim, vae.latent_channels).to(env.device)
+    model = build_student(cfg, variant, a_dim, s_dim, text.dim, vae.latent_channels)  # to the device in train_loop
     if sc.get("video_expert_path"):
         info = load_wan_video_expert(model, sc["video_expert_path"])
         if env.is_main:
@@ -318,13 +322,13 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
     # Real windows: F latents every `video_stride` steps (or contiguous 1 + ts*F frames for a temporal VAE).
     r_frames, r_stride = (n_future, int(sc["video_stride"])) if ts == 1 else (n_future * ts, 1)
     chunk = int(model.config.chunk_size)
-    bs = int(tcfg["batch_size"])
-    text.encode(sorted({e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])}))
+    cache_text_features(text, {e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])},
+                        out, env)
     beta, lr_, lp_ = float(sc["beta"]), float(sc["lambda_real"]), float(sc["lambda_pseudo"])
     shifts = dict(shift_video=float(sc["time_shift_video"]), shift_action=float(sc["time_shift_action"]))
     per_frame = ts == 1
 
-    def step_fn(step, g):
+    def step_fn(step, g, bs):
         raw = sample_real_batch(cache, bs, r_frames, r_stride, chunk, g)
         lr_losses = model.flow_matching_losses(_student_batch(model, vae, text, raw, env.device, True), "real",
                                                generator=g, **shifts)
@@ -344,6 +348,7 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
 
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out, env=env, seed=seed,
                      desc=f"student/{variant}", resume=resume, stop_after=stop_after)
+    model = res["models"]["model"]  # unsharded (None on ranks > 0 of a sharded run)
     if env.is_main and res["finished"]:
         save_student(out, model, vae, cfg, variant, action_range=(acts.min(0).tolist(), acts.max(0).tolist()))
     res["model"] = model

@@ -96,3 +96,23 @@ def perturb_(module, std: float = 0.05, seed: int = 0) -> None:
     with torch.no_grad():
         for p in module.parameters():
             p.add_(torch.randn(p.shape, generator=g) * std)
+
+
+def pseudo_records(episodes, cfg: dict, stride: int = 4) -> list[dict]:
+    """Buffer records made from real episodes (the expert's frames and actions as if a teacher had
+    generated them), in the layout ``distill`` writes: for tests of the student's pseudo stream."""
+    import torch
+
+    from v2w_policies.models.frames import episode_frames
+    from v2w_policies.models.vae import VideoVAE
+
+    vae = VideoVAE.from_config(cfg["student"]["vae"])
+    out = []
+    for ep in episodes:
+        frames = episode_frames(ep, tuple(cfg["view_size"]))[::stride]
+        with torch.no_grad():
+            z = vae.encode(torch.from_numpy(np.ascontiguousarray(frames))[None])[0].numpy()
+        out.append({"latents": z, "latent_mask": np.ones(z.shape[1], np.uint8), "actions": ep.actions,
+                    "states": ep.states, "action_mask": np.ones(len(ep.actions), np.uint8),
+                    "instruction": ep.instruction, "latent_stride": stride, "task_id": ep.task_id})
+    return out
