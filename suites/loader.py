@@ -67,7 +67,9 @@ KNOWN_KEYS = {
     "replan_every", "variants", "env_kwargs", "min_episodes",
 }
 VARIANT_KEYS = {"catalog", "factors", "per_suite"}
-DEFAULT_CATALOG = "liberoplus/catalog"  
+DEFAULT_CATALOG = "liberoplus/catalog"  # v2w_envs/liberoplus/catalog.yaml
+# Named catalogs are looked up here, then in the envs package (where the stored one lives).
+CATALOG_DIRS = (SUITES_DIR, Path(__file__).resolve().parents[1] / "v2w_envs")
 
 
 def _unknown_keys(where: str, got, valid) -> None:
@@ -286,10 +288,11 @@ def load_catalog(name_or_path: str) -> list[dict]:
     without extension) or a path. A YAML/JSON file may be a list of records or a
     mapping with a ``variants`` list.
     """
-    path = _find_file(name_or_path, (".yaml", ".yml", ".json", ".csv"))
+    path = _find_file(name_or_path, (".yaml", ".yml", ".json", ".csv"), CATALOG_DIRS)
     if path is None:
-        raise ValueError(f"LIBERO-Plus variant catalog {name_or_path!r} not found (looked in {SUITES_DIR} "
-                         "for .yaml/.json/.csv); it is built by `v2w plus` / the catalog data under suites/")
+        raise ValueError(f"LIBERO-Plus variant catalog {name_or_path!r} not found (looked in "
+                         f"{', '.join(map(str, CATALOG_DIRS))} for .yaml/.json/.csv); the stored one is "
+                         f"{DEFAULT_CATALOG!r}, written by `v2w plus catalog --write`")
     return [dict(r) for r in _read_catalog(str(path.resolve()), path.stat().st_mtime)]
 
 
@@ -321,14 +324,15 @@ def _read_catalog(path: str, mtime: float) -> tuple:
 
 
 # --------------------------------------------------------------------------- loading
-def _find_file(name_or_path: str, exts) -> Path | None:
+def _find_file(name_or_path: str, exts, dirs=(SUITES_DIR,)) -> Path | None:
     p = Path(name_or_path)
     if p.is_file():
         return p
-    for ext in ("",) + tuple(exts):
-        cand = SUITES_DIR / f"{name_or_path}{ext}"
-        if cand.is_file():
-            return cand
+    for d in dirs:
+        for ext in ("",) + tuple(exts):
+            cand = d / f"{name_or_path}{ext}"
+            if cand.is_file():
+                return cand
     return None
 
 
