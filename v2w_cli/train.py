@@ -173,7 +173,31 @@ def cmd_distill(args) -> int:
     return 0
 
 
+def cmd_plan(args) -> int:
+    from v2w_policies.configs import apply_overrides, load_config
+    from v2w_policies.training.memory_plan import format_plan, plan
+
+    cfg = apply_overrides(load_config(args.config), args.overrides)
+    stages = plan(cfg, args.gpus, args.gpu_mem, cpu_offload=args.cpu_offload, variant=args.variant)
+    print(format_plan(stages, args.gpus, args.gpu_mem, cfg.get("name", args.config), args.cpu_offload))
+    if not args.cpu_offload and any(s.largest_micro_batch(args.gpu_mem) < 1 for s in stages):
+        print()
+        stages = plan(cfg, args.gpus, args.gpu_mem, cpu_offload=True, variant=args.variant)
+        print(format_plan(stages, args.gpus, args.gpu_mem, cfg.get("name", args.config), True))
+        print("(set train.cpu_offload=true for the stages that do not fit without it)")
+    return 0
+
+
 def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("plan", help="per-GPU memory of every stage and the largest micro-batch that fits")
+    p.add_argument("--config", default="paper", help="tiny, paper, or a YAML path")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--gpus", type=int, default=8, help="GPUs the run is sharded over (default 8)")
+    p.add_argument("--gpu-mem", type=float, default=80, help="memory of one GPU in GB (default 80)")
+    p.add_argument("--cpu-offload", action="store_true", help="sharded state in host RAM (FSDP2 CPU offload)")
+    p.add_argument("--variant", default="vid2wam", help="student variant (default vid2wam)")
+    p.set_defaults(func=cmd_plan)
+
     train = subparsers.add_parser("train", help="train the IDM, the video teacher or the student WAM")
     tsub = train.add_subparsers(dest="stage", metavar="STAGE")
     train.set_defaults(func=lambda a: (train.print_help(), 2)[1])

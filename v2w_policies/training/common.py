@@ -211,12 +211,12 @@ def is_sharded(model) -> bool:
     return isinstance(model, FSDPModule)
 
 
-def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool) -> torch.nn.Module:
+def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool, cpu_offload: bool = False) -> torch.nn.Module:
     """FSDP2 in place: every block, then the root (the rest). Moves the model to ``env.device`` block by
     block, so a rank never holds more than one unsharded block besides its shards. bf16 compute with
     fp32 master weights, optimizer state and gradient reduction when ``bf16``."""
     from torch.distributed.device_mesh import init_device_mesh
-    from torch.distributed.fsdp import MixedPrecisionPolicy, fully_shard, register_fsdp_forward_method
+    from torch.distributed.fsdp import CPUOffloadPolicy, MixedPrecisionPolicy, fully_shard, register_fsdp_forward_method
 
     device_type = env.device.split(":")[0]
     if not dist.is_initialized():  # one rank, sharded anyway (a GPU run): a single-member process group
@@ -224,9 +224,12 @@ def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool) -> torch.nn.Mo
                                 world_size=1)
     mesh = init_device_mesh(device_type, (env.world_size,))
     mp = MixedPrecisionPolicy(param_dtype=torch.bfloat16, reduce_dtype=torch.float32) if bf16 else MixedPrecisionPolicy()
+    kw = {"mesh": mesh, "mp_policy": mp}
+    if cpu_offload:  # sharded weights, gradients and AdamW state in host RAM; the step runs on the CPU
+        kw["offload_policy"] = CPUOffloadPolicy()
     for unit in shard_units(model):
-        fully_shard(unit, mesh=mesh, mp_policy=mp)
-    fully_shard(model, mesh=mesh, mp_policy=mp)
+        fully_shard(unit, **kw)
+    fully_shard(model, **kw)
     for method in FSDP_FORWARD_METHODS:  # loss methods that call self.forward directly need FSDP's hooks too
         if hasattr(model, method):
             register_fsdp_forward_method(model, method)
@@ -473,7 +476,7 @@ def train_loop(
         raise ValueError(f"train dtype must be float32 or bfloat16, got {dtype!r}")
     # BF16 compute (paper precision) only on CUDA; fp32 master weights and optimizer state either way.
     use_bf16 = dtype == "bfloat16" and env.device.startswith("cuda")
-    sharded = wants_sharding(tcfg, env)
+    sharded = wants_sharding(tcfg, env) or bool(tcfg.get("cpu_offload", False))
     ckpt_blocks = tcfg.get("activation_checkpointing", "auto")
     if ckpt_blocks not in (True, False, "auto"):
         raise ValueError(f"train.activation_checkpointing must be true, false or auto, got {ckpt_blocks!r}")
@@ -484,7 +487,7 @@ def train_loop(
         if ckpt_blocks:
             enable_activation_checkpointing(m)
         if sharded:
-            shard_model(m, env, use_bf16)
+            shard_model(m, env, use_bf16, cpu_offload=bool(tcfg.get("cpu_offload", False)))
         else:
             m.to(env.device)
     if env.is_main:

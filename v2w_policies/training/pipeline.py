@@ -61,6 +61,16 @@ def frame_size(cfg) -> tuple[int, int]:
     return int(h), 2 * int(w)
 
 
+def auto_micro_batch(cfg: dict, stage: str, env: DistEnv) -> int | None:
+    """``micro_batch: auto`` on a GPU: the memory plan's largest micro-batch for this GPU (None on the CPU)."""
+    if not env.device.startswith("cuda"):
+        return None
+    from v2w_policies.training.memory_plan import max_micro_batch
+
+    mem = torch.cuda.get_device_properties(torch.device(env.device)).total_memory / 2**30
+    return max(1, max_micro_batch(cfg, stage, env.world_size, mem))
+
+
 # ============================================================================ IDM
 def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEnv | None = None,
               resume: bool = True, stop_after: int | None = None) -> dict:
@@ -123,7 +133,8 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
 
     evaluate.last = {}
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out_t, env=env, seed=seed,
-                     desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after)
+                     desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after,
+                     max_micro=auto_micro_batch(cfg, "idm", env))
     res.update({"best": best, "last_eval": evaluate.last, "model": res["models"]["model"]})
     return res
 
@@ -185,7 +196,8 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
         return loss, {"loss": loss.detach()}
 
     res = train_loop(step_fn=step_fn, models={"transformer": teacher.transformer}, tcfg=tcfg, out_dir=out, env=env,
-                     seed=seed, desc="teacher", resume=resume, stop_after=stop_after)
+                     seed=seed, desc="teacher", resume=resume, stop_after=stop_after,
+                     max_micro=auto_micro_batch(cfg, "teacher", env))
     if env.is_main and res["finished"]:
         teacher.transformer = res["models"]["transformer"]  # unsharded
         teacher.save_pretrained(os.path.join(out, "model"))
@@ -347,7 +359,8 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
         return loss, logs
 
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out, env=env, seed=seed,
-                     desc=f"student/{variant}", resume=resume, stop_after=stop_after)
+                     desc=f"student/{variant}", resume=resume, stop_after=stop_after,
+                     max_micro=auto_micro_batch(cfg, "student", env))
     model = res["models"]["model"]  # unsharded (None on ranks > 0 of a sharded run)
     if env.is_main and res["finished"]:
         save_student(out, model, vae, cfg, variant, action_range=(acts.min(0).tolist(), acts.max(0).tolist()))
