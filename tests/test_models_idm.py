@@ -79,3 +79,47 @@ def test_idm_learns_synthetic_motion(tmp_path):
     err = np.abs(pred[:, :2] - eps[0].actions[:, :2]).mean()
     base = np.abs(eps[0].actions[:, :2] - eps[0].actions[:, :2].mean(0)).mean()
     assert err < 0.6 * base, (err, base)
+
+
+@pytest.mark.parametrize("layer_type,depths,width", [("bottleneck", [2, 1, 2], 8), ("basic", [1, 2], 8)])
+def test_trunk_computes_transformers_resnet(layer_type, depths, width, tmp_path):
+    """An outside ResNet (transformers' ResNetModel, the layout of microsoft/resnet-50) at a tiny
+    random size, renamed to torchvision's layout, loads into the trunk and gives the same features."""
+    from transformers import ResNetConfig, ResNetModel
+
+    from v2w_policies.models.idm import torchvision_layout_from_transformers
+
+    torch.manual_seed(0)
+    mult = 4 if layer_type == "bottleneck" else 1
+    hf = ResNetModel(ResNetConfig(num_channels=3, embedding_size=width, depths=depths, layer_type=layer_type,
+                                  hidden_sizes=[width * 2**i * mult for i in range(len(depths))])).eval()
+    with torch.no_grad():  # non-trivial batch-norm statistics, so a swapped bn would show
+        for m in hf.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5), m.running_var.uniform_(0.5, 2.0)
+                m.weight.uniform_(0.5, 1.5), m.bias.uniform_(-0.2, 0.2)
+    sd = torchvision_layout_from_transformers(hf.state_dict())
+    ours = ResNetTrunk(layer_type, depths, width).eval()
+    res = ours.load_state_dict(sd, strict=True)
+    assert not res.missing_keys and not res.unexpected_keys
+    x = torch.randn(2, 3, 40, 56)
+    with torch.no_grad():
+        ref = hf(pixel_values=x).last_hidden_state
+        got = ours(x)
+    assert got.shape == ref.shape
+    assert float((got - ref).norm() / ref.norm()) < 1e-5
+    # the IDM reads the same dict from a file (classifier-prefixed keys included) and a static clip
+    # through its 9-channel first conv gives the outside model's features
+    torch.save({f"resnet.{k}": v for k, v in hf.state_dict().items()}, tmp_path / "rn.pth")
+    idm = IDMResNet(out_dim=4, block=layer_type, layers=depths, width=width, num_keypoints=4, hidden_dim=16).eval()
+    info = idm.load_torchvision_weights(str(tmp_path / "rn.pth"))
+    assert info == {"missing": [], "unexpected": []}
+    with torch.no_grad():
+        static = idm.backbone(x.repeat(1, 3, 1, 1))
+    assert float((static - ref).norm() / ref.norm()) < 1e-4
+
+
+def test_missing_pretrained_weights_name_the_path(tmp_path):
+    idm = IDMResNet(out_dim=4, block="basic", layers=[1], width=8, num_keypoints=4, hidden_dim=16)
+    with pytest.raises(FileNotFoundError, match="nowhere/resnet50.pth"):
+        idm.load_torchvision_weights(str(tmp_path / "nowhere" / "resnet50.pth"))

@@ -79,3 +79,6 @@ def test_cli_weights_root_fills_the_paper_paths(tmp_path):
     assert cfg["teacher"]["transformer_path"] == str(tmp_path / "Wan2.1-I2V-14B-Diffusers")
     assert cfg["student"]["video_expert_path"] == cfg["student"]["vae"]["wan_path"] == str(tmp_path / "Wan2.2-TI2V-5B-Diffusers")
     assert cfg["text_encoder"]["path"] == cfg["teacher"]["image_encoder_path"] and cfg["student"]["train"]["steps"] == 3
+    # the IDM starts from ImageNet at paper scale, BF16 on GPU (paper App. A, tab:idm_hparams)
+    assert cfg["idm"]["pretrained"] == str(tmp_path / "resnet50-0676ba61.pth")
+    assert cfg["idm"]["train"]["dtype"] == "bfloat16"

@@ -13,9 +13,12 @@ text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 512}
 idm:
   frame_offset: 2
   model: {block: bottleneck, layers: [3, 4, 6, 3], width: 64, num_keypoints: 32, hidden_dim: 512, dropout: 0.1}
-  pretrained: null           # ImageNet ResNet-50 torchvision weights
+  # Paper App. A: ImageNet-pretrained ResNet-50. A local torchvision-layout state dict (torchvision's
+  # IMAGENET1K_V1 file name); a relative path resolves against --weights-root; null trains from scratch.
+  pretrained: resnet50-0676ba61.pth
   train: {steps: 200000, batch_size: 32, lr: 3.0e-4, betas: [0.9, 0.999], weight_decay: 0.01,
-          warmup_steps: 5000, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 5000, save_every: 5000}
+          warmup_steps: 5000, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 5000, save_every: 5000,
+          dtype: bfloat16}       # tab:idm_hparams: BF16 (autocast on CUDA only)
 
 teacher:
   vae: {kind: wan, wan_path: null,   # Wan2.1 VAE: 16 channels, 4x temporal / 8x spatial

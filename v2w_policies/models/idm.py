@@ -10,6 +10,8 @@ One model per target (``target="action"`` or ``"state"``).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -196,25 +198,67 @@ class IDMResNet(ModelMixin, ConfigMixin):
         return torch.cat(out).numpy()
 
     def load_torchvision_weights(self, state_dict_or_path) -> dict:
-        """Load an ImageNet torchvision ResNet state dict into the trunk.
+        """Load an ImageNet torchvision ResNet state dict (or a transformers ``ResNetModel`` one,
+        renamed by :func:`torchvision_layout_from_transformers`) into the trunk.
 
         The first conv's pretrained 3-channel filters are repeated over the three frames and divided by 3
         (so a static clip gives the pretrained response); ``fc.*`` is dropped. Returns missing/unexpected keys.
         """
         sd = state_dict_or_path
-        if isinstance(sd, str):
+        if isinstance(sd, (str, os.PathLike)):
+            sd = os.fspath(sd)
+            if not os.path.isfile(sd):
+                raise FileNotFoundError(
+                    f"IDM pretrained weights {sd!r} not found: idm.pretrained must be a local torchvision-layout "
+                    "ResNet state dict (.pth or .safetensors, e.g. torchvision's resnet50-0676ba61.pth), or null "
+                    "to train from scratch")
             if sd.endswith(".safetensors"):
                 from safetensors.torch import load_file
 
                 sd = load_file(sd)
             else:
                 sd = torch.load(sd, map_location="cpu", weights_only=True)
+        if any(k.startswith(("embedder.", "resnet.embedder.")) for k in sd):
+            sd = torchvision_layout_from_transformers(sd)
         sd = {k: v for k, v in sd.items() if not k.startswith("fc.")}
         w = sd.get("conv1.weight")
         if w is not None and w.shape[1] == 3:
             sd["conv1.weight"] = w.repeat(1, 3, 1, 1) / 3.0
         res = self.backbone.load_state_dict(sd, strict=False)
         return {"missing": list(res.missing_keys), "unexpected": list(res.unexpected_keys)}
+
+
+def torchvision_layout_from_transformers(state_dict: dict) -> dict:
+    """Rename a transformers ``ResNetModel`` / ``ResNetForImageClassification`` state dict (the
+    layout of e.g. ``microsoft/resnet-50``) to torchvision's ResNet names, which the trunk uses.
+
+    ``embedder.embedder.{convolution,normalization}`` -> ``conv1`` / ``bn1``;
+    ``encoder.stages.i.layers.j.layer.k.{convolution,normalization}`` -> ``layer{i+1}.j.conv{k+1}`` /
+    ``bn{k+1}``; ``...shortcut.{convolution,normalization}`` -> ``...downsample.{0,1}``; the
+    classifier is dropped. transformers' default ``downsample_in_bottleneck=False`` puts the stride
+    on the 3x3 convolution, as torchvision (ResNet v1.5) and the trunk do.
+    """
+    import re
+
+    out = {}
+    for key, value in state_dict.items():
+        k = key[len("resnet."):] if key.startswith("resnet.") else key
+        if k.startswith("classifier.") or k.startswith("pooler."):
+            continue
+        m = re.fullmatch(r"embedder\.embedder\.(convolution|normalization)\.(\w+)", k)
+        if m:
+            out[("conv1." if m.group(1) == "convolution" else "bn1.") + m.group(2)] = value
+            continue
+        m = re.fullmatch(r"encoder\.stages\.(\d+)\.layers\.(\d+)\.(?:layer\.(\d+)|shortcut)\.(convolution|normalization)\.(\w+)", k)
+        if not m:
+            raise ValueError(f"unexpected key {key!r} in a transformers ResNet state dict")
+        stage, block, conv, kind, param = m.groups()
+        prefix = f"layer{int(stage) + 1}.{block}."
+        if conv is None:
+            out[prefix + ("downsample.0." if kind == "convolution" else "downsample.1.") + param] = value
+        else:
+            out[prefix + (f"conv{int(conv) + 1}." if kind == "convolution" else f"bn{int(conv) + 1}.") + param] = value
+    return out
 
 
 def window_indices(length: int, offset: int) -> np.ndarray:

@@ -118,11 +118,17 @@ def write_local_weights(cfg: dict, root: str, instructions: list[str], seed: int
                                 **{**UMT5_NARROW, "d_model": int(cfg["text_encoder"]["dim"])})
                      ).save_pretrained(os.path.join(t_dir, "text_encoder"))
     point_at_weights(cfg, root)
+    if cfg["idm"].get("pretrained"):  # a torchvision-layout ResNet state dict of the config's trunk shape
+        from v2w_policies.models.idm import ResNetTrunk
+
+        im = cfg["idm"]["model"]
+        torch.save(ResNetTrunk(im["block"], im["layers"], im["width"]).state_dict(), cfg["idm"]["pretrained"])
     return {"student": s_dir, "teacher": t_dir}
 
 
 def point_at_weights(cfg: dict, root: str) -> dict:
-    """Fill the config's weight paths from a folder holding the two paper checkpoints."""
+    """Fill the config's weight paths from a folder holding the two paper checkpoints (and the
+    IDM's ImageNet ResNet state dict, when the config names it by a relative path)."""
     s_dir, t_dir = os.path.join(root, STUDENT_FOLDER), os.path.join(root, TEACHER_FOLDER)
     for d in (s_dir, t_dir):
         if not os.path.isdir(d):
@@ -134,6 +140,9 @@ def point_at_weights(cfg: dict, root: str) -> dict:
     cfg["teacher"]["transformer_path"] = t_dir
     cfg["teacher"]["image_encoder_path"] = t_dir
     cfg["text_encoder"]["path"] = t_dir
+    pre = cfg["idm"].get("pretrained")
+    if pre and not os.path.isabs(pre):  # the ImageNet ResNet file sits beside the Wan folders
+        cfg["idm"]["pretrained"] = os.path.join(root, pre)
     return cfg
 
 
