@@ -11,6 +11,7 @@ view_size: [224, 224]        # 224 x 448 frames
 text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 512}
 
 idm:
+  view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
   frame_offset: 2
   model: {block: bottleneck, layers: [3, 4, 6, 3], width: 64, num_keypoints: 32, hidden_dim: 512, dropout: 0.1}
   # Paper App. A: ImageNet-pretrained ResNet-50. A local torchvision-layout state dict (torchvision's

@@ -6,6 +6,7 @@ view_size: [32, 32]          # each camera view (H, W); models see [H, 2W] (agen
 text_encoder: {kind: minilm} # bundled all-MiniLM-L6-v2 (384-d), offline
 
 idm:
+  view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
   frame_offset: 1            # d in (t-d, t, t+d), recorded steps
   model: {block: basic, layers: [1, 1], width: 16, num_keypoints: 16, hidden_dim: 128, dropout: 0.1}
   pretrained: null           # torchvision ResNet state dict (.pth / .safetensors) to initialise the trunk

@@ -72,6 +72,14 @@ def auto_micro_batch(cfg: dict, stage: str, env: DistEnv) -> int | None:
 
 
 # ============================================================================ IDM
+def idm_view_size(cfg) -> tuple[int, int]:
+    """Per-view (H, W) the IDM reads: ``idm.view_size`` when set (the IDM may see finer frames
+    than the student: at 32 px a Meta-World hand moves a fraction of a pixel per step), else the
+    config's ``view_size``."""
+    h, w = cfg["idm"].get("view_size") or cfg["view_size"]
+    return int(h), int(w)
+
+
 def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEnv | None = None,
               resume: bool = True, stop_after: int | None = None) -> dict:
     env = env or DistEnv()
@@ -80,11 +88,12 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     icfg, tcfg = cfg["idm"], cfg["idm"]["train"]
     out_t = os.path.join(out, target)
     os.makedirs(out_t, exist_ok=True)
-    cache = FramesCache(episodes, cfg["view_size"])
+    view = idm_view_size(cfg)
+    cache = FramesCache(episodes, view)
     samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed)
     a_dim, s_dim = dims_of(episodes)
     model = IDMResNet(out_dim=a_dim if target == "action" else s_dim, target=target,
-                      frame_offset=int(icfg["frame_offset"]), image_size=list(frame_size(cfg)), **icfg["model"])
+                      frame_offset=int(icfg["frame_offset"]), image_size=[view[0], 2 * view[1]], **icfg["model"])
     if icfg.get("pretrained"):
         info = model.load_torchvision_weights(icfg["pretrained"])
         if env.is_main:

@@ -1,0 +1,211 @@
+"""Action-IDM study: validation accuracy and the error on withheld tasks' oracle frames.
+
+For every variant (a name and ``--set``-style config overrides) it trains an IDM on the
+study's seen-task demonstrations only (the regime builder's ``idm`` consumer: a withheld
+task's trajectory never reaches it), then reports
+
+* the paper's validation numbers on the held-out split (``N_val = min(floor(0.05 N), 2000)``):
+  Smooth L1 in normalised space, ValAcc (every dimension within 0.05), L1;
+* the same ValAcc and L1 on the withheld tasks' oracle frames: the simulator rolls the
+  scripted expert out from each withheld first frame and the IDM labels those frames, where
+  the pseudo buffer's ``oracle`` rung uses it (frames whose ``t + d`` lies past the rollout
+  are left out, as in the buffer's action mask);
+* two baselines on the same frames: the training-mean action and the task-and-step average
+  action of the seen demos (the IDM should beat both).
+
+Writes ``leaderboards/idm.md`` (or ``--out``) and a JSON of every number. Usage::
+
+    python benchmarks/idm_study.py --base runs/quickstart \\
+        --variant "default:" --variant "d3-64px:idm.frame_offset=3,idm.view_size=[64,64]"
+
+``--base`` must hold the quickstart's demonstrations (``data/``, from ``v2w quickstart`` or its
+``data collect`` stage); ``--config`` a quickstart-style YAML (the tasks, split and model config).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def regime_args(cfg: dict, base: Path, data: str | None = None) -> argparse.Namespace:
+    """The builder's arguments the quickstart's ``train idm`` stage uses."""
+    from suites.quickstart import task_ids
+
+    tasks = sorted(task_ids(cfg, cfg["seen_tasks"]) + task_ids(cfg, cfg["withheld_tasks"]))
+    return argparse.Namespace(data=data or str(base / "data"), benchmark=cfg["benchmark"], suite=cfg["suite"],
+                              regime=cfg["regime"], split=cfg["split"] if cfg["regime"] == "novel" else None,
+                              tasks=",".join(map(str, tasks)), demos_per_task=None, allow_fewer=False)
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    """``"name:key=v,key2=[1,2]"`` -> ("name", ["key=v", "key2=[1,2]"]) (commas inside brackets kept)."""
+    name, _, body = text.partition(":")
+    if not name:
+        raise ValueError(f"variant {text!r} needs a name before ':'")
+    items, depth, cur = [], 0, ""
+    for ch in body:
+        depth += ch in "[{"
+        depth -= ch in "]}"
+        if ch == "," and depth == 0:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    if cur:
+        items.append(cur)
+    return name, [i.strip() for i in items if i.strip()]
+
+
+def oracle_rollouts(cfg: dict, args_ns, view_size, trials: int, num_frames: int) -> list[dict]:
+    """The withheld tasks' oracle frames at the IDM's view size, with the expert's true actions."""
+    from v2w_policies.training.data import regime_dataset
+    from v2w_policies.training.sim_teachers import OracleTeacher
+
+    firsts = regime_dataset(args_ns).first_frames(trials=range(trials), which="withheld")
+    oracle = OracleTeacher(view_size=tuple(view_size), image_size=int(cfg["image_size"]))
+    out = []
+    for ep in firsts:
+        frames, actions, _ = oracle.rollout(ep, num_frames)
+        out.append({"task_id": int(ep.task_id), "trial": int(ep.trial), "frames": frames, "actions": actions})
+    return out
+
+
+def score(pred, true, mask, tol: float = 0.05) -> dict:
+    import numpy as np
+
+    p, t = np.asarray(pred)[mask], np.asarray(true)[mask]
+    return {"val_acc": float((np.abs(p - t) < tol).all(-1).mean()), "l1": float(np.abs(p - t).mean()), "n": int(len(t))}
+
+
+def task_step_mean(episodes):
+    """{(task_id, t): mean action at step t over that task's demos} and the overall mean."""
+    import numpy as np
+
+    acc: dict = {}
+    for e in episodes:
+        for t, a in enumerate(e.actions):
+            acc.setdefault((int(e.task_id), t), []).append(a)
+    return {k: np.mean(v, 0) for k, v in acc.items()}, np.mean(np.concatenate([e.actions for e in episodes]), 0)
+
+
+def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print) -> dict:
+    import numpy as np
+    import torch
+
+    from v2w_policies.configs import apply_overrides, load_config
+    from v2w_policies.training.data import load_trajectories
+    from v2w_policies.training.pipeline import idm_view_size, load_idm, train_idm
+
+    cfg = apply_overrides(load_config(cfg_study["model_config"]), overrides)
+    ns = regime_args(cfg_study, base)
+    episodes = load_trajectories(ns, "idm")
+    withheld_ids = set(__import__("suites.quickstart", fromlist=["task_ids"]).task_ids(cfg_study, cfg_study["withheld_tasks"]))
+    leaked = sorted({int(e.task_id) for e in episodes} & withheld_ids)
+    if leaked:  # the builder guarantees it; the study checks it again before training
+        raise RuntimeError(f"withheld tasks {leaked} reached the IDM's training data")
+    out = base / "idm-study" / name
+    t0 = time.time()
+    res = train_idm(episodes, cfg, str(out), "action", resume=False)
+    seconds = time.time() - t0
+    model = load_idm(str(out), "action")
+    d = int(model.config.frame_offset)
+    rolls = oracle_rollouts(cfg_study, ns, idm_view_size(cfg), trials, num_frames)
+    means, overall = task_step_mean(episodes)
+    preds, trues, masks, ts_base, mean_base = [], [], [], [], []
+    with torch.no_grad():
+        for r in rolls:
+            T = len(r["frames"])
+            preds.append(model.label_video(r["frames"]))
+            trues.append(r["actions"])
+            masks.append(np.arange(T) + d < T)
+            # the withheld task's mirror is seen, but its own steps are not: the baseline uses all seen tasks' steps
+            ts_base.append(np.stack([np.mean([v for (tid, s), v in means.items() if s == t] or [overall], 0)
+                                     for t in range(T)]))
+            mean_base.append(np.repeat(overall[None], T, 0))
+    P, Y, M = (np.concatenate(x) for x in (preds, trues, masks))
+    best = res["best"]
+    row = {
+        "name": name, "overrides": overrides, "seconds": seconds,
+        "frame_offset": d, "view_size": list(idm_view_size(cfg)), "steps": int(cfg["idm"]["train"]["steps"]),
+        "n_train": best.get("n_train"), "n_val": best.get("n_val"), "train_episodes": len(episodes),
+        "train_tasks": sorted({int(e.task_id) for e in episodes}),
+        "val_loss": best["val_loss"], "val_acc": best["val_acc"], "val_l1": best["val_l1"], "best_step": best["step"],
+        "withheld": score(P, Y, M),
+        "withheld_step_mean": score(np.concatenate(ts_base), Y, M),
+        "withheld_train_mean": score(np.concatenate(mean_base), Y, M),
+        "withheld_rollouts": len(rolls), "withheld_tasks": sorted(withheld_ids),
+    }
+    log(f"[idm-study] {name}: ValAcc {row['val_acc']:.3f}, val L1 {row['val_l1']:.4f}; withheld oracle frames "
+        f"ValAcc {row['withheld']['val_acc']:.3f}, L1 {row['withheld']['l1']:.4f} ({seconds:.0f} s)")
+    return row
+
+
+def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str, command: str) -> None:
+    lines = ["# Action IDM: validation and withheld-task oracle frames", "",
+             f"Produced by `{command}`; machine: 2-core x86_64 CPU, no GPU, shared with other jobs. Study: "
+             f"{cfg_study['benchmark']} {cfg_study['regime']} regime ({config_path}); seen tasks "
+             f"{', '.join(cfg_study['seen_tasks'])} ({cfg_study['demos_per_task']} demos each), withheld "
+             f"{', '.join(cfg_study['withheld_tasks']) or 'none'}. The IDM trains on the seen tasks' demonstrations "
+             "only (the regime builder's `idm` consumer; the study re-checks that no withheld task is among them).",
+             "",
+             "ValAcc is the paper's (App. A): the share of samples whose every action dimension is within 0.05 of the "
+             "truth; the validation split is the paper's (min(floor(0.05 N), 2000) random frame-level samples). "
+             "*Withheld oracle* = the simulator's frames of the scripted expert on the withheld tasks from their "
+             "first frames (what the `oracle` rung of the ladder labels), scored against the expert's actions; "
+             "baselines on the same frames: the seen demos' per-step average action, and the training mean.",
+             "",
+             "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
+             "ValAcc | L1 | step-average L1 | train time |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        w = r["withheld"]
+        lines.append(f"| {r['name']} | {r['frame_offset']} | {r['view_size'][0]} | {r['steps']} | "
+                     f"{r['n_train']} / {r['n_val']} | {r['val_loss']:.4f} | {100 * r['val_acc']:.1f}% | "
+                     f"{r['val_l1']:.4f} | {100 * w['val_acc']:.1f}% (n={w['n']}) | {w['l1']:.4f} | "
+                     f"{r['withheld_step_mean']['l1']:.4f} | {r['seconds'] / 60:.1f} min |")
+    lines += ["", "Overrides per variant: " + "; ".join(f"`{r['name']}`: {', '.join(r['overrides']) or '(config)'}"
+                                                         for r in rows), "",
+              "Paper (tab:idm_results, LIBERO, ResNet-50 at 224x448, 200k steps): action ValAcc 85.8%, val L1 0.0112; "
+              "state ValAcc 100.0%, val L1 0.0020.", ""]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+
+
+def main() -> int:
+    from suites.quickstart import DEFAULT_CONFIG, load_config
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="quickstart-style study YAML")
+    ap.add_argument("--base", default="runs/quickstart", help="folder holding data/ (the demonstrations)")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME:KEY=V,...",
+                    help="an IDM to train: a name and config overrides (repeatable; default: the config as is)")
+    ap.add_argument("--withheld-trials", type=int, default=10, help="withheld first frames (init states) per task")
+    ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
+    ap.add_argument("--out", default=str(ROOT / "leaderboards" / "idm.md"))
+    args = ap.parse_args()
+    cfg_study = load_config(args.config)
+    base = Path(args.base)
+    if not (base / "data").is_dir():
+        raise SystemExit(f"{base / 'data'} is missing: run `v2w quickstart` (or its data stage) first")
+    rows = [run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames)
+            for v in (args.variant or ["config:"])]
+    out = Path(args.out)
+    command = "python benchmarks/idm_study.py " + " ".join(
+        [f"--config {os.path.relpath(args.config, ROOT)}"] + [f'--variant "{v}"' for v in args.variant])
+    write_report(rows, out, cfg_study, os.path.relpath(args.config, ROOT), command)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))
+    print(out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
