@@ -36,14 +36,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def regime_args(cfg: dict, base: Path, data: str | None = None) -> argparse.Namespace:
-    """The builder's arguments the quickstart's ``train idm`` stage uses."""
-    from suites.quickstart import task_ids
+def selection(cfg: dict, base: Path, data: str | None = None) -> dict:
+    """The builder's selection the quickstart's ``train idm`` stage uses."""
+    from v2w_cli.quickstart import task_ids
 
     tasks = sorted(task_ids(cfg, cfg["seen_tasks"]) + task_ids(cfg, cfg["withheld_tasks"]))
-    return argparse.Namespace(data=data or str(base / "data"), benchmark=cfg["benchmark"], suite=cfg["suite"],
-                              regime=cfg["regime"], split=cfg["split"] if cfg["regime"] == "novel" else None,
-                              tasks=",".join(map(str, tasks)), demos_per_task=None, allow_fewer=False)
+    return {"data": data or str(base / "data"), "benchmark": cfg["benchmark"], "suite": cfg["suite"],
+            "regime": cfg["regime"], "split": cfg["split"] if cfg["regime"] == "novel" else None, "tasks": tasks}
 
 
 def parse_variant(text: str) -> tuple[str, list[str]]:
@@ -65,12 +64,12 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
     return name, [i.strip() for i in items if i.strip()]
 
 
-def oracle_rollouts(cfg: dict, args_ns, view_size, trials: int, num_frames: int) -> list[dict]:
+def oracle_rollouts(cfg: dict, sel: dict, view_size, trials: int, num_frames: int) -> list[dict]:
     """The withheld tasks' oracle frames at the IDM's view size, with the expert's true actions."""
     from v2w_policies.training.data import regime_dataset
     from v2w_policies.training.sim_teachers import OracleTeacher
 
-    firsts = regime_dataset(args_ns).first_frames(trials=range(trials), which="withheld")
+    firsts = regime_dataset(**sel).first_frames(trials=range(trials), which="withheld")
     oracle = OracleTeacher(view_size=tuple(view_size), image_size=int(cfg["image_size"]))
     out = []
     for ep in firsts:
@@ -105,10 +104,12 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     from v2w_policies.training.data import load_trajectories
     from v2w_policies.training.pipeline import idm_view_size, load_idm, train_idm
 
+    from v2w_cli.quickstart import task_ids
+
     cfg = apply_overrides(load_config(cfg_study["model_config"]), overrides)
-    ns = regime_args(cfg_study, base)
-    episodes = load_trajectories(ns, "idm")
-    withheld_ids = set(__import__("suites.quickstart", fromlist=["task_ids"]).task_ids(cfg_study, cfg_study["withheld_tasks"]))
+    sel = selection(cfg_study, base)
+    episodes = load_trajectories("idm", **sel)
+    withheld_ids = set(task_ids(cfg_study, cfg_study["withheld_tasks"]))
     leaked = sorted({int(e.task_id) for e in episodes} & withheld_ids)
     if leaked:  # the builder guarantees it; the study checks it again before training
         raise RuntimeError(f"withheld tasks {leaked} reached the IDM's training data")
@@ -118,7 +119,7 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     seconds = time.time() - t0
     model = load_idm(str(out), "action")
     d = int(model.config.frame_offset)
-    rolls = oracle_rollouts(cfg_study, ns, idm_view_size(cfg), trials, num_frames)
+    rolls = oracle_rollouts(cfg_study, sel, idm_view_size(cfg), trials, num_frames)
     means, overall = task_step_mean(episodes)
     preds, trues, masks, ts_base, mean_base = [], [], [], [], []
     with torch.no_grad():
@@ -181,7 +182,7 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
 
 
 def main() -> int:
-    from suites.quickstart import DEFAULT_CONFIG, load_config
+    from v2w_cli.quickstart import DEFAULT_CONFIG, load_config
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="quickstart-style study YAML")

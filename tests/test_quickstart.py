@@ -8,11 +8,20 @@ import v2w_cli.main
 from v2w_cli import quickstart
 
 
-def test_plan_covers_the_pipeline_and_all_four_policies(tmp_path):
+def test_plan_covers_the_pipeline_and_all_five_policies(tmp_path):
     cfg = quickstart.load_config()
     stages = dict(quickstart.plan(cfg, tmp_path))
-    assert list(stages)[:6] == ["data", "idm", "teacher", "distill", "fastwam", "vid2wam"]
-    assert {f"eval-{p}" for p in ("expert", "fastwam", "vid2wam", "teacher-idm")} <= set(stages)
+    assert list(stages)[:8] == ["data", "idm", "teacher", "distill", "fastwam", "vid2wam", "distill-oracle",
+                                "vid2wam-oracle"]
+    assert {f"eval-{p}" for p in ("expert", "fastwam", "vid2wam", "vid2wam-oracle", "teacher-idm")} <= set(stages)
+    # the oracle rung: simulator frames labelled by the same IDM (never true actions), named as the upper bound
+    oracle = stages["distill-oracle"]
+    assert oracle[oracle.index("--teacher") + 1] == "oracle" and oracle[oracle.index("--idm") + 1] == str(tmp_path / "idm")
+    ev = stages["eval-vid2wam-oracle"]
+    assert ev[ev.index("--policy") + 1] == "vid2wam" and ev[ev.index("--label") + 1] == "vid2wam@oracle-upper-bound"
+    assert ev[ev.index("--checkpoint") + 1] == str(tmp_path / "vid2wam-oracle")
+    assert stages["eval-vid2wam"][stages["eval-vid2wam"].index("--label") + 1] == "vid2wam@learned"
+    assert stages["leaderboard"][-1].endswith(",paired")  # the paired comparison is printed
     # Withheld tasks never get demos: the collector only records the seen tasks.
     seen = quickstart.task_ids(cfg, cfg["seen_tasks"])
     withheld = quickstart.task_ids(cfg, cfg["withheld_tasks"])

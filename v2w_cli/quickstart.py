@@ -64,6 +64,12 @@ def task_ids(cfg: dict, names: list) -> list[int]:
     return [int(n) for n in names]
 
 
+# Quickstart policy names that are a registered policy under another checkpoint and label.
+POLICY_OF = {"vid2wam-oracle": "vid2wam"}
+# The oracle-teacher student is an upper bound (simulator frames stand in for the teacher's), and says so.
+ORACLE_LABEL = "vid2wam@oracle-upper-bound"
+
+
 def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     tasks = ",".join(str(t) for t in sorted(seen + withheld))
@@ -90,19 +96,29 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
         ("vid2wam", ["train", "student", *regime, *student, "--variant", "vid2wam", "--pseudo", str(out / "buffer"),
                      "--out", str(out / "vid2wam")]),
     ]
+    if "vid2wam-oracle" in cfg["policies"]:
+        # The upper bound on the teacher: the simulator renders the expert from the same first
+        # frames, and the same IDM labels those frames (no true action enters the buffer).
+        stages += [
+            ("distill-oracle", ["distill", *regime, "--teacher", "oracle", "--idm", str(out / "idm"), *first_frames,
+                                "--out", str(out / "buffer-oracle")]),
+            ("vid2wam-oracle", ["train", "student", *regime, *student, "--variant", "vid2wam", "--pseudo",
+                                str(out / "buffer-oracle"), "--out", str(out / "vid2wam-oracle")]),
+        ]
     suite_file = out / "suite.yaml"
     db = str(out / "results.db")
     checkpoints = {"fastwam": ["--checkpoint", str(out / "fastwam")],
-                   "vid2wam": ["--checkpoint", str(out / "vid2wam")],
+                   "vid2wam": ["--checkpoint", str(out / "vid2wam"), "--label", "vid2wam@learned"],
+                   "vid2wam-oracle": ["--checkpoint", str(out / "vid2wam-oracle"), "--label", ORACLE_LABEL],
                    # The checkpoint hash identifies results: hash the teacher, pass the IDM beside it.
                    "teacher-idm": ["--checkpoint", str(out / "teacher"), "--policy-arg", f"idm={out / 'idm'}"],
                    "expert": [], "random": []}
     for name in cfg["policies"]:
         if name not in checkpoints:
             raise ValueError(f"quickstart policy {name!r} unknown; valid: {', '.join(checkpoints)}")
-        stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", name, *checkpoints[name],
+        stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", POLICY_OF.get(name, name), *checkpoints[name],
                                         "--db", db, "--workers", str(cfg["eval_workers"])]))
-    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", "metaworld" if cfg["benchmark"] == "metaworld" else "libero"]))
+    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", ("metaworld" if cfg["benchmark"] == "metaworld" else "libero") + ",paired"]))
     return stages
 
 

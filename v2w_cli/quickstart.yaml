@@ -13,4 +13,6 @@ model_config: tiny        # v2w_policies/configs/tiny.yaml
 first_frame_trials: 10    # withheld-task initial states the teacher rolls out from
 eval_trials: 5            # trials per task in the evaluation
 eval_workers: 2
-policies: [expert, fastwam, vid2wam, teacher-idm]
+# vid2wam: from the learned teacher; vid2wam-oracle: from the simulator oracle's frames labelled by
+# the same IDM (the upper bound on the teacher, labelled vid2wam@oracle-upper-bound)
+policies: [expert, fastwam, vid2wam, vid2wam-oracle, teacher-idm]
