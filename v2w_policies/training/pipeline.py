@@ -104,9 +104,14 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     best = json.load(open(best_path)) if (resume and os.path.exists(best_path)) else {"val_loss": math.inf}
 
     augment = float(tcfg.get("augment", 0.0))
+    reverse = reverse_sign(tcfg.get("reverse_prob", 0.0), target, model.config.out_dim)
 
     def step_fn(step, g, bs):
         x, y = samples.sample(bs, g)
+        if reverse is not None:  # time reversal: (t+d, t, t-d) shows the opposite motion
+            flip = torch.rand(len(x), generator=g) < float(tcfg["reverse_prob"])
+            x = torch.where(flip[:, None, None, None, None], x.flip(1), x)
+            y = torch.where(flip[:, None], y * reverse, y)
         if augment > 0:  # generation-like artefacts, so the IDM copes with teacher frames
             x = augment_idm_windows(x, augment, int(torch.randint(2**31, (1,), generator=g)))
         loss = model.loss(x.to(env.device), y.to(env.device))
@@ -146,6 +151,24 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
                      max_micro=auto_micro_batch(cfg, "idm", env))
     res.update({"best": best, "last_eval": evaluate.last, "model": res["models"]["model"]})
     return res
+
+
+def reverse_sign(prob, target: str, out_dim: int) -> torch.Tensor | None:
+    """Label multiplier of a time-reversed window, or None when reversal is off.
+
+    Played backwards, a delta-position arm moves against its command: the action's motion
+    dimensions change sign, the gripper command (the last dimension) does not. The centre
+    frame stays, so a state label is unchanged. This gives the IDM windows in which the same
+    scene goes both ways, so it has to read the motion rather than the scene."""
+    prob = float(prob or 0.0)
+    if not 0.0 <= prob <= 1.0:
+        raise ValueError(f"idm.train.reverse_prob must be in [0, 1], got {prob!r}")
+    if prob == 0.0:
+        return None
+    sign = torch.ones(out_dim)
+    if target == "action":
+        sign[:-1] = -1.0
+    return sign
 
 
 def augment_idm_windows(x: torch.Tensor, strength: float, seed: int) -> torch.Tensor:

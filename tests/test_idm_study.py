@@ -1,0 +1,67 @@
+"""The action-IDM study: the IDM's training data holds no withheld-task trajectory, the
+study's parser and scores are right, and the time-reversal augmentation flips the right signs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from v2w_cli.quickstart import load_config, task_ids
+from v2w_envs.data import hdf5
+from v2w_envs.data.episode import Episode
+from v2w_policies.training.data import FramesCache, IDMSamples, load_trajectories
+from v2w_policies.training.pipeline import reverse_sign
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import idm_study  # noqa: E402
+
+
+def _episode(task_id, trial, T=6):
+    rng = np.random.default_rng(10 * task_id + trial)
+    return Episode(benchmark="metaworld", suite="mt50", task_id=task_id, instruction=f"task {task_id}",
+                   agentview=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8),
+                   wrist=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8),
+                   states=np.zeros((T, 5), np.float32), actions=np.full((T, 4), task_id, np.float32), trial=trial)
+
+
+def test_idm_training_data_never_holds_a_withheld_trajectory(tmp_path):
+    """Demos of every quickstart task on disk, withheld ones included: the study's IDM
+    selection (the quickstart's) serves the seen tasks' trajectories only."""
+    cfg = load_config()
+    seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
+    data = tmp_path / "data"
+    for t in seen + withheld:
+        hdf5.write_episodes(hdf5.demo_path(str(data), "metaworld", "mt50", t), [_episode(t, k) for k in range(3)])
+    eps = load_trajectories("idm", **idm_study.selection(cfg, tmp_path))
+    assert {e.task_id for e in eps} == set(seen) and len(eps) == 3 * len(seen)
+    # every IDM sample (train and validation) comes from those episodes: no action equals a withheld id
+    samples = IDMSamples(FramesCache(eps, (8, 8)), "action", 1, 0)
+    ys = np.concatenate([samples.batch(samples.train)[1].numpy(), samples.batch(samples.val)[1].numpy()])
+    assert not set(np.unique(ys[:, 0]).astype(int)) & set(withheld)
+
+
+def test_variant_parser_keeps_bracketed_lists():
+    assert idm_study.parse_variant("d3-64:idm.frame_offset=3,idm.view_size=[64,64]") == (
+        "d3-64", ["idm.frame_offset=3", "idm.view_size=[64,64]"])
+    assert idm_study.parse_variant("config:") == ("config", [])
+    with pytest.raises(ValueError, match="needs a name"):
+        idm_study.parse_variant(":idm.frame_offset=3")
+
+
+def test_score_is_the_papers_valacc_over_masked_frames():
+    true = np.zeros((4, 2))
+    pred = np.array([[0.0, 0.04], [0.0, 0.06], [0.5, 0.0], [0.01, -0.01]])
+    s = idm_study.score(pred, true, np.array([True, True, True, False]))
+    assert s["n"] == 3 and s["val_acc"] == pytest.approx(1 / 3) and s["l1"] == pytest.approx((0.04 + 0.06 + 0.5) / 6)
+
+
+def test_reverse_sign_flips_motion_not_gripper_nor_state():
+    assert reverse_sign(0.0, "action", 4) is None
+    assert torch.equal(reverse_sign(0.5, "action", 4), torch.tensor([-1.0, -1.0, -1.0, 1.0]))
+    assert torch.equal(reverse_sign(0.5, "state", 3), torch.ones(3))
+    with pytest.raises(ValueError, match="reverse_prob must be in"):
+        reverse_sign(1.5, "action", 4)
