@@ -87,36 +87,6 @@ def test_trial_determinism_and_spaces(goal_env):
     assert obs_b["state"].shape == (8,) and obs_b["state"].dtype == np.float32
 
 
-def test_matches_official_libero_env_and_is_upright():
-    """Same init state + settle as LIBERO's own OffScreenRenderEnv; our image is its raw
-    render rotated 180 degrees (not a vertical flip, not unflipped)."""
-    from libero.libero.envs import OffScreenRenderEnv
-
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="spatial", task_id=4, image_size=SIZE)
-    obs, _ = env.reset(options={"trial": 5})
-    task = libero_tasks.resolve("spatial", 4)
-    ref = OffScreenRenderEnv(bddl_file_name=task.bddl_file, camera_heights=SIZE, camera_widths=SIZE)
-    ref.reset()
-    ref.set_init_state(libero_tasks.init_states("spatial", 4)[5])
-    for _ in range(protocol.SETTLE_STEPS):
-        raw, *_ = ref.step(np.array(protocol.SETTLE_ACTION))
-    np.testing.assert_allclose(obs["state"][:3], raw["robot0_eef_pos"], atol=1e-5)
-    np.testing.assert_allclose(obs["state"][6:], raw["robot0_gripper_qpos"], atol=1e-5)
-    for ours, theirs in ((obs["agentview"], raw["agentview_image"]), (obs["wrist"], raw["robot0_eye_in_hand_image"])):
-        ours = ours.astype(float)
-        errors = {
-            "rot180": np.abs(ours - theirs[::-1, ::-1]).mean(),
-            "vflip": np.abs(ours - theirs[::-1]).mean(),
-            "hflip": np.abs(ours - theirs[:, ::-1]).mean(),
-            "raw": np.abs(ours - theirs).mean(),
-        }
-        best = min(errors, key=errors.get)
-        assert best == "rot180", errors
-        assert errors["rot180"] < 0.6 * min(v for k, v in errors.items() if k != "rot180"), errors
-    ref.close()
-    env.close()
-
-
 def test_success_predicate_flips_on_stove(goal_env):
     obs, info = goal_env.reset(options={"trial": 0})
     assert not info["is_success"]

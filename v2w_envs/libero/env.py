@@ -18,7 +18,20 @@ then the gripper: -1 open, +1 close (LIBERO's own convention, no inversion).
 | ``wrist`` | uint8 (H, W, 3) | eye-in-hand camera, upright |
 | ``state`` | float32 (8,) | eef position (3), eef axis-angle (3), gripper finger qpos (2) |
 
-Images are rendered only when read (see :mod:`v2w_envs.lazy_obs`).
+Images are rendered only when read (see :mod:`v2w_envs.lazy_obs`), and by default
+they are LIBERO's own frames: what ``OffScreenRenderEnv`` returns at the same state
+(robosuite's renderer: collision geoms hidden, reflections, 4x multisampling,
+shadows), rotated upright. ``tests/test_libero_parity.py`` compares the two in
+separate processes. The snapshot an image is rendered from is taken when robosuite
+would render it: inside the physics loop, when its camera observable samples (the
+24th of an env step's 25 substeps, the kinematics of that moment), so a late read,
+even after a later ``reset()``, gives the pixels LIBERO gave at that step.
+
+## Render quality
+| ``render_quality`` | what | pixel error vs LIBERO (mean abs, of 255) |
+|---|---|---|
+| ``"libero"`` (default) | LIBERO's renderer settings | 0 (bit-equal in the parity test) |
+| ``"fast"`` | no mirror reflections, no multisampling | see ``RENDER_QUALITY_ERRORS`` |
 
 ## Starting state
 ``reset(options={"trial": k})`` loads LIBERO's k-th official init state
@@ -41,6 +54,7 @@ the same checks as Meta-World's).
 | ``regime`` | set by the id | ``low-data`` or ``novel`` |
 | ``split`` | ``"8/9"`` (novel) | ``0/1``, ``3/6``, ``8/9`` |
 | ``image_size`` | ``224`` | square camera resolution |
+| ``render_quality`` | ``"libero"`` | ``libero`` (LIBERO's frames) or ``fast`` (opt-in, changes pixels) |
 | ``step_protocol`` | ``"openvla"`` | step-limit protocol |
 | ``max_steps`` | ``None`` | positive int: overrides the protocol's limit (gym.make's own ``max_episode_steps`` would add a TimeLimit instead) |
 """
@@ -59,6 +73,13 @@ from v2w_envs.lazy_obs import LazyObs
 from v2w_envs.libero import tasks as libero_tasks
 
 CAMERAS = {"agentview": "agentview", "wrist": "robot0_eye_in_hand"}
+# "libero": robosuite's offscreen renderer exactly; "fast": reflections and multisampling off.
+RENDER_QUALITIES = ("libero", "fast")
+# What the renderer reads from MjData (world-frame kinematics); a snapshot copies just these.
+RENDER_STATE_FIELDS = ("xpos", "xmat", "xquat", "geom_xpos", "geom_xmat", "site_xpos", "site_xmat",
+                       "cam_xpos", "cam_xmat", "light_xpos", "light_xdir")
+ROBOSUITE_MAX_GEOM = 1000  # robosuite's MjvScene size (a fuller scene drops geoms past it)
+RENDER_SNAPSHOT_OBSERVABLE = "v2w_render_snapshot"
 STATE_DIM = 8
 ACTION_DIM = 7
 
@@ -71,6 +92,13 @@ def quat_xyzw_to_axis_angle(quat: np.ndarray) -> np.ndarray:
     if sin_half < 1e-8:
         return np.zeros(3, dtype=np.float32)
     return (quat[:3] * (2.0 * np.arccos(w) / sin_half)).astype(np.float32)
+
+
+def check_render_quality(value: Any) -> str:
+    if value not in RENDER_QUALITIES:
+        raise ValueError(f"Unknown render_quality {value!r}. Valid render qualities: {', '.join(RENDER_QUALITIES)} "
+                         f"('libero' gives LIBERO's own frames; 'fast' turns reflections and multisampling off).")
+    return value
 
 
 class LiberoEnv(gym.Env):
@@ -86,6 +114,7 @@ class LiberoEnv(gym.Env):
         render_mode: str | None = "rgb_array",
         step_protocol: str = protocol.DEFAULT_STEP_PROTOCOL,
         max_steps: int | None = None,
+        render_quality: str = "libero",
     ):
         self.suite = protocol.canonical_suite(suite)
         self.task_id = protocol.check_task_id(task_id, len(protocol.LIBERO_TASKS[self.suite]))
@@ -97,6 +126,7 @@ class LiberoEnv(gym.Env):
             protocol.choose("render_mode", render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
         self.image_size = validation.check_image_size(image_size, 16, 1024)
+        self.render_quality = check_render_quality(render_quality)
         protocol.choose("step_protocol", step_protocol, protocol.STEP_LIMITS)
         self.max_steps = validation.check_max_steps(max_steps, protocol.STEP_LIMITS[step_protocol][self.suite])
 
@@ -122,7 +152,9 @@ class LiberoEnv(gym.Env):
         # Created on first reset: building a MuJoCo/EGL context before a fork breaks the child.
         self._env = None
         self._renderer = None
-        self._scratch = None  # MjData that rendering rebuilds kinematics in
+        self._scratch = None  # MjData that a snapshot's kinematics are copied into for rendering
+        self._render_state: tuple | None = None  # kinematics robosuite last rendered from (see _make_sim)
+        self._scene_option = None
         self.render_count = 0
         self.trial: int | None = None
         self.steps = 0
@@ -132,6 +164,7 @@ class LiberoEnv(gym.Env):
     # ------------------------------------------------------------------ simulator
     def _make_sim(self):
         from libero.libero.envs.env_wrapper import ControlEnv
+        from robosuite.utils.observables import Observable, sensor
 
         # Cameras are rendered by our own renderer on demand, not by robosuite each step.
         # hard_reset=False keeps one MjModel for the env's life: init states set the full
@@ -144,14 +177,25 @@ class LiberoEnv(gym.Env):
             camera_heights=self.image_size,
             camera_widths=self.image_size,
         )
+        # robosuite renders a camera when its observable samples: once per env step, at a
+        # substep its timers pick (not the last one), from the live MjData of that moment.
+        # An observable with the cameras' sampling rate (updated, never returned) snapshots
+        # the kinematics at exactly that moment instead of rendering them.
+        @sensor(modality="v2w")
+        def render_snapshot(obs_cache):
+            return self._capture_render_state()
+
+        self._env.env.add_observable(Observable(
+            name=RENDER_SNAPSHOT_OBSERVABLE,
+            sensor=render_snapshot,
+            sampling_rate=self._env.env.control_freq,
+            active=False,
+        ))
         self._env.reset()  # builds the robot, controller and observables
         self._configure_model(self.model)
 
     def _configure_model(self, model) -> None:
-        """Rendering settings that change nothing the policy needs: no mirror reflections
-        (a second scene pass), no offscreen multisampling. Subclasses add perturbations."""
-        model.vis.quality.offsamples = 0
-        model.mat_reflectance[:] = 0.0
+        """Hook for model edits before the renderer exists (perturbations); none here."""
 
     @property
     def raw_env(self):
@@ -173,50 +217,71 @@ class LiberoEnv(gym.Env):
         return self.raw_env.sim.data._data
 
     # ------------------------------------------------------------------ rendering
-    def _render_camera(self, camera: str, snapshot: tuple | None = None) -> np.ndarray:
-        """Render ``camera`` for ``snapshot`` (qpos, mocap) or, if None, the current state.
+    def _capture_render_state(self) -> int:
+        """Observable sensor: copy what the renderer reads from the live MjData, now."""
+        data = self.raw_env.sim.data._data
+        self._render_state = tuple(getattr(data, name).copy() for name in RENDER_STATE_FIELDS)
+        return 0
 
-        Rendering always goes through a scratch MjData rebuilt with ``mj_forward``: the live
-        data after ``mj_step`` holds the kinematics of the *previous* substep, and a late
-        read must give the same pixels as an immediate one. The live physics state
-        (incl. solver warm-start) is never touched.
-        """
+    def _make_renderer(self):
+        """robosuite's offscreen renderer: MjvScene of 1000 geoms, collision geoms (group 0)
+        hidden, the model's multisampling; ``fast`` turns off reflections and multisampling."""
         import mujoco
 
+        model = self.model
+        vis = model.vis
+        # robosuite grows the offscreen buffer to the requested size; so do we.
+        vis.global_.offwidth = max(vis.global_.offwidth, self.image_size)
+        vis.global_.offheight = max(vis.global_.offheight, self.image_size)
+        samples = vis.quality.offsamples
+        if self.render_quality == "fast":
+            vis.quality.offsamples = 0  # read when the GL context is created
+        try:
+            renderer = mujoco.Renderer(model, self.image_size, self.image_size, max_geom=ROBOSUITE_MAX_GEOM)
+        finally:
+            vis.quality.offsamples = samples
+        if self.render_quality == "fast":
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self._scene_option = mujoco.MjvOption()
+        self._scene_option.geomgroup[0] = 0  # render_collision_mesh=False
+        self._scene_option.geomgroup[1] = 1  # render_visual_mesh=True
+        self._renderer = renderer
+        self._scratch = mujoco.MjData(model)
+
+    def _render_camera(self, camera: str, state: tuple | None = None) -> np.ndarray:
+        """Render ``camera`` from a render-state snapshot (default: the latest one).
+
+        The snapshot's world-frame kinematics are copied into a scratch MjData, so the
+        live physics state is never touched and model edits made since (LIBERO moves
+        fixtures at every reset) do not move anything in an old frame.
+        """
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-            self._scratch = mujoco.MjData(self.model)
-        if snapshot is None:
-            snapshot = self._snapshot()
-        qpos, mocap_pos, mocap_quat = snapshot
-        self._scratch.qpos[:] = qpos
-        self._scratch.mocap_pos[:] = mocap_pos
-        self._scratch.mocap_quat[:] = mocap_quat
-        mujoco.mj_forward(self.model, self._scratch)
-        self._renderer.update_scene(self._scratch, camera=CAMERAS[camera])
+            self._make_renderer()
+        if state is None:
+            state = self._render_state
+        for name, value in zip(RENDER_STATE_FIELDS, state):
+            getattr(self._scratch, name)[:] = value
+        self._renderer.update_scene(self._scratch, camera=CAMERAS[camera], scene_option=self._scene_option)
         self.render_count += 1
         # mujoco.Renderer returns rows top-down; robosuite's raw frame is the same image
         # bottom-up. Upright = robosuite raw rotated 180 degrees = a left-right flip of ours.
         return np.ascontiguousarray(self._renderer.render()[:, ::-1])
 
-    def _snapshot(self) -> tuple:
-        return self.data.qpos.copy(), self.data.mocap_pos.copy(), self.data.mocap_quat.copy()
-
     def _observation(self) -> LazyObs:
-        snapshot = self._snapshot()
+        state = self._render_state
         step = self.steps
 
         def lazy(camera):
             def render():
-                return self._postprocess_image(camera, self._render_camera(camera, snapshot), step)
+                return self._postprocess_image(camera, self._render_camera(camera, state), step)
 
             return render
 
         raw = self.raw_obs
-        state = np.concatenate(
+        proprio = np.concatenate(
             [raw["robot0_eef_pos"], quat_xyzw_to_axis_angle(raw["robot0_eef_quat"]), raw["robot0_gripper_qpos"]]
         ).astype(np.float32)
-        return LazyObs({name: lazy(name) for name in CAMERAS}, {"state": state})
+        return LazyObs({name: lazy(name) for name in CAMERAS}, {"state": proprio})
 
     def _postprocess_image(self, camera: str, image: np.ndarray, step: int) -> np.ndarray:
         """Hook for image-space perturbations (sensor noise); identity here."""
@@ -295,6 +360,7 @@ class LiberoEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+            self._scratch = None
         if self._env is not None:
             self._env.close()
             self._env = None

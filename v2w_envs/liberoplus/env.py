@@ -61,6 +61,7 @@ class LiberoPlusEnv(LiberoEnv):
         render_mode: str | None = "rgb_array",
         step_protocol: str = protocol.DEFAULT_STEP_PROTOCOL,
         max_steps: int | None = None,
+        render_quality: str = "libero",
     ):
         if factor is None:
             raise ValueError(f"factor is required. Valid factors: {', '.join(catalog.FACTORS)}.")
@@ -78,7 +79,8 @@ class LiberoPlusEnv(LiberoEnv):
         else:
             split = split or protocol.DEFAULT_SPLIT
         super().__init__(suite=suite, task_id=task_id, regime=regime, split=split, image_size=image_size,
-                         render_mode=render_mode, step_protocol=step_protocol, max_steps=max_steps)
+                         render_mode=render_mode, step_protocol=step_protocol, max_steps=max_steps,
+                         render_quality=render_quality)
 
         self.factor = factor
         self.variant = int(variant)

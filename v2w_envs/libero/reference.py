@@ -1,0 +1,119 @@
+"""LIBERO's own evaluation loop (``OffScreenRenderEnv``), as the reference our env is held to.
+
+The parity test and ``benchmarks/env_step.py`` run it in a process of its own:
+robosuite's frames come out corrupted when a second EGL context lives in the same
+process, so it must never share one with our renderer.
+
+An episode is the loop OpenVLA, openpi and LIBERO's own scripts run:
+``reset()``, ``set_init_state(init_states[trial])``, 10 no-op steps with the gripper
+open, then the actions. LIBERO re-draws fixture positions (cabinets, stoves, racks)
+from NumPy's global RNG at every reset and no init state records them, so the caller
+passes the placement to use (``body_pos``/``body_quat`` of the model, as our env drew
+them); without it LIBERO's own draw stands.
+
+    python -m v2w_envs.libero.reference REQUESTS.pkl RESULTS.pkl
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from v2w_envs import protocol
+from v2w_envs.libero import tasks as libero_tasks
+
+RAW_CAMERAS = {"agentview": "agentview_image", "wrist": "robot0_eye_in_hand_image"}
+
+
+@dataclass
+class Episode:
+    """One reference episode: what to run, and which steps' frames to return."""
+
+    suite: str
+    task_id: int
+    trial: int
+    actions: np.ndarray  # (T, 7)
+    image_size: int = 64
+    body_pos: np.ndarray | None = None  # model.body_pos to put LIBERO's fixtures at
+    body_quat: np.ndarray | None = None
+    record: list[int] | None = None  # step indices (0 = after the settle steps); None = all
+    extra: dict = field(default_factory=dict)
+
+
+def upright(raw: np.ndarray) -> np.ndarray:
+    """robosuite's raw (bottom-up) frame rotated 180 degrees, as policies are fed it."""
+    return np.ascontiguousarray(raw[::-1, ::-1])
+
+
+def run_episode(ep: Episode) -> dict:
+    """Run ``ep`` in LIBERO's ``OffScreenRenderEnv`` here; frames (upright) and eef positions."""
+    from libero.libero.envs import OffScreenRenderEnv
+
+    task = libero_tasks.resolve(ep.suite, ep.task_id)
+    env = OffScreenRenderEnv(bddl_file_name=task.bddl_file, camera_heights=ep.image_size,
+                             camera_widths=ep.image_size)
+    try:
+        env.reset()
+        model = env.sim.model._model
+        if ep.body_pos is not None:
+            if ep.body_pos.shape != model.body_pos.shape:
+                raise ValueError(f"body_pos has shape {ep.body_pos.shape}; LIBERO's model has {model.body_pos.shape}")
+            model.body_pos[:] = ep.body_pos
+            model.body_quat[:] = ep.body_quat
+        raw = env.set_init_state(libero_tasks.init_states(ep.suite, ep.task_id)[ep.trial])
+        for _ in range(protocol.SETTLE_STEPS):
+            raw, *_ = env.step(np.asarray(protocol.SETTLE_ACTION, dtype=np.float64))
+        record = set(range(len(ep.actions) + 1) if ep.record is None else ep.record)
+        out = {name: {} for name in RAW_CAMERAS}
+        out["eef_pos"] = {}
+
+        def keep(step):
+            if step in record:
+                for name, key in RAW_CAMERAS.items():
+                    out[name][step] = upright(raw[key])
+                out["eef_pos"][step] = np.array(raw["robot0_eef_pos"])
+
+        keep(0)
+        for i, action in enumerate(np.asarray(ep.actions, dtype=np.float64)):
+            raw, *_ = env.step(action)
+            keep(i + 1)
+        out["body_pos"] = model.body_pos.copy()
+        return out
+    finally:
+        env.close()
+
+
+def run_in_subprocess(episodes: list[Episode], timeout: float = 1800) -> list[dict]:
+    """Run the episodes in a fresh Python process (one EGL context there, robosuite's)."""
+    with tempfile.TemporaryDirectory(prefix="v2w-libero-ref-") as tmp:
+        request, result = os.path.join(tmp, "request.pkl"), os.path.join(tmp, "result.pkl")
+        with open(request, "wb") as f:
+            pickle.dump(episodes, f)
+        env = dict(os.environ)
+        env.setdefault("MUJOCO_GL", "egl")
+        env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
+        proc = subprocess.run([sys.executable, "-m", "v2w_envs.libero.reference", request, result],
+                              env=env, capture_output=True, text=True, timeout=timeout)
+        if proc.returncode != 0:
+            raise RuntimeError(f"LIBERO reference process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
+        with open(result, "rb") as f:
+            return pickle.load(f)
+
+
+def main(argv: list[str] | None = None) -> None:
+    request, result = (argv or sys.argv[1:])[:2]
+    with open(request, "rb") as f:
+        episodes = pickle.load(f)
+    results = [run_episode(ep) for ep in episodes]
+    with open(result, "wb") as f:
+        pickle.dump(results, f)
+
+
+if __name__ == "__main__":
+    main()
