@@ -10,8 +10,6 @@ open, then the actions. LIBERO re-draws fixture positions (cabinets, stoves, rac
 from NumPy's global RNG at every reset and no init state records them, so the caller
 passes the placement to use (``body_pos``/``body_quat`` of the model, as our env drew
 them); without it LIBERO's own draw stands.
-
-    python -m v2w_envs.libero.reference REQUESTS.pkl RESULTS.pkl
 """
 
 from __future__ import annotations
@@ -98,7 +96,11 @@ def run_in_subprocess(episodes: list[Episode], timeout: float = 1800) -> list[di
         env = dict(os.environ)
         env.setdefault("MUJOCO_GL", "egl")
         env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
-        proc = subprocess.run([sys.executable, "-m", "v2w_envs.libero.reference", request, result],
+        # The child imports this same checkout of v2w_envs, whatever its working directory.
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+        code = f"from v2w_envs.libero.reference import serve; serve({request!r}, {result!r})"
+        proc = subprocess.run([sys.executable, "-c", code],
                               env=env, capture_output=True, text=True, timeout=timeout)
         if proc.returncode != 0:
             raise RuntimeError(f"LIBERO reference process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
@@ -106,14 +108,11 @@ def run_in_subprocess(episodes: list[Episode], timeout: float = 1800) -> list[di
             return pickle.load(f)
 
 
-def main(argv: list[str] | None = None) -> None:
-    request, result = (argv or sys.argv[1:])[:2]
+def serve(request: str, result: str) -> None:
+    """Run the pickled episodes in ``request`` and pickle their results to ``result``."""
     with open(request, "rb") as f:
         episodes = pickle.load(f)
     results = [run_episode(ep) for ep in episodes]
     with open(result, "wb") as f:
         pickle.dump(results, f)
 
-
-if __name__ == "__main__":
-    main()
