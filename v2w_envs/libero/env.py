@@ -31,7 +31,7 @@ even after a later ``reset()``, gives the pixels LIBERO gave at that step.
 | ``render_quality`` | what | pixel error vs LIBERO (mean abs, of 255) |
 |---|---|---|
 | ``"libero"`` (default) | LIBERO's renderer settings | 0 (bit-equal in the parity test) |
-| ``"fast"`` | no mirror reflections, no multisampling | see ``RENDER_QUALITY_ERRORS`` |
+| ``"fast"`` | no mirror reflections, no multisampling | 3.5-5.8 at 64 px over the four suites, both cameras |
 
 ## Starting state
 ``reset(options={"trial": k})`` loads LIBERO's k-th official init state
