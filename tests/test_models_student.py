@@ -104,7 +104,7 @@ def test_kv_cached_inference_equals_uncached():
     x = inputs()
     first = x["z"][:, :, :1]
     with torch.no_grad():
-        cache = m.encode_context(first, x["text"])
+        cache = m.encode_context(first, x["text"], state=x["s"])  # proprio is a context token of both experts
         cached = m.action_velocity_cached(cache, x["a"], x["t"], x["s"], x["text"])
         full = m(first, torch.zeros(B), x["a"], x["t"], x["s"], x["text"], predict_video=False)[1]
         with_future = m(x["z"], x["t"], x["a"], x["t"], x["s"], x["text"])[1]
@@ -139,8 +139,9 @@ def test_few_steps_reduce_each_loss(variant):
 
     def losses():
         g = torch.Generator().manual_seed(123)
-        lr = m.flow_matching_losses(real, "real", generator=g)
-        lp = m.flow_matching_losses(pseudo, "pseudo", generator=g)
+        # Uniform weighting: with 3 samples the time weighting can leave one loss nearly unweighted.
+        lr = m.flow_matching_losses(real, "real", generator=g, loss_weighting="uniform")
+        lp = m.flow_matching_losses(pseudo, "pseudo", generator=g, loss_weighting="uniform")
         return {"ra": lr["action"], "rv": lr["video"], "pa": lp["action"], "pv": lp["video"]}
 
     with torch.no_grad():
@@ -191,3 +192,47 @@ def test_save_and_load_diffusers_format(tmp_path):
 def test_invalid_expert_count():
     with pytest.raises(ValueError, match="Dual Action DiT"):
         make(num_action_experts=3)
+
+
+def test_fastwam_timestep_weight_shape():
+    from v2w_policies.models.student import fastwam_timestep_weight
+
+    w = fastwam_timestep_weight(torch.tensor([0.0, 0.5, 1.0]), shift=5.0)
+    assert w[0] < 0.01 and w[2] < 0.01 and w[1] > 1.0  # about 0 at both ends, peak mid-way
+    u = torch.rand(200_000, generator=torch.Generator().manual_seed(0))
+    mean = fastwam_timestep_weight(shift_timesteps(u, 5.0), shift=5.0).mean()
+    assert abs(float(mean) - 1.0) < 0.01  # mean 1 under the training distribution of t
+    m = make()
+    with pytest.raises(ValueError, match="valid: fastwam, uniform"):
+        m.flow_matching_losses(batch(), "real", loss_weighting="bell")
+
+
+def test_proprio_reaches_both_experts_through_the_context():
+    m = make()
+    perturb_(m)
+    x = inputs()
+    with torch.no_grad():
+        v0, a0 = m(x["z"], x["t"], x["a"], x["t"], x["s"], x["text"])
+        v1, a1 = m(x["z"], x["t"], x["a"], x["t"], x["s"] + 1.0, x["text"])
+    assert not torch.allclose(a0, a1) and not torch.allclose(v0, v1)
+
+
+def test_action_init_from_video_interpolates_width():
+    from v2w_policies.models.student import init_action_experts_from_video
+
+    m = make()
+    perturb_(m)
+    info = init_action_experts_from_video(m)
+    sd = m.state_dict()
+    # q projection: (inner 16, video 32) -> (inner 16, action 24), input dim shrunk -> alpha sqrt(32/24)
+    src, dst = sd["blocks.0.attn1.to_q.weight"], sd["action_streams.0.blocks.0.attn1.to_q.weight"]
+    assert dst.shape == (16, 24)
+    assert torch.allclose(dst[:, 0], src[:, 0] * (32 / 24) ** 0.5) and torch.allclose(dst[:, -1], src[:, -1] * (32 / 24) ** 0.5)
+    # output projection: only the output dim shrinks -> no alpha; corner rows are the video's corner rows
+    src, dst = sd["blocks.1.attn1.to_out.0.weight"], sd["action_streams.0.blocks.1.attn1.to_out.0.weight"]
+    assert torch.allclose(dst[0], src[0]) and torch.allclose(dst[-1], src[-1])
+    # q/k RMSNorm lives in the shared 16-wide attention space: copied as is
+    assert torch.equal(sd["action_streams.0.blocks.0.attn1.norm_q.weight"], sd["blocks.0.attn1.norm_q.weight"])
+    assert "action_streams.0.blocks.0.attn1.norm_q.weight" in info["copied"]
+    assert "action_streams.0.embedder.time_embedder.0.weight" in info["interpolated"]
+    assert not any(n.split(".")[2] in ("action_in", "head") for n in info["copied"] + info["interpolated"])

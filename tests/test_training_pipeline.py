@@ -33,6 +33,10 @@ def test_buffer_round_trip(tmp_path):
         assert np.array_equal(back[k], rec[k]), k
     assert np.allclose(back["latents"], rec["latents"], atol=2e-3)  # stored as float16
     assert back["instruction"] == rec["instruction"] and back["task_id"] == 3 and back["teacher"] == "learned"
+    assert "frames" not in back  # optional: only written when given
+    frames = np.random.default_rng(4).integers(0, 255, (13, 16, 32, 3), dtype=np.uint8)
+    buf.write(7, dict(rec, frames=frames))
+    assert np.array_equal(buf.read(7)["frames"], frames)
     with pytest.raises(ValueError, match="missing"):
         buf.write(6, {"instruction": "x"})
     with pytest.raises(ValueError, match="empty"):
@@ -212,3 +216,41 @@ def test_latency_benchmark_runs(capsys):
                      "--set", "teacher.sample_steps=1", "--set", "teacher.chunk_latent_frames=3"]) == 0
     out = capsys.readouterr().out
     assert "ratio Vid2WAM / Fast-WAM" in out and "Teacher+IDM" in out
+
+
+def test_pseudo_windows_start_anywhere_with_a_temporal_vae():
+    """Paper scale: 4x temporal VAE, 32-action / 33-frame windows, 120-frame rollouts (8 s cut)."""
+    from v2w_policies.training.data import sample_pseudo_frame_batch
+
+    T, d = 120, 2
+    frames = np.broadcast_to(np.arange(T, dtype=np.uint8)[:, None, None, None], (T, 4, 8, 3)).copy()
+    rec = {"frames": frames, "actions": np.arange(T, dtype=np.float32)[:, None].repeat(7, 1),
+           "states": np.arange(T, dtype=np.float32)[:, None].repeat(8, 1),
+           "action_mask": (np.arange(T) + d < T).astype(np.uint8), "instruction": "x"}
+    out = sample_pseudo_frame_batch([rec], 4000, 32, 1, 32, torch.Generator().manual_seed(0))
+    starts = np.array(out["t0"])
+    assert starts.min() == 0 and starts.max() == T - d - 1
+    assert len(np.unique(starts)) == T - d  # every valid start is drawn
+    assert abs(np.median(starts) - (T - d) / 2) < 5  # uniform over the valid part, not the rollout start
+    for i in range(50):  # each window is the rollout from its start, padded past the end
+        t0 = starts[i]
+        assert out["frames"][i][0, 0, 0, 0] == t0 and out["state"][i][0] == t0 and out["actions"][i][0, 0] == t0
+        assert np.array_equal(out["latent_mask"][i], t0 + np.arange(33) < T)
+        assert out["action_mask"][i].sum() == min(32, T - d - t0)
+    with pytest.raises(ValueError, match="re-run `v2w distill`"):
+        sample_pseudo_frame_batch([{k: v for k, v in rec.items() if k != "frames"}], 1, 32, 1, 32,
+                                  torch.Generator())
+
+
+def test_temporal_latent_mask_ignores_a_latent_only_when_all_its_frames_are_padding():
+    from v2w_policies.training.data import latent_validity
+
+    valid = torch.zeros(2, 17)
+    valid[0, :11] = 1  # frames 0..10 real: latent 3 covers frames 9..12, two of them real
+    valid[1, :13] = 1  # frames 0..12: latent 3 fully real, latent 4 (13..16) all padding
+    assert latent_validity(valid, 4).tolist() == [[1, 1, 1, 1, 0], [1, 1, 1, 1, 0]]
+    valid[1, 13] = 1
+    assert latent_validity(valid, 4)[1].tolist() == [1, 1, 1, 1, 1]
+    assert torch.equal(latent_validity(valid, 1), valid)
+    with pytest.raises(ValueError, match="1 \\+ 4k"):
+        latent_validity(torch.ones(1, 16), 4)

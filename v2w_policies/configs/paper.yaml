@@ -7,8 +7,10 @@ name: paper
 seed: 0
 device: cuda
 view_size: [224, 224]        # 224 x 448 frames
-# Wan's UMT5 encoder (local path), per-token features padded to 512 as Wan feeds them
-text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 512}
+# Wan's UMT5 encoder (local path), per-token features zero-padded to 128: the paper's maximum text
+# length (Table "model hparams"), also Fast-WAM's tokenizer_max_len / context_len. The teacher pads
+# them to the 512 Wan-I2V expects itself.
+text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 128}
 
 idm:
   view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
@@ -43,8 +45,10 @@ teacher:
   sample_steps: 40
   cfg_language: 3.0
   cfg_history: 1.0
-  cutoff_seconds: 8.0
-  fps: 15.0
+  cutoff_seconds: 8.0         # paper: pseudo rollouts cut at 8 s
+  # Recording rate of the data, used to turn cutoff_seconds into frames: LIBERO records at 20 Hz
+  # (v2w_envs.libero render_fps). The paper's "FPS 15" for LIBERO is not what the demos here are.
+  fps: 20.0
   # batch_size is the GLOBAL batch per update (paper: batch 4 x gradient accumulation 4); micro_batch caps the
   # per-rank micro-batch (accumulation follows from the world size). Sharded (FSDP2) and checkpointed per block on GPUs.
   train: {steps: 20000, batch_size: 16, micro_batch: 4, lr: 8.0e-6, betas: [0.9, 0.95], weight_decay: 0.05,
@@ -62,18 +66,27 @@ student:
                                    1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
                                    1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}}
   video_expert_path: null
+  # Sizes: paper Table "model hparams". chunk_size 32 with 8 future latents (33 frames, 9 latents with
+  # the 4x temporal VAE): the paper gives no horizon, Fast-WAM's LIBERO config does (num_frames 33,
+  # action_video_freq_ratio 4).
   model: {patch_size: [1, 2, 2], video_hidden_dim: 3072, video_ffn_dim: 14336, action_hidden_dim: 1024,
-          action_ffn_dim: 4096, num_layers: 30, num_heads: 24, head_dim: 128, freq_dim: 256, chunk_size: 16,
+          action_ffn_dim: 4096, num_layers: 30, num_heads: 24, head_dim: 128, freq_dim: 256, chunk_size: 32,
           adapter_bottleneck: 128, adapter_alpha: 1.0}
-  video_frames: 4
+  video_frames: 8
   video_stride: 4
+  # Paper silent, Fast-WAM: ActionDiT backbone initialised from the (Wan2.2) video expert by width
+  # interpolation (scripts/preprocess_action_dit_backbone.py), min/max action and proprio
+  # normalisation to [-1, 1] (norm_default_mode), bell-shaped timestep loss weight (training_weight).
+  action_init_from_video: true
+  normalization: min/max
+  loss_weighting: fastwam
   beta: 1.0
   lambda_real: 1.0
   lambda_pseudo: 0.25
   time_shift_video: 5.0
   time_shift_action: 5.0
   sample_steps: 10
-  execute_steps: 16
+  execute_steps: 10          # paper silent; Fast-WAM LIBERO eval replan_steps 10
   # Global batch 128 per domain (128 real + 128 pseudo per update); micro_batch auto: the memory plan's largest.
   train: {steps: 20000, batch_size: 128, micro_batch: auto, lr: 1.0e-4, betas: [0.9, 0.95], weight_decay: 0.01,
           warmup_ratio: 0.05, min_lr_ratio: 0.01, grad_clip: 1.0, save_every: 1000, dtype: bfloat16}

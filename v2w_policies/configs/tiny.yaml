@@ -41,6 +41,9 @@ student:
   model: {patch_size: [1, 2, 2], video_hidden_dim: 64, video_ffn_dim: 128, action_hidden_dim: 32,
           action_ffn_dim: 64, num_layers: 2, num_heads: 2, head_dim: 32, freq_dim: 64, chunk_size: 8,
           adapter_bottleneck: 128, adapter_alpha: 1.0}
+  action_init_from_video: false  # no pretrained video expert to take it from at this size
+  normalization: min/max     # Fast-WAM's (the paper is silent)
+  loss_weighting: fastwam    # Fast-WAM's timestep weighting (the paper is silent)
   video_frames: 2            # future latent frames supervised per sample
   video_stride: 4            # recorded steps between them
   beta: 1.0

@@ -5,8 +5,13 @@ joint attention per layer:
 
 * the **video expert** (Wan-style DiT block: adaLN self-attention, text
   cross-attention, FFN) over patchified VAE latents ``[first frame, future...]``;
-* the **action expert** (same block, narrower hidden size) over
-  ``[proprio token, action chunk tokens]``.
+* the **action expert** (Fast-WAM's ActionDiT: same block, narrower hidden size) over the
+  action chunk tokens, with 1D RoPE and one timestep per sample.
+
+Positions: 3D RoPE on the video q/k exactly as diffusers' Wan (so Wan2.2-TI2V weights
+compute Wan's function, ``tests/test_models_equivalence.py``), 1D RoPE on the action q/k
+as Fast-WAM. Proprio ``e_0`` is projected to the text width and appended to the text
+context of both experts, as Fast-WAM feeds it.
 
 Attention mask (see :func:`joint_attention_mask`): video queries see video
 keys; action queries see action keys and the *first-frame* video keys only.
@@ -39,6 +44,24 @@ from v2w_policies.models.adapters import SourceAdapters, check_source
 def shift_timesteps(t: torch.Tensor, shift: float) -> torch.Tensor:
     """Flow-matching time shift ``s t / (1 + (s - 1) t)``; s > 1 pushes samples to high noise."""
     return shift * t / (1.0 + (shift - 1.0) * t)
+
+
+LOSS_WEIGHTINGS = ("fastwam", "uniform")
+
+
+def fastwam_timestep_weight(t: torch.Tensor, shift: float, num_train_timesteps: int = 1000) -> torch.Tensor:
+    """Fast-WAM's per-sample flow-matching loss weight at flow time ``t`` in [0, 1].
+
+    A bell ``exp(-2 (t - 1/2)^2)`` minus its minimum over the shifted training grid, divided by
+    its mean over that grid: about 0 at t = 0 and t = 1, mean 1 under the training distribution
+    of t (the same construction as Fast-WAM's ``training_weight``).
+    """
+    u = torch.linspace(1.0, 0.0, num_train_timesteps + 1, dtype=torch.float64)[:-1]
+    grid = torch.exp(-2.0 * (shift_timesteps(u, shift) - 0.5) ** 2)
+    y_min = grid.min()
+    norm = (grid - y_min).mean()
+    y = torch.exp(-2.0 * (t.double() - 0.5) ** 2)
+    return ((y - y_min) / (norm + 1e-10)).to(t.dtype)
 
 
 def sinusoidal(x: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:
@@ -195,20 +218,18 @@ class Embedder(nn.Module):
 
 
 class ActionStream(nn.Module):
-    """Everything that belongs to one action expert (two of them in Dual Action DiT)."""
+    """Everything that belongs to one action expert (two of them in Dual Action DiT).
+
+    Fast-WAM's ActionDiT layout: a linear action encoder, Wan-style blocks, a plain linear head.
+    """
 
     def __init__(self, cfg):
         super().__init__()
         d, inner = cfg["action_hidden_dim"], cfg["num_heads"] * cfg["head_dim"]
         self.action_in = nn.Linear(cfg["action_dim"], d)
-        self.state_in = nn.Linear(cfg["state_dim"], d)
         self.embedder = Embedder(d, cfg["text_dim"], cfg["freq_dim"])
         self.blocks = nn.ModuleList([ExpertBlock(d, cfg["action_ffn_dim"], inner) for _ in range(cfg["num_layers"])])
-        self.norm_out = nn.LayerNorm(d, elementwise_affine=False)
-        self.out_shift_scale = nn.Parameter(torch.randn(1, 2, d) / d**0.5)
-        self.proj_out = nn.Linear(d, cfg["action_dim"])
-        nn.init.zeros_(self.proj_out.weight)
-        nn.init.zeros_(self.proj_out.bias)
+        self.head = nn.Linear(d, cfg["action_dim"])
 
 
 class WAMTransformer(ModelMixin, ConfigMixin):
@@ -266,6 +287,8 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         self.scale_shift_table = nn.Parameter(torch.randn(1, 2, video_hidden_dim) / video_hidden_dim**0.5)
         self.proj_out = nn.Linear(video_hidden_dim, latent_channels * p[0] * p[1] * p[2])
         self.action_streams = nn.ModuleList([ActionStream(cfg) for _ in range(num_action_experts)])
+        # Fast-WAM: proprio -> one extra text-context token, seen by both experts' cross-attention.
+        self.proprio_encoder = nn.Linear(state_dim, text_dim)
         if use_adapters:
             self.adapter_in = SourceAdapters(action_hidden_dim, adapter_bottleneck, adapter_alpha)
             self.adapter_out = SourceAdapters(action_hidden_dim, adapter_bottleneck, adapter_alpha)
@@ -332,24 +355,27 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         rope = video_rope(grid, self.config.head_dim, x.device)
         return x, mod, tok_temb, emb.text_embedder(text), key_mask, n_first, grid, rope
 
-    def _action_tokens(self, stream, noisy_actions, action_t, state, text, source):
-        a = stream.action_in(noisy_actions)
-        s = stream.state_in(state)[:, None]
-        x = torch.cat([s, a], dim=1)
+    def _context(self, text, text_mask, state):
+        """Text context of both experts: the instruction tokens, then the proprio token (Fast-WAM)."""
+        if state is None:
+            return text, text_mask
+        tok = self.proprio_encoder(state.to(text.dtype))[:, None]
+        if text_mask is not None:
+            text_mask = torch.cat([text_mask, torch.ones_like(text_mask[:, :1])], dim=1)
+        return torch.cat([text, tok], dim=1), text_mask
+
+    def _action_tokens(self, stream, noisy_actions, action_t, text, source):
+        x = stream.action_in(noisy_actions)
         if self.config.use_adapters:
             x = self.adapter_in(x, source)
-        ts = torch.stack([torch.zeros_like(action_t), action_t], dim=1)  # clean proprio token, noisy actions
-        temb, tproj = stream.embedder.time(ts)
-        idx = torch.ones(x.shape[1], dtype=torch.long, device=x.device)
-        idx[0] = 0
+        _, tproj = stream.embedder.time(action_t[:, None])  # one timestep for the whole chunk (Fast-WAM)
         rope = action_rope(x.shape[1], self.config.head_dim, x.device)  # 1D RoPE, as Fast-WAM's ActionDiT
-        return x, tproj[:, idx], temb[:, idx], stream.embedder.text_embedder(text), rope
+        return x, tproj, stream.embedder.text_embedder(text), rope
 
-    def _action_head(self, stream, x, temb, source):
+    def _action_head(self, stream, x, source):
         if self.config.use_adapters:
             x = self.adapter_out(x, source)
-        shift, scale = (stream.out_shift_scale.unsqueeze(0) + temb.unsqueeze(2)).unbind(2)
-        return stream.proj_out(stream.norm_out(x) * (1 + scale) + shift)[:, 1:]
+        return stream.head(x)
 
     # ------------------------------------------------------------------ forward
     def _joint_layer(self, i, stream, xv, xa, mod_v, mod_a, rope_v, rope_a, mask, txt_v, txt_a, text_mask):
@@ -399,13 +425,14 @@ class WAMTransformer(ModelMixin, ConfigMixin):
             ``(video_velocity (B, C, F-1, h, w) or None, action_velocity (B, H, A) or None)``.
         """
         # 1. Embeddings
+        text, text_mask = self._context(text, text_mask, state)
         xv, mod_v, temb_v, txt_v, key_mask_v, n_first, grid, rope_v = self._video_tokens(
             video_latents, video_t, text, video_mask)
         nv = xv.shape[1]
         use_action = noisy_actions is not None
         if use_action:
             stream = self._stream(source)
-            xa, mod_a, temb_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+            xa, mod_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, text, source)
             na = xa.shape[1]
         else:
             na = 0
@@ -433,14 +460,15 @@ class WAMTransformer(ModelMixin, ConfigMixin):
             out = self.proj_out(self.norm_out(xv) * (1 + scale) + shift)
             full = self._unpatchify(out, grid, self.config.latent_channels)
             video_out = full[:, :, self.config.patch_size[0] :]
-        action_out = self._action_head(stream, xa, temb_a, source) if use_action else None
+        action_out = self._action_head(stream, xa, source) if use_action else None
         return video_out, action_out
 
     # ------------------------------------------------------------------ cached inference
     @torch.no_grad()
-    def encode_context(self, first_latent: torch.Tensor, text: torch.Tensor, text_mask=None):
+    def encode_context(self, first_latent: torch.Tensor, text: torch.Tensor, text_mask=None, state=None):
         """One pass of the video expert over the current frame; returns per-layer first-frame K/V."""
         b = first_latent.shape[0]
+        text, text_mask = self._context(text, text_mask, state)
         t0 = torch.zeros(b, device=first_latent.device, dtype=first_latent.dtype)
         xv, mod_v, _, txt_v, _, n_first, _, rope_v = self._video_tokens(first_latent, t0, text, None)
         cache = []
@@ -456,14 +484,15 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     def action_velocity_cached(self, cache, noisy_actions, action_t, state, text, text_mask=None, source="real"):
         """Action-expert pass against cached first-frame K/V (no video tokens recomputed)."""
         stream = self._stream(source)
-        xa, mod_a, temb_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, state, text, source)
+        text, text_mask = self._context(text, text_mask, state)
+        xa, mod_a, txt_a, rope_a = self._action_tokens(stream, noisy_actions, action_t, text, source)
         for (kv, vv), ablk in zip(cache, stream.blocks):
             a_shift, a_scale, a_gate, ac_shift, ac_scale, ac_gate = ablk.modulation(mod_a)
             qa, ka, va = self._qkv(ablk.attn1, ablk.norm1(xa) * (1 + a_scale) + a_shift, rope_a)
             o = F.scaled_dot_product_attention(qa, torch.cat([kv, ka], 2), torch.cat([vv, va], 2))
             xa = xa + ablk.attn1.to_out[0](o.transpose(1, 2).flatten(2)) * a_gate
             xa = self._ffn(ablk, self._cross(ablk, xa, txt_a, text_mask), ac_shift, ac_scale, ac_gate)
-        return self._action_head(stream, xa, temb_a, source)
+        return self._action_head(stream, xa, source)
 
     @torch.no_grad()
     def sample_actions(
@@ -479,7 +508,7 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         y = torch.randn(b, self.config.chunk_size, self.config.action_dim, generator=generator).to(
             first_latent.device, first_latent.dtype)
         ts = shift_timesteps(torch.linspace(1.0, 0.0, num_steps + 1, device=y.device), shift)
-        cache = self.encode_context(first_latent, text, text_mask) if use_cache else None
+        cache = self.encode_context(first_latent, text, text_mask, state) if use_cache else None
         for i in range(num_steps):
             t = ts[i].expand(b).to(y.dtype)
             if use_cache:
@@ -493,14 +522,20 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     # ------------------------------------------------------------------ training loss
     def flow_matching_losses(
         self, batch: dict, source: str, action_loss: bool = True, video_loss: bool = True,
-        shift_video: float = 5.0, shift_action: float = 5.0, generator=None,
+        shift_video: float = 5.0, shift_action: float = 5.0, generator=None, loss_weighting: str = "fastwam",
     ) -> dict:
         """Per-stream flow-matching losses (paper Eq. 3-4) on one batch from one source.
+
+        Each sample's loss is the mean over its valid latents / actions; the batch loss is the mean of
+        those, each weighted by :func:`fastwam_timestep_weight` of its flow time (``loss_weighting=
+        "fastwam"``; the paper gives no weighting, Fast-WAM weights) or by 1 (``"uniform"``).
 
         batch: ``latents (B,C,F,h,w)`` [frame 0 = condition], ``latent_mask (B,F)``, optional
         ``spatial_mask (B,h,w)``, ``actions (B,H,A)`` and ``action_mask (B,H)`` (normalised), ``state (B,S)``,
         ``text (B,L,D)``.
         """
+        if loss_weighting not in LOSS_WEIGHTINGS:
+            raise ValueError(f"unknown loss_weighting {loss_weighting!r}; valid: {', '.join(LOSS_WEIGHTINGS)}")
         z = batch["latents"]
         b = z.shape[0]
         dev, dt = z.device, z.dtype
@@ -530,6 +565,13 @@ class WAMTransformer(ModelMixin, ConfigMixin):
             batch.get("latent_mask") if video_loss or batch.get("latent_mask") is None else batch["latent_mask"][:, :pt],
             source, predict_video=video_loss,
         )
+        def weight(t, shift):
+            return fastwam_timestep_weight(t, shift) if loss_weighting == "fastwam" else torch.ones_like(t)
+
+        def per_sample(err, w):
+            dims = tuple(range(1, err.ndim))
+            return (err * w).sum(dims) / w.sum(dims).clamp_min(1.0)
+
         out = {}
         if video_loss:
             err = (vpred - (eps_v - zf)).pow(2).mean(1)  # B, F-1, h, w
@@ -538,11 +580,11 @@ class WAMTransformer(ModelMixin, ConfigMixin):
                 w = w * batch["latent_mask"][:, pt:, None, None].to(dt)
             if batch.get("spatial_mask") is not None:
                 w = w * batch["spatial_mask"][:, None].to(dt)
-            out["video"] = (err * w).sum() / w.sum().clamp_min(1.0)
+            out["video"] = (per_sample(err, w) * weight(tv, shift_video)).mean()
         if use_a:
             err = (apred - (eps_a - actions)).pow(2).mean(-1)
             w = batch["action_mask"].to(dt) if batch.get("action_mask") is not None else torch.ones_like(err)
-            out["action"] = (err * w).sum() / w.sum().clamp_min(1.0)
+            out["action"] = (per_sample(err, w) * weight(ta, shift_action)).mean()
         return out
 
     def deployment_parameters(self):
@@ -590,3 +632,51 @@ def load_wan_video_expert(model: WAMTransformer, path: str, subfolder: str | Non
             skipped.append(name)
     del wan
     return {"loaded": loaded, "skipped": skipped}
+
+
+def _resize_linear(src: torch.Tensor, shape: tuple) -> torch.Tensor:
+    """Resize ``src`` to ``shape`` one dimension at a time by 1D linear interpolation (corners aligned)."""
+    out = src.float()
+    for dim, size in enumerate(shape):
+        if out.shape[dim] == size:
+            continue
+        moved = out.movedim(dim, -1)
+        lead = moved.shape[:-1]
+        res = F.interpolate(moved.reshape(-1, 1, moved.shape[-1]), size=size, mode="linear", align_corners=True)
+        out = res.reshape(*lead, size).movedim(-1, dim)
+    return out
+
+
+@torch.no_grad()
+def init_action_experts_from_video(model: WAMTransformer, alpha_scaling: bool = True) -> dict:
+    """Initialise every action expert's backbone from the video expert by width interpolation.
+
+    This is Fast-WAM's preprocessing of its ActionDiT from Wan2.2 (the paper is silent on the
+    action expert's init): each backbone tensor (blocks, time and text embedders) is resized to
+    the action width by linear interpolation along every dimension that differs; when the input
+    (last) dimension shrinks, the tensor is multiplied by ``sqrt(d_video / d_action)`` so
+    activations keep their scale. The action encoder and the head stay randomly initialised, and
+    so do the adapters. Returns ``{"interpolated": [...], "copied": [...]}`` (action-stream names).
+    """
+    video = model.state_dict()
+    done = {"interpolated": [], "copied": []}
+    for i, stream in enumerate(model.action_streams):
+        dst = stream.state_dict()
+        for name, target in dst.items():
+            if name.startswith("blocks."):
+                src_name = name
+            elif name.startswith("embedder."):
+                src_name = "condition_embedder." + name[len("embedder."):]
+            else:
+                continue  # action_in, head: Fast-WAM keeps them random
+            src = video[src_name]
+            if src.shape == target.shape:
+                target.copy_(src)
+                done["copied"].append(f"action_streams.{i}.{name}")
+                continue
+            value = _resize_linear(src, tuple(target.shape))
+            if alpha_scaling and src.ndim >= 2 and src.shape[-1] != target.shape[-1]:
+                value = value * (src.shape[-1] / target.shape[-1]) ** 0.5
+            target.copy_(value.to(target.dtype))
+            done["interpolated"].append(f"action_streams.{i}.{name}")
+    return done

@@ -12,6 +12,9 @@ dataset / attr     shape                        meaning
 ``actions``        float32 (T, A)               IDM pseudo actions, one per rollout frame
 ``states``         float32 (T, S)               IDM pseudo states
 ``action_mask``    uint8 (T,)                   1 = the IDM saw a true future frame t+d
+``frames``         uint8 (T, H, W, 3), optional the rollout at the student's frame size, from
+                                                which a temporal student VAE encodes windows
+                                                that start anywhere in the rollout
 attrs              instruction, task_id, trial, source episode, teacher name, latent stride
 =================  ===========================  ==========================================
 
@@ -29,6 +32,7 @@ import h5py
 import numpy as np
 
 FIELDS = ("first_frame", "latents", "latent_mask", "actions", "states", "action_mask")
+OPTIONAL_FIELDS = ("frames",)
 
 
 class PseudoBuffer:
@@ -60,15 +64,17 @@ class PseudoBuffer:
             f.create_dataset("actions", data=np.asarray(record["actions"], np.float32))
             f.create_dataset("states", data=np.asarray(record["states"], np.float32))
             f.create_dataset("action_mask", data=np.asarray(record["action_mask"], np.uint8))
+            if record.get("frames") is not None:
+                f.create_dataset("frames", data=np.asarray(record["frames"], np.uint8), compression="gzip")
             f.attrs["instruction"] = record["instruction"]
-            meta = {k: v for k, v in record.items() if k not in FIELDS and k != "instruction"}
+            meta = {k: v for k, v in record.items() if k not in FIELDS + OPTIONAL_FIELDS and k != "instruction"}
             f.attrs["meta"] = json.dumps(meta, default=str)
         os.replace(tmp, self.path(index))
         return self.path(index)
 
     def read(self, index: int) -> dict:
         with h5py.File(self.path(index), "r") as f:
-            rec = {k: f[k][()] for k in FIELDS}
+            rec = {k: f[k][()] for k in FIELDS + OPTIONAL_FIELDS if k in f}
             rec["latents"] = rec["latents"].astype(np.float32)
             rec["instruction"] = str(f.attrs["instruction"])
             rec.update(json.loads(f.attrs["meta"]))

@@ -147,17 +147,68 @@ def sample_real_batch(cache: FramesCache, batch_size, n_future, stride, chunk, g
     return out
 
 
-def sample_pseudo_batch(records, batch_size, n_future, stride, chunk, g, per_frame_latents: bool):
-    """Pseudo samples from buffer records (latents already in student space)."""
-    out = {"latents": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": []}
+def latent_validity(frame_valid: torch.Tensor, temporal_stride: int) -> torch.Tensor:
+    """Frame validity ``(B, 1 + ts*k)`` -> latent validity ``(B, 1 + k)`` for a causal temporal VAE.
+
+    Latent 0 is frame 0 alone; latent j >= 1 covers frames ``ts*(j-1)+1 .. ts*j``. A latent is
+    ignored only when all its frames are padding (paper App. "Temporal masking"; Fast-WAM's
+    ``view(B, -1, ts).all(2)`` on the padding flags).
+    """
+    ts = int(temporal_stride)
+    if ts == 1:
+        return frame_valid
+    b, t = frame_valid.shape
+    if (t - 1) % ts:
+        raise ValueError(f"{t} frames do not form whole latents of a temporal stride {ts} VAE (need 1 + {ts}k)")
+    v = frame_valid.bool()
+    return torch.cat([v[:, :1], v[:, 1:].reshape(b, -1, ts).any(2)], dim=1).to(frame_valid.dtype)
+
+
+def pseudo_window_starts(record) -> int:
+    """Number of valid window starts of a pseudo rollout: the frames whose IDM label saw a true future."""
+    return max(1, int(np.asarray(record["action_mask"]).sum()))
+
+
+def sample_pseudo_frame_batch(records, batch_size, n_frames, stride, chunk, g):
+    """Pseudo windows from the stored rollout frames, starting anywhere in the valid part of each rollout.
+
+    Same layout as :func:`sample_real_batch` (frames, frame-level mask, actions, mask, state, instr, t0),
+    so the windows are encoded by the student VAE at every step exactly as real ones are. Used with a
+    temporal VAE, where latents of the whole rollout cannot be cut into windows that start at a
+    clean single-frame latent (Fast-WAM also re-encodes every sampled clip).
+    """
+    out = {"frames": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": [], "t0": []}
     for _ in range(batch_size):
         r = records[int(torch.randint(len(records), (1,), generator=g))]
-        z = r["latents"]  # (C, Tz, h, w), one latent per `stride` frames when per_frame_latents
+        if "frames" not in r:
+            raise ValueError("this pseudo buffer stores no rollout frames (written before windows were sampled from "
+                             "frames); a temporal student VAE needs them: re-run `v2w distill` into a new folder")
+        f = r["frames"]
+        T = len(f)
+        t0 = int(torch.randint(pseudo_window_starts(r), (1,), generator=g))
+        fidx = t0 + stride * np.arange(n_frames + 1)
+        aidx = t0 + np.arange(chunk)
+        out["frames"].append(f[np.minimum(fidx, T - 1)])
+        out["latent_mask"].append(fidx < T)
+        out["actions"].append(r["actions"][np.minimum(aidx, T - 1)])
+        out["action_mask"].append((aidx < T) & (r["action_mask"][np.minimum(aidx, T - 1)] > 0))
+        out["state"].append(r["states"][t0])
+        out["instr"].append(r["instruction"])
+        out["t0"].append(t0)
+    return out
+
+
+def sample_pseudo_batch(records, batch_size, n_future, stride, chunk, g, per_frame_latents: bool = True):
+    """Pseudo samples from buffer latents (already in student space), for a VAE without temporal
+    compression: one latent per ``stride`` frames, a window may start at any latent."""
+    if not per_frame_latents:
+        raise ValueError("buffer latents of a temporal VAE cannot be windowed; use sample_pseudo_frame_batch")
+    out = {"latents": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": [], "t0": []}
+    for _ in range(batch_size):
+        r = records[int(torch.randint(len(records), (1,), generator=g))]
+        z = r["latents"]  # (C, Tz, h, w), one latent per `stride` frames
         T = len(r["actions"])
-        if per_frame_latents:
-            j = int(torch.randint(z.shape[1], (1,), generator=g))
-        else:
-            j = 0  # temporally compressed latents: only the rollout start is a clean single-frame latent
+        j = int(torch.randint(z.shape[1], (1,), generator=g))
         li = j + np.arange(n_future + 1)
         lm = (li < z.shape[1]) & (r["latent_mask"][np.minimum(li, z.shape[1] - 1)] > 0)
         t0 = j * stride
@@ -169,4 +220,5 @@ def sample_pseudo_batch(records, batch_size, n_future, stride, chunk, g, per_fra
         out["action_mask"].append(am)
         out["state"].append(r["states"][min(t0, T - 1)])
         out["instr"].append(r["instruction"])
+        out["t0"].append(t0)
     return out

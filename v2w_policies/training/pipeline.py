@@ -23,7 +23,7 @@ import torch
 
 from v2w_policies.models.frames import resize_uint8
 from v2w_policies.models.idm import IDMResNet, val_accuracy
-from v2w_policies.models.student import WAMTransformer, load_wan_video_expert
+from v2w_policies.models.student import WAMTransformer, init_action_experts_from_video, load_wan_video_expert
 from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
 from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
@@ -34,7 +34,9 @@ from v2w_policies.training.data import (
     FramesCache,
     IDMSamples,
     dims_of,
+    latent_validity,
     sample_pseudo_batch,
+    sample_pseudo_frame_batch,
     sample_real_batch,
     sample_teacher_batch,
 )
@@ -223,7 +225,8 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
         clips, valid, texts = sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
         z = teacher.vae.encode(clips.to(env.device))
         image = teacher.image_tokens(clips[:, 0]) if teacher.uses_image else None
-        loss = teacher.training_loss(z, teacher.text_encoder.encode(texts).to(env.device), valid[:, ::ts].to(env.device), g,
+        loss = teacher.training_loss(z, teacher.text_encoder.encode(texts).to(env.device),
+                                     latent_validity(valid, ts).to(env.device), g,
                                      image=image)
         return loss, {"loss": loss.detach()}
 
@@ -290,6 +293,8 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
         z = vae.encode(torch.from_numpy(np.ascontiguousarray(lat_frames))[None])[0].numpy()
         buf.write(idx, {
             "first_frame": vs[0], "latents": z, "latent_mask": np.ones(z.shape[1], np.uint8),
+            # The whole (cut) rollout at the student's size: a temporal student VAE encodes windows from it.
+            "frames": vs,
             "actions": acts, "states": states, "action_mask": amask, "labels": labels,
             "instruction": ep.instruction, "task_id": int(ep.task_id), "trial": int(ep.trial), "repeat": r,
             "teacher": getattr(teacher, "name", type(teacher).__name__), "latent_stride": stride,
@@ -322,8 +327,8 @@ def _student_batch(model, vae, text, raw, device, from_frames: bool):
     z = vae.encode(torch.from_numpy(np.stack(raw["frames"])).to(device)) if from_frames else \
         torch.from_numpy(np.stack(raw["latents"])).float().to(device)
     lm = torch.from_numpy(np.stack(raw["latent_mask"])).float()
-    if from_frames and vae.temporal_stride > 1:
-        lm = lm[:, :: vae.temporal_stride]
+    if from_frames:
+        lm = latent_validity(lm, vae.temporal_stride)
     a = torch.from_numpy(np.stack(raw["actions"]).astype(np.float32)).to(device)
     s = torch.from_numpy(np.stack(raw["state"]).astype(np.float32)).to(device)
     return {
@@ -334,6 +339,32 @@ def _student_batch(model, vae, text, raw, device, from_frames: bool):
         "state": (s - model.state_mean) / model.state_std,
         "text": text.encode(raw["instr"]).to(device),
     }
+
+
+NORMALIZATIONS = ("min/max", "mean/std")
+
+
+def set_normalization(model: WAMTransformer, actions: np.ndarray, states: np.ndarray, mode: str = "min/max") -> None:
+    """Set the model's action / proprio normalisation ``(x - mean) / std`` from the real training data.
+
+    ``min/max`` (Fast-WAM's ``norm_default_mode``, the paper is silent) maps each dimension's
+    [min, max] to [-1, 1]; a dimension whose range is below 1e-4 is only shifted (x - min), as
+    Fast-WAM's normaliser does. ``mean/std`` standardises, with a 1e-2 floor on std.
+    """
+    if mode not in NORMALIZATIONS:
+        raise ValueError(f"unknown student.normalization {mode!r}; valid: {', '.join(NORMALIZATIONS)}")
+    for x, mean_buf, std_buf in ((actions, model.action_mean, model.action_std),
+                                 (states, model.state_mean, model.state_std)):
+        x = np.asarray(x, np.float64)
+        if mode == "min/max":
+            lo, hi = x.min(0), x.max(0)
+            flat = hi - lo < 1e-4
+            mean, std = np.where(flat, lo, (hi + lo) / 2), np.where(flat, 1.0, (hi - lo) / 2)
+        else:
+            # Floor on std: a dim constant in the demos must not blow up a slightly different input at deployment.
+            mean, std = x.mean(0), np.maximum(x.std(0), 1e-2)
+        mean_buf.copy_(torch.from_numpy(mean.astype(np.float32)))
+        std_buf.copy_(torch.from_numpy(std.astype(np.float32)))
 
 
 def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: str = "vid2wam",
@@ -353,13 +384,14 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
         info = load_wan_video_expert(model, sc["video_expert_path"])
         if env.is_main:
             print(f"[student] video expert: {len(info['loaded'])} tensors from Wan, {len(info['skipped'])} skipped")
+    if sc.get("action_init_from_video", False):  # Fast-WAM's width-interpolated ActionDiT init
+        info = init_action_experts_from_video(model)
+        if env.is_main:
+            print(f"[student] action expert from the video expert: {len(info['interpolated'])} tensors interpolated, "
+                  f"{len(info['copied'])} copied")
     acts = np.concatenate([e.actions for e in real_episodes])
     sts = np.concatenate([e.states for e in real_episodes])
-    model.action_mean.copy_(torch.from_numpy(acts.mean(0)))
-    # Floor on std: a dim constant in the demos must not blow up a slightly different input at deployment.
-    model.action_std.copy_(torch.from_numpy(np.maximum(acts.std(0), 1e-2)))
-    model.state_mean.copy_(torch.from_numpy(sts.mean(0)))
-    model.state_std.copy_(torch.from_numpy(np.maximum(sts.std(0), 1e-2)))
+    set_normalization(model, acts, sts, sc.get("normalization", "min/max"))
     cache = FramesCache(real_episodes, cfg["view_size"])
     ts = vae.temporal_stride
     n_future = int(sc["video_frames"])
@@ -369,8 +401,9 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
     cache_text_features(text, {e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])},
                         out, env)
     beta, lr_, lp_ = float(sc["beta"]), float(sc["lambda_real"]), float(sc["lambda_pseudo"])
-    shifts = dict(shift_video=float(sc["time_shift_video"]), shift_action=float(sc["time_shift_action"]))
-    per_frame = ts == 1
+    shifts = dict(shift_video=float(sc["time_shift_video"]), shift_action=float(sc["time_shift_action"]),
+                  loss_weighting=sc.get("loss_weighting", "fastwam"))
+    per_frame = ts == 1  # without temporal compression, buffer latents can be windowed directly
 
     def step_fn(step, g, bs):
         raw = sample_real_batch(cache, bs, r_frames, r_stride, chunk, g)
@@ -379,9 +412,13 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
         loss = lr_ * (lr_losses["action"] + beta * lr_losses["video"])
         logs = {"loss": loss.detach(), "real_action": lr_losses["action"].detach(), "real_video": lr_losses["video"].detach()}
         if v["pseudo"]:
-            rawp = sample_pseudo_batch(pseudo_records, bs, n_future, int(pseudo_records[0].get("latent_stride", 1)),
-                                       chunk, g, per_frame)
-            pl = model.flow_matching_losses(_student_batch(model, vae, text, rawp, env.device, False), "pseudo",
+            if per_frame:
+                rawp = sample_pseudo_batch(pseudo_records, bs, n_future,
+                                           int(pseudo_records[0].get("latent_stride", 1)), chunk, g)
+            else:  # windows anywhere in the rollout, encoded from its frames like the real ones
+                rawp = sample_pseudo_frame_batch(pseudo_records, bs, r_frames, r_stride, chunk, g)
+            pl = model.flow_matching_losses(_student_batch(model, vae, text, rawp, env.device, not per_frame),
+                                            "pseudo",
                                             action_loss=v["pseudo_action"], video_loss=v["pseudo_video"],
                                             generator=g, **shifts)
             l_pseudo = pl.get("action", 0.0) + beta * pl.get("video", 0.0)
