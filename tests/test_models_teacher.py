@@ -162,3 +162,53 @@ def test_i2v_teacher_with_clip_image_tokens(tmp_path):
     assert t2.uses_image and torch.allclose(t2.image_tokens(frames[:, 0]), image, atol=1e-5)
     with pytest.raises(ValueError, match="image_encoder_path"):
         VideoTeacher(tr, VideoVAE("patch", patch=2), TextEncoder("hash", dim=16))
+
+
+def test_guidance_is_lvps_form_with_history_guidance_and_empty_string_null_text():
+    """One Euler step == (1 + ll + lh) v(cond) - ll v(text "") - lh v(history -> noise at t = 1)."""
+    from v2w_policies.models.student import shift_timesteps
+
+    t = teacher(sample_steps=1, cfg_language=3.0, cfg_history=1.0)
+    torch.manual_seed(0)
+    for p in t.transformer.parameters():
+        p.data.add_(torch.randn_like(p) * 0.05)
+    text = t.text_encoder.encode(["open the drawer"])
+    hist = torch.randn(1, 12, 1, 8, 16, generator=torch.Generator().manual_seed(1))
+    out = t.sample_chunk(hist, 3, text, generator=torch.Generator().manual_seed(2))
+    g = torch.Generator().manual_seed(2)
+    x = torch.randn(1, 12, 3, 8, 16, generator=g)
+    x[:, :, :1] = hist
+    t0, t1 = shift_timesteps(torch.tensor([1.0, 0.0]), 3.0).tolist()
+    tf = torch.tensor([[0.0, t0, t0]])
+    h = torch.tensor([[1.0, 0.0, 0.0]])
+    null = t.text_encoder.encode([""])
+    x_nh = x.clone()
+    x_nh[:, :, :1] = torch.randn(1, 12, 1, 8, 16, generator=g)
+    with torch.no_grad():
+        v = (5.0 * t.velocity(x, tf, h, text) - 3.0 * t.velocity(x, tf, h, null)
+             - 1.0 * t.velocity(x_nh, torch.tensor([[1.0, t0, t0]]), h * 0, text))
+    want = x[:, :, 1:] + (t1 - t0) * v[:, :, 1:]
+    assert torch.allclose(out[:, :, 1:], want, atol=1e-5) and torch.equal(out[:, :, :1], hist)
+    assert torch.equal(t.null_text(2), t.text_encoder.encode(["", ""]))
+
+
+def test_condition_channels_are_zero_as_in_lvps_diffusion_forcing_mode():
+    t = teacher()
+    seen = {}
+    t.transformer.register_forward_pre_hook(lambda m, args: seen.update(inp=args[0]))
+    x = torch.randn(1, 12, 3, 8, 16)
+    with torch.no_grad():
+        t.velocity(x, torch.tensor([[0.0, 0.5, 0.5]]), torch.tensor([[1.0, 0.0, 0.0]]), torch.randn(1, 1, 16))
+    assert seen["inp"].shape[1] == 28 and torch.equal(seen["inp"][:, :12], x) and not seen["inp"][:, 12:].any()
+
+
+def test_chunks_continue_from_the_re_encoded_last_generated_frame():
+    t = teacher(chunk_latent_frames=4, sample_steps=1)
+    hists = []
+    sample = t.sample_chunk
+    t.sample_chunk = lambda hist, *a, **k: (hists.append(hist.clone()), sample(hist, *a, **k))[1]
+    frame = np.random.default_rng(0).integers(0, 255, (16, 32, 3), dtype=np.uint8)
+    video = t.generate_from_frame(frame, "open the drawer", 10)  # chunks: frames 1-3, 4-6, 7-9
+    assert len(hists) == 3 and video.shape[0] == 10 and np.array_equal(video[0], frame)
+    for i, last in enumerate((0, 3, 6)):
+        assert torch.equal(hists[i], t.vae.encode(torch.from_numpy(video[last])[None, None]))

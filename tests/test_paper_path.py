@@ -49,13 +49,15 @@ def test_paper_code_path_runs_every_stage_at_narrow_width(tmp_path):
     assert cfg["student"]["video_expert_path"] == paths["student"] and cfg["text_encoder"]["path"] == paths["teacher"]
     rep = run_paper_path(cfg, str(tmp_path / "work"), eps, "cpu", log=lambda *_: None)
     st = rep["stages"]
-    # Wan2.1-I2V layout: [noisy | 4 mask | condition] on 16-channel latents, CLIP image tokens on
+    # Wan2.1-I2V shape: 16 noisy + 4 mask + 16 condition input channels (zero in LVP's diffusion-forcing mode),
+    # 16-channel latents, CLIP image tokens on
     assert st["teacher"]["in_channels"] == 36 and st["teacher"]["vae_latent_channels"] == 16
     assert st["teacher"]["image_tokens"] and np.isfinite(st["teacher"]["loss"])
     # the student sees the 48-channel TI2V latents (4x temporal): 17 frames -> 5 latent frames
     assert st["student"]["latent_channels"] == 48 and st["distill"]["latents"][:2] == [48, 5]
     assert st["distill"]["actions"] == [17, 7]
-    assert st["policies"]["chunk"] == {"vid2wam": [16, 7], "teacher-idm": [8, 7]}  # paper chunk 16
+    # executes 10 of its 32-action chunk (paper silent; Fast-WAM's LIBERO replan_steps 10)
+    assert st["policies"]["chunk"] == {"vid2wam": [10, 7], "teacher-idm": [8, 7]}
     # the student's video expert started from the Wan folder's weights
     from safetensors.torch import load_file
 

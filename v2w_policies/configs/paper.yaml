@@ -28,6 +28,9 @@ teacher:
         wan_config: {base_dim: 96, z_dim: 16, dim_mult: [1, 2, 4, 4], num_res_blocks: 2,
                      temperal_downsample: [false, true, true]}}
   transformer_path: null
+  # The paper's teacher init (LVP, robot-pretrained Wan2.1-I2V-14B): LVP's checkpoint (Lightning .ckpt of the
+  # original Wan layout), converted on load by models.teacher.convert_lvp_checkpoint. Give it or transformer_path.
+  lvp_checkpoint: null
   image_encoder_path: null   # Wan2.1-I2V's CLIP ViT-H vision tower (image_encoder/): I2V image tokens
   transformer: {patch_size: [1, 2, 2], num_attention_heads: 40, attention_head_dim: 128, in_channels: 36,
                 out_channels: 16, text_dim: 4096, freq_dim: 256, ffn_dim: 13824, num_layers: 40,

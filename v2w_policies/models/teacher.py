@@ -1,18 +1,22 @@
 """The video teacher: image-to-video flow matching on VAE latents (paper App. A).
 
 The denoiser is diffusers' ``WanTransformer3DModel`` (Wan2.1-I2V-14B at paper
-scale, loaded from a local folder; a small config of the same class here), fed
-Wan-I2V style: ``[noisy latents | 4 mask channels | condition latents]`` on the
-channel axis, with per-token timesteps so history frames can be clean while
-the rest are noisy.
+scale, loaded from a local diffusers folder or converted from an LVP checkpoint,
+:func:`convert_lvp_checkpoint`; a small config of the same class here), fed as
+LVP's diffusion-forcing mode feeds it: the history latents travel in the noisy
+channels with a per-token timestep of 0, and the ``4 mask + C condition``
+channels of the I2V layout are all zero; the first frame also conditions through
+CLIP image tokens when the model has the image branch.
 
 Training: time shift 3; diffusion forcing with 1 or 2 latent history frames
 (p 0.9 / 0.1), the history kept clean with p 0.7 (otherwise noised to a level
-below the target's); instruction and history dropped now and then so both can
-be guided at sampling. Sampling: Euler on the shifted schedule with language and
-history classifier-free guidance, chunk after chunk (each chunk conditioned on
-the last latents of the previous one), assembled into a longer rollout and cut
-at ``cutoff_seconds``.
+below the target's); instruction (replaced by the encoded empty string, LVP's
+``neg_prompt: ""``) and history dropped now and then so both can be guided.
+Sampling: Euler on the shifted schedule with LVP's guidance
+``(1 + l_l + l_h) v(cond) - l_l v(no language) - l_h v(no history)``, chunk after
+chunk; each chunk is decoded to pixels and its last frame re-encoded as the next
+chunk's history (as LVP continues a video), the chunks assembled into a longer
+rollout and cut at ``cutoff_seconds`` of the data's frame rate.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ TEACHER_DEFAULTS = {
     "cfg_language": 3.0,
     "cfg_history": 1.0,
     "cutoff_seconds": 8.0,
-    "fps": 20.0,
+    "fps": 20.0,  # recording rate of the data (LIBERO: 20 Hz); the cutoff counts seconds at this rate
     "frame_stride": 1,
     "view_size": [32, 32],
     "image_encoder_path": None,  # CLIP vision tower (Wan I2V `image_encoder/`), needed when image_dim is set
@@ -63,6 +67,100 @@ def build_wan_transformer(transformer_cfg: dict, latent_channels: int, text_dim:
     cfg.setdefault("out_channels", latent_channels)
     cfg.setdefault("text_dim", text_dim)
     return build_model(WanTransformer3DModel, cfg, meta)
+
+
+# Original Wan (and LVP) module names -> diffusers ``WanTransformer3DModel`` names, per path component.
+_LVP_TOP = {
+    "text_embedding.0": "condition_embedder.text_embedder.linear_1",
+    "text_embedding.2": "condition_embedder.text_embedder.linear_2",
+    "time_embedding.0": "condition_embedder.time_embedder.linear_1",
+    "time_embedding.2": "condition_embedder.time_embedder.linear_2",
+    "time_projection.1": "condition_embedder.time_proj",
+    "img_emb.proj.0": "condition_embedder.image_embedder.norm1",  # LayerNorm(1280)
+    "img_emb.proj.1": "condition_embedder.image_embedder.ff.net.0.proj",
+    "img_emb.proj.3": "condition_embedder.image_embedder.ff.net.2",
+    "img_emb.proj.4": "condition_embedder.image_embedder.norm2",
+    "head.head": "proj_out",
+    "head.modulation": "scale_shift_table",
+    "patch_embedding": "patch_embedding",
+}
+_LVP_BLOCK = {
+    "self_attn": "attn1", "cross_attn": "attn2",
+    "q": "to_q", "k": "to_k", "v": "to_v", "o": "to_out.0",
+    "k_img": "add_k_proj", "v_img": "add_v_proj", "norm_k_img": "norm_added_k",
+    "norm_q": "norm_q", "norm_k": "norm_k",
+    "norm3": "norm2",  # the original's affine cross-attention norm is diffusers' norm2 (norm1/norm2 have no weights)
+    "ffn.0": "ffn.net.0.proj", "ffn.2": "ffn.net.2",
+    "modulation": "scale_shift_table",
+}
+
+
+def _lvp_state_dict(src) -> dict:
+    """The WanModel state dict inside an LVP checkpoint: a Lightning ``.ckpt`` (``state_dict`` with the
+    ``model.`` prefix, as LVP's ``_load_tuned_state_dict`` reads it), a plain state dict (.pt / .pth) or
+    a ``.safetensors`` file; or such a dict itself."""
+    if isinstance(src, (str, os.PathLike)):
+        path = os.fspath(src)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no LVP checkpoint at {path} (a Lightning .ckpt, .pt or .safetensors file)")
+        if path.endswith(".safetensors"):
+            from safetensors.torch import load_file
+
+            src = load_file(path)
+        else:
+            # A Lightning checkpoint holds more than tensors (hyperparameters, loops): load only files you trust.
+            src = torch.load(path, map_location="cpu", mmap=True, weights_only=False)
+    sd = src.get("state_dict", src) if isinstance(src, dict) else None
+    if not isinstance(sd, dict):
+        raise ValueError(f"an LVP checkpoint is a dict (optionally under 'state_dict'), got {type(src).__name__}")
+    if any(k.startswith("model.") for k in sd):
+        sd = {k[len("model."):]: v for k, v in sd.items() if k.startswith("model.")}  # drop vae./clip./... entries
+    return sd
+
+
+def convert_lvp_checkpoint(src) -> dict:
+    """LVP's teacher checkpoint (the original Wan layout) -> a ``WanTransformer3DModel`` state dict.
+
+    Every tensor is renamed, none reshaped (the layouts differ only in names). An unknown name raises,
+    naming it, rather than being dropped.
+    """
+    out = {}
+    for key, tensor in _lvp_state_dict(src).items():
+        stem, _, leaf = key.rpartition(".")
+        if key.startswith("blocks.") and key.count(".") == 2:  # blocks.N.modulation
+            _, idx, name = key.split(".")
+            if name not in _LVP_BLOCK:
+                raise ValueError(f"LVP checkpoint key {key!r} has no diffusers counterpart")
+            out[f"blocks.{idx}.{_LVP_BLOCK[name]}"] = tensor
+        elif stem.startswith("blocks."):
+            _, idx, rest = stem.split(".", 2)
+            new = _LVP_BLOCK.get(rest)
+            if new is None:  # "self_attn.q" style: map each part
+                parts = rest.split(".")
+                if len(parts) != 2 or parts[0] not in _LVP_BLOCK or parts[1] not in _LVP_BLOCK:
+                    raise ValueError(f"LVP checkpoint key {key!r} has no diffusers counterpart")
+                new = f"{_LVP_BLOCK[parts[0]]}.{_LVP_BLOCK[parts[1]]}"
+            out[f"blocks.{idx}.{new}.{leaf}"] = tensor
+        elif key in _LVP_TOP:  # parameters directly on a top module ("head.modulation")
+            out[_LVP_TOP[key]] = tensor
+        elif stem in _LVP_TOP:
+            out[f"{_LVP_TOP[stem]}.{leaf}"] = tensor
+        elif key == "freqs" or key.startswith("freqs"):
+            continue  # RoPE table, recomputed by diffusers
+        else:
+            raise ValueError(f"LVP checkpoint key {key!r} has no diffusers counterpart")
+    return out
+
+
+def load_lvp_transformer(transformer_cfg: dict, latent_channels: int, text_dim: int, checkpoint: str):
+    """A ``WanTransformer3DModel`` of ``transformer_cfg`` holding the weights of an LVP checkpoint."""
+    model = build_wan_transformer(transformer_cfg, latent_channels, text_dim)
+    sd = convert_lvp_checkpoint(checkpoint)
+    missing, unexpected = model.load_state_dict(sd, strict=False)
+    if missing or unexpected:
+        raise ValueError(f"LVP checkpoint {checkpoint} does not fit teacher.transformer: missing {sorted(missing)[:8]}, "
+                         f"unexpected {sorted(unexpected)[:8]}")
+    return model
 
 
 class VideoTeacher(nn.Module):
@@ -94,7 +192,13 @@ class VideoTeacher(nn.Module):
     def from_config(cls, cfg: dict, device: str = "cpu") -> "VideoTeacher":
         vae = VideoVAE.from_config(cfg.get("vae", {"kind": "patch"}))
         text = TextEncoder.from_config(cfg.get("text_encoder", {"kind": "minilm"}), device=device)
-        tr = build_wan_transformer(cfg.get("transformer", {}), vae.latent_channels, text.dim, cfg.get("transformer_path"))
+        if cfg.get("lvp_checkpoint"):  # the paper's init: LVP's robot-pretrained Wan2.1-I2V-14B
+            if cfg.get("transformer_path"):
+                raise ValueError("give teacher.lvp_checkpoint or teacher.transformer_path, not both")
+            tr = load_lvp_transformer(cfg.get("transformer", {}), vae.latent_channels, text.dim, cfg["lvp_checkpoint"])
+        else:
+            tr = build_wan_transformer(cfg.get("transformer", {}), vae.latent_channels, text.dim,
+                                       cfg.get("transformer_path"))
         opts = {k: v for k, v in cfg.items() if k in TEACHER_DEFAULTS}
         return cls(tr, vae, text, opts).to(device)
 
@@ -120,12 +224,23 @@ class VideoTeacher(nn.Module):
         enc = self.image_encoder.to(x.device)
         return enc(pixel_values=((x - mean) / std).to(enc.dtype), output_hidden_states=True).hidden_states[-2].float()
 
+    def null_text(self, batch: int) -> torch.Tensor:
+        """The unconditional text: the encoded empty string (LVP's ``neg_prompt: ""``), ``(B, L, D)``."""
+        return self.text_encoder.encode([""] * batch)
+
     def velocity(self, x, t_frames, hist_mask, text, image=None):
-        """x ``(B,C,F,h,w)`` noisy latents, t_frames ``(B,F)`` in [0,1], hist_mask ``(B,F)`` (1 = history)."""
+        """x ``(B,C,F,h,w)`` noisy latents, t_frames ``(B,F)`` in [0,1], hist_mask ``(B,F)`` (1 = history).
+
+        LVP's diffusion-forcing layout: the history is in ``x`` itself (clean where ``t_frames`` is 0)
+        and the I2V mask / condition channels are zero. ``hist_mask`` is kept in the signature for
+        callers; it does not enter the model.
+        """
         b, c, f, h, w = x.shape
-        m = hist_mask.to(x.dtype).view(b, 1, f, 1, 1)
-        cond = x * m  # the history latents themselves, zeros elsewhere (Wan I2V condition layout)
-        inp = torch.cat([x, m.expand(b, 4, f, h, w), cond], 1)
+        extra = self.transformer.config.in_channels - c
+        if extra < 0:
+            raise ValueError(f"the Wan transformer takes {self.transformer.config.in_channels} input channels, "
+                             f"fewer than the {c} latent channels")
+        inp = torch.cat([x, x.new_zeros(b, extra, f, h, w)], 1)
         tt = (t_frames * 1000.0).repeat_interleave(self._tokens_per_frame(h, w), dim=1)  # per-token timestep
         dt = self.transformer.dtype
         kw = {}
@@ -157,15 +272,21 @@ class VideoTeacher(nn.Module):
         hist[:, :k] = 1.0
         hist[drop_h] = 0.0
         t_frames = tau[:, None].expand(b, f).clone()
-        t_frames[:, :k] = torch.where(drop_h, tau, tau_h)[:, None]
+        # A dropped history is pure noise (t = 1), what the history-unconditional guidance branch feeds.
+        t_frames[:, :k] = torch.where(drop_h, torch.ones_like(tau), tau_h)[:, None]
         eps = torch.randn(z.shape, generator=generator).to(dev)
         tf = t_frames.view(b, 1, f, 1, 1)
         zt = (1 - tf) * z + tf * eps
         drop_t = (rand(b) < o["text_dropout"]).view(b, 1, 1)
-        text = torch.where(drop_t, torch.zeros_like(text), text)
+        null = self.null_text(b).to(text)
+        if null.shape != text.shape:
+            raise ValueError(f"text features {tuple(text.shape)} do not match this teacher's encoder "
+                             f"{tuple(null.shape)}")
+        text = torch.where(drop_t, null, text)
         v = self.velocity(zt, t_frames, hist, text, image)
         err = (v - (eps - z)).pow(2).mean((1, 3, 4))  # B, F
-        wgt = 1.0 - hist  # loss on generated frames only
+        wgt = torch.ones(b, f, device=dev)
+        wgt[:, :k] = 0.0  # loss on generated frames only (a dropped history is never sampled either)
         if valid is not None:
             wgt = wgt * valid.to(wgt.dtype)
         return (err * wgt).sum() / wgt.sum().clamp_min(1.0)
@@ -183,20 +304,21 @@ class VideoTeacher(nn.Module):
         x[:, :, :k] = history
         hist = torch.zeros(b, f, device=x.device)
         hist[:, :k] = 1.0
-        no_hist = torch.zeros_like(hist)
-        null = torch.zeros_like(text)
+        null = self.null_text(b).to(text) if o["cfg_language"] else None
         ts = shift_timesteps(torch.linspace(1.0, 0.0, steps + 1), o["time_shift"]).tolist()
-        s_l, s_h = o["cfg_language"], o["cfg_history"]
+        lam_l, lam_h = float(o["cfg_language"]), float(o["cfg_history"])
         for i in range(steps):
             t_frames = torch.full((b, f), ts[i], device=x.device)
             t_frames[:, :k] = 0.0
-            v_hl = self.velocity(x, t_frames, hist, text, image)
-            v_h = self.velocity(x, t_frames, hist, null, image) if s_l != 1.0 else v_hl
-            v = v_h + s_l * (v_hl - v_h)
-            if s_h != 1.0:
+            v = self.velocity(x, t_frames, hist, text, image) * (1.0 + lam_l + lam_h)
+            if lam_l:  # language-unconditional: empty-string text, same history
+                v = v - lam_l * self.velocity(x, t_frames, hist, null, image)
+            if lam_h:  # history-unconditional: history replaced by pure noise at t = 1, same text
+                x_nh = x.clone()
+                x_nh[:, :, :k] = torch.randn(x_nh[:, :, :k].shape, generator=generator).to(x)
                 t_nh = torch.full((b, f), ts[i], device=x.device)
-                v_0 = self.velocity(x, t_nh, no_hist, null, image)
-                v = v_0 + s_h * (v_h - v_0) + s_l * (v_hl - v_h)
+                t_nh[:, :k] = 1.0
+                v = v - lam_h * self.velocity(x_nh, t_nh, hist * 0, text, image)
             x[:, :, k:] = x[:, :, k:] + (ts[i + 1] - ts[i]) * v[:, :, k:]
         return x
 
@@ -213,23 +335,27 @@ class VideoTeacher(nn.Module):
         if num_frames < 1:
             raise ValueError(f"num_frames must be >= 1, got {num_frames}")
         ts = self.vae.temporal_stride
-        need = 1 + -(-(num_frames - 1) // ts)  # latent frames covering num_frames
         text = self.text_encoder.encode([instruction]).to(self.device)
         f0 = torch.from_numpy(np.ascontiguousarray(frame))
-        z0 = self.vae.encode(f0[None, None]).to(self.device)
         image = self.image_tokens(f0[None])  # the first observation conditions every chunk
-        lat = [z0]
+        frames = [np.asarray(frame)[None]]
         total = 1
         fchunk = int(o["chunk_latent_frames"])
-        while total < need:
-            k = min(int(o["sampling_history_frames"]), total)
-            hist = torch.cat(lat, 2)[:, :, -k:]
-            n = min(fchunk, k + need - total)
+        while total < num_frames:
+            # History: the last generated pixel frames, re-encoded (LVP continues a video this way), so the
+            # history latent 0 is always a single-frame latent as in training.
+            k_want = int(o["sampling_history_frames"])
+            k = max(1, min(k_want, 1 + (total - 1) // ts))
+            n_hist = 1 + ts * (k - 1)
+            past = np.concatenate(frames)[-n_hist:]
+            hist = self.vae.encode(torch.from_numpy(np.ascontiguousarray(past))[None]).to(self.device)
+            need = 1 + -(-(num_frames - total + n_hist - 1) // ts)  # latents covering history + the rest
+            n = min(fchunk, need)
             chunk = self.sample_chunk(hist, n, text, generator=generator, image=image)
-            lat.append(chunk[:, :, k:])
-            total += n - k
-        video = self.vae.decode(torch.cat(lat, 2).cpu())[0].numpy()
-        video[0] = frame
+            pixels = self.vae.decode(chunk.cpu())[0].numpy()  # 1 + ts (n - 1) frames, the first n_hist = history
+            frames.append(pixels[n_hist:])
+            total += len(pixels) - n_hist
+        video = np.concatenate(frames)
         return video[:num_frames]
 
     # ------------------------------------------------------------------ persistence
