@@ -29,7 +29,8 @@ teacher:
                      temperal_downsample: [false, true, true]}}
   transformer_path: null
   # The paper's teacher init (LVP, robot-pretrained Wan2.1-I2V-14B): LVP's checkpoint (Lightning .ckpt of the
-  # original Wan layout), converted on load by models.teacher.convert_lvp_checkpoint. Give it or transformer_path.
+  # original Wan layout), converted on load by models.teacher.convert_lvp_checkpoint; when set it replaces the
+  # transformer of transformer_path (whose folder still provides the VAE, CLIP and UMT5).
   lvp_checkpoint: null
   image_encoder_path: null   # Wan2.1-I2V's CLIP ViT-H vision tower (image_encoder/): I2V image tokens
   transformer: {patch_size: [1, 2, 2], num_attention_heads: 40, attention_head_dim: 128, in_channels: 36,

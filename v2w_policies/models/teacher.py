@@ -193,8 +193,7 @@ class VideoTeacher(nn.Module):
         vae = VideoVAE.from_config(cfg.get("vae", {"kind": "patch"}))
         text = TextEncoder.from_config(cfg.get("text_encoder", {"kind": "minilm"}), device=device)
         if cfg.get("lvp_checkpoint"):  # the paper's init: LVP's robot-pretrained Wan2.1-I2V-14B
-            if cfg.get("transformer_path"):
-                raise ValueError("give teacher.lvp_checkpoint or teacher.transformer_path, not both")
+            # wins over transformer_path (the Wan2.1-I2V folder still gives the VAE, CLIP and UMT5)
             tr = load_lvp_transformer(cfg.get("transformer", {}), vae.latent_channels, text.dim, cfg["lvp_checkpoint"])
         else:
             tr = build_wan_transformer(cfg.get("transformer", {}), vae.latent_channels, text.dim,

@@ -92,6 +92,13 @@ class TextEncoder:
                     self._cache[t] = self._hash(t)
             else:
                 self._load()
+                # A text the tokenizer turns into no token at all (a word-level tokenizer on "") has no
+                # features: zeros, as the zero padding (UMT5's own tokenizer gives "" its end token).
+                lengths = [len(ids) for ids in self._tok(missing, truncation=True, max_length=128)["input_ids"]]
+                for t in [t for t, n in zip(missing, lengths) if n == 0]:
+                    self._cache[t] = torch.zeros(self.tokens, self.dim) if self.tokens else torch.zeros(self.dim)
+                missing = [t for t, n in zip(missing, lengths) if n > 0]
+            if missing and self.kind != "hash":
                 enc = self._tok(missing, padding=True, truncation=True, max_length=128, return_tensors="pt").to(self.device)
                 hid = self._model(**enc).last_hidden_state
                 m = enc["attention_mask"].unsqueeze(-1).to(hid.dtype)
