@@ -58,6 +58,7 @@ def _setup(args):
     if args.seed is not None:
         cfg["seed"] = args.seed
     env = init_distributed(args.device or cfg.get("device", "cpu"))
+    args.lazy = bool(cfg.get("data", {}).get("stream", False))  # stream frames from the files
     return cfg, env
 
 
@@ -65,7 +66,8 @@ def _selection(args) -> dict:
     """The demonstrations a stage reads: ``regime_dataset``/``load_trajectories`` keyword arguments."""
     data = args.data[0] if args.data and len(args.data) == 1 else args.data
     return dict(data=data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
-                tasks=args.tasks, demos_per_task=args.demos_per_task, allow_fewer=args.allow_fewer)
+                tasks=args.tasks, demos_per_task=args.demos_per_task, allow_fewer=args.allow_fewer,
+                lazy=getattr(args, "lazy", False))
 
 
 def _report(env, res: dict, extra: dict | None = None) -> int:

@@ -12,6 +12,9 @@ view_size: [224, 224]        # 224 x 448 frames
 # them to the 512 Wan-I2V expects itself.
 text_encoder: {kind: umt5, path: null, dim: 4096, tokens: 128}
 
+# Frames read from the HDF5 files per sample (lazy episodes) by DataLoader workers, not held in RAM.
+data: {stream: true, workers: 4}
+
 idm:
   view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
   frame_offset: 2

@@ -5,6 +5,9 @@ device: cpu
 view_size: [32, 32]          # each camera view (H, W); models see [H, 2W] (agentview | wrist)
 text_encoder: {kind: minilm} # bundled all-MiniLM-L6-v2 (384-d), offline
 
+# Frames cached in RAM per stage; paper scale streams them from the files with DataLoader workers.
+data: {stream: false, workers: 0}
+
 idm:
   view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
   frame_offset: 1            # d in (t-d, t, t+d), recorded steps

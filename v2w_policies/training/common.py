@@ -119,6 +119,53 @@ def step_generator(seed: int, step: int, micro: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed * 1_000_003 + step * 7919 + micro * 104_729)
 
 
+def data_generator(seed: int, step: int, micro: int) -> torch.Generator:
+    """RNG that picks micro-batch ``micro``'s samples (in a DataLoader worker); noise uses :func:`step_generator`."""
+    return step_generator(seed + 7_777_777, step, micro)
+
+
+class MicroBatches(torch.utils.data.Dataset):
+    """Micro-batches as a dataset keyed by ``(step, micro)``: ``sample_fn(data_generator(...), micro_batch)``.
+    Any worker can build any micro-batch, so a DataLoader with workers streams them in order and a resume
+    starts at the saved step (the data position) without replaying the ones before."""
+
+    def __init__(self, sample_fn, seed: int, micro_batch: int):
+        self.sample_fn, self.seed, self.micro_batch = sample_fn, seed, micro_batch
+
+    def __getitem__(self, key):
+        step, micro = key
+        return self.sample_fn(data_generator(self.seed, step, micro), self.micro_batch)
+
+
+class _Keys(torch.utils.data.Sampler):
+    def __init__(self, start: int, total: int, rank: int, accum: int):
+        self.start, self.total, self.rank, self.accum = start, total, rank, accum
+
+    def __iter__(self):
+        for step in range(self.start, self.total):
+            for j in range(self.accum):
+                yield step, self.rank * self.accum + j
+
+    def __len__(self):
+        return (self.total - self.start) * self.accum
+
+
+def _as_is(batch):
+    return batch
+
+
+def _one_thread(_):
+    torch.set_num_threads(1)
+
+
+def micro_batch_loader(sample_fn, seed: int, plan: "BatchPlan", rank: int, start: int, total: int, workers: int = 0):
+    """This rank's micro-batches from update ``start`` on, built by ``workers`` processes (0: in this one)."""
+    return torch.utils.data.DataLoader(
+        MicroBatches(sample_fn, seed, plan.micro_batch), batch_size=None,
+        sampler=_Keys(start, total, rank, plan.grad_accum), num_workers=workers, collate_fn=_as_is,
+        prefetch_factor=2 if workers else None, worker_init_fn=_one_thread if workers else None)
+
+
 # ----------------------------------------------------------------------------- batch planning
 @dataclass
 class BatchPlan:
@@ -459,9 +506,13 @@ def train_loop(
     stop_after: int | None = None,
     extra_state: dict | None = None,
     max_micro: int | None = None,
+    sample_fn=None,
+    workers: int = 0,
 ) -> dict:
     """Run ``tcfg["steps"]`` updates; each update runs ``step_fn(step, generator, micro_batch) -> (loss, logs)``
-    on every micro-batch this rank owns (see :func:`plan_batch`).
+    on every micro-batch this rank owns (see :func:`plan_batch`). With ``sample_fn(generator, micro_batch)
+    -> batch`` the samples come from a DataLoader with ``workers`` processes and the call is
+    ``step_fn(step, generator, micro_batch, batch)``.
 
     Models are sharded (FSDP2) when :func:`wants_sharding`, else moved to ``env.device``; after the loop
     ``res["models"]`` holds them unsharded (rank 0; see :func:`gather_plain`). Resumes from
@@ -511,6 +562,7 @@ def train_loop(
     bar = tqdm(total=total, initial=start, desc=desc, disable=not env.is_main, dynamic_ncols=True, mininterval=1.0)
     done_here = 0
     step = start
+    batches = iter(micro_batch_loader(sample_fn, seed, plan, env.rank, start, total, workers)) if sample_fn else None
     for m in models.values():
         m.train()
     while step < total:
@@ -523,7 +575,10 @@ def train_loop(
             torch.manual_seed(seed * 31 + step * 17 + micro * 7)  # dropout etc. also replay on resume
             g = step_generator(seed, step, micro)
             with torch.autocast(env.device.split(":")[0], dtype=torch.bfloat16, enabled=use_bf16):
-                loss, micro_logs = step_fn(step, g, plan.micro_batch)
+                if batches is None:
+                    loss, micro_logs = step_fn(step, g, plan.micro_batch)
+                else:
+                    loss, micro_logs = step_fn(step, g, plan.micro_batch, next(batches))
             (loss / plan.grad_accum).backward()
             for k, v in micro_logs.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
@@ -545,6 +600,7 @@ def train_loop(
         if step % save_every == 0 or step == total:
             ckpt.save(step, models, opt, sched, {**(extra_state or {}), "batch_plan": asdict(plan)})
     bar.close()
+    del batches  # stops the workers
     res = {"step": step, "logs": logs, "history": history, "finished": step >= total, "batch_plan": asdict(plan),
            "sharded": sharded}
     res["models"] = {name: gather_plain(m, env) for name, m in models.items()} if sharded else dict(models)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from v2w_policies.models.frames import episode_frames
+from v2w_policies.models.frames import compose, episode_frames
 from v2w_policies.models.idm import val_split_size, window_indices
 
 CONSUMERS = ("teacher", "idm", "student")
@@ -17,11 +17,12 @@ CONSUMERS = ("teacher", "idm", "student")
 
 def regime_dataset(data, *, benchmark: str = "libero", suite: str = "spatial", regime: str = "low-data",
                    split: str | None = None, tasks=None, demos_per_task: int | None = None,
-                   allow_fewer: bool = False):
+                   allow_fewer: bool = False, lazy: bool = False):
     """The regime-aware view of the demonstration files in `data` (a path or a list of paths).
 
     `tasks` restricts to paper task ids (a list or a ``"0,1,2"`` string); the other
-    arguments are :class:`~v2w_envs.data.builder.RegimeDataset`'s.
+    arguments are :class:`~v2w_envs.data.builder.RegimeDataset`'s (``lazy``: images read from the
+    files on indexing, for :class:`StreamingFrames`).
     """
     from v2w_envs.data.builder import RegimeDataset
 
@@ -34,6 +35,8 @@ def regime_dataset(data, *, benchmark: str = "libero", suite: str = "spatial", r
         kw["demos_per_task"] = demos_per_task
     if allow_fewer:
         kw["allow_fewer"] = True
+    if lazy:
+        kw["lazy"] = True
     return RegimeDataset(data, benchmark=benchmark, suite=suite, regime=regime, split=split, **kw)
 
 
@@ -61,6 +64,36 @@ class FramesCache:
     def __init__(self, episodes, view_size):
         self.episodes = list(episodes)
         self.frames = [episode_frames(e, tuple(view_size)) for e in self.episodes]
+
+
+class EpisodeFrames:
+    """One episode's composite frames, composed (and read, for lazy episodes) only when indexed."""
+
+    def __init__(self, episode, view_size):
+        self.episode, self.view_size = episode, tuple(view_size)
+
+    def __len__(self):
+        return self.episode.length
+
+    def __getitem__(self, index):
+        return compose(self.episode.agentview[index], self.episode.wrist[index], self.view_size)
+
+
+class StreamingFrames:
+    """:class:`FramesCache`'s interface without the cache: a sample reads and composes only its own frames
+    (from the HDF5 files when the episodes are lazy), so memory stays flat however large the dataset.
+    Used when the config says ``data.stream: true``; DataLoader workers each open their own file handles."""
+
+    def __init__(self, episodes, view_size):
+        self.episodes = list(episodes)
+        self.frames = [EpisodeFrames(e, view_size) for e in self.episodes]
+
+
+def make_frames(episodes, cfg: dict, view_size=None):
+    """The frame source of a stage (at ``view_size``, default the config's): streamed (``data.stream``) or
+    cached in RAM."""
+    stream = bool(cfg.get("data", {}).get("stream", False))
+    return (StreamingFrames if stream else FramesCache)(episodes, tuple(view_size or cfg["view_size"]))
 
 
 # ----------------------------------------------------------------------------- IDM

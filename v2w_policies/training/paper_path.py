@@ -34,6 +34,7 @@ TEACHER_FOLDER = "Wan2.1-I2V-14B-Diffusers"  # vae/, transformer/, image_encoder
 # What narrowing may change: sizes only. Everything else in the paper config must survive (checked by the tests).
 NARROW = {
     "view_size": [32, 32],
+    "data.workers": 0,
     "text_encoder.dim": 32,
     "idm.model": {"layers": [1, 1, 1, 1], "width": 8, "num_keypoints": 8, "hidden_dim": 32},
     "idm.train": {"steps": 2, "batch_size": 4, "warmup_steps": 1, "eval_every": 2, "save_every": 2},

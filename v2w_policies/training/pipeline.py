@@ -28,18 +28,18 @@ from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
 from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
 from v2w_policies.training.buffer import PseudoBuffer
-from v2w_policies.training.text_cache import cache_text_features
 from v2w_policies.training.common import DistEnv, agree, save_model, seed_everything, train_loop
 from v2w_policies.training.data import (
-    FramesCache,
     IDMSamples,
     dims_of,
     latent_validity,
+    make_frames,
     sample_pseudo_batch,
     sample_pseudo_frame_batch,
     sample_real_batch,
     sample_teacher_batch,
 )
+from v2w_policies.training.text_cache import cache_text_features
 
 # Paper Table "ablation implementation". pseudo: uses the distillation buffer at all.
 VARIANTS = {
@@ -61,6 +61,14 @@ def check_variant(variant: str) -> dict:
 def frame_size(cfg) -> tuple[int, int]:
     h, w = cfg["view_size"]
     return int(h), 2 * int(w)
+
+
+def data_workers(cfg: dict) -> int:
+    """``data.workers``: DataLoader processes that read and compose the samples (0: the training process)."""
+    n = cfg.get("data", {}).get("workers", 0)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise ValueError(f"data.workers must be a non-negative integer, got {n!r}")
+    return n
 
 
 def auto_micro_batch(cfg: dict, stage: str, env: DistEnv) -> int | None:
@@ -91,7 +99,7 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     out_t = os.path.join(out, target)
     os.makedirs(out_t, exist_ok=True)
     view = idm_view_size(cfg)
-    cache = FramesCache(episodes, view)
+    cache = make_frames(episodes, cfg, view)
     samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed)
     a_dim, s_dim = dims_of(episodes)
     model = IDMResNet(out_dim=a_dim if target == "action" else s_dim, target=target,
@@ -108,7 +116,7 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     augment = float(tcfg.get("augment", 0.0))
     reverse = reverse_sign(tcfg.get("reverse_prob", 0.0), target, model.config.out_dim)
 
-    def step_fn(step, g, bs):
+    def sample_fn(g, bs):  # in a DataLoader worker
         x, y = samples.sample(bs, g)
         if reverse is not None:  # time reversal: (t+d, t, t-d) shows the opposite motion
             flip = torch.rand(len(x), generator=g) < float(tcfg["reverse_prob"])
@@ -116,6 +124,10 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
             y = torch.where(flip[:, None], y * reverse, y)
         if augment > 0:  # generation-like artefacts, so the IDM copes with teacher frames
             x = augment_idm_windows(x, augment, int(torch.randint(2**31, (1,), generator=g)))
+        return x, y
+
+    def step_fn(step, g, bs, batch):
+        x, y = batch
         loss = model.loss(x.to(env.device), y.to(env.device))
         return loss, {"loss": loss.detach()}
 
@@ -150,7 +162,7 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     evaluate.last = {}
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out_t, env=env, seed=seed,
                      desc=f"idm/{target}", eval_fn=evaluate, resume=resume, stop_after=stop_after,
-                     max_micro=auto_micro_batch(cfg, "idm", env))
+                     max_micro=auto_micro_batch(cfg, "idm", env), sample_fn=sample_fn, workers=data_workers(cfg))
     res.update({"best": best, "last_eval": evaluate.last, "model": res["models"]["model"]})
     return res
 
@@ -214,15 +226,18 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
     if teacher.image_encoder is not None:
         teacher.image_encoder.to(env.device)
     teacher.text_encoder.device = env.device
-    cache = FramesCache(episodes, cfg["view_size"])
+    cache = make_frames(episodes, cfg)
     ts = teacher.vae.temporal_stride
     length = int(tc["clip_frames"])
     if (length - 1) % ts:
         raise ValueError(f"teacher.clip_frames must be 1 + {ts}k for this VAE, got {length}")
     cache_text_features(teacher.text_encoder, {e.instruction for e in episodes}, out, env)
 
-    def step_fn(step, g, bs):
-        clips, valid, texts = sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
+    def sample_fn(g, bs):
+        return sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
+
+    def step_fn(step, g, bs, batch):
+        clips, valid, texts = batch
         z = teacher.vae.encode(clips.to(env.device))
         image = teacher.image_tokens(clips[:, 0]) if teacher.uses_image else None
         loss = teacher.training_loss(z, teacher.text_encoder.encode(texts).to(env.device),
@@ -232,7 +247,7 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
 
     res = train_loop(step_fn=step_fn, models={"transformer": teacher.transformer}, tcfg=tcfg, out_dir=out, env=env,
                      seed=seed, desc="teacher", resume=resume, stop_after=stop_after,
-                     max_micro=auto_micro_batch(cfg, "teacher", env))
+                     max_micro=auto_micro_batch(cfg, "teacher", env), sample_fn=sample_fn, workers=data_workers(cfg))
     if env.is_main and res["finished"]:
         teacher.transformer = res["models"]["transformer"]  # unsharded
         teacher.save_pretrained(os.path.join(out, "model"))
@@ -392,7 +407,7 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
     acts = np.concatenate([e.actions for e in real_episodes])
     sts = np.concatenate([e.states for e in real_episodes])
     set_normalization(model, acts, sts, sc.get("normalization", "min/max"))
-    cache = FramesCache(real_episodes, cfg["view_size"])
+    cache = make_frames(real_episodes, cfg)
     ts = vae.temporal_stride
     n_future = int(sc["video_frames"])
     # Real windows: F latents every `video_stride` steps (or contiguous 1 + ts*F frames for a temporal VAE).
@@ -405,18 +420,23 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
                   loss_weighting=sc.get("loss_weighting", "fastwam"))
     per_frame = ts == 1  # without temporal compression, buffer latents can be windowed directly
 
-    def step_fn(step, g, bs):
-        raw = sample_real_batch(cache, bs, r_frames, r_stride, chunk, g)
+    p_stride = int(pseudo_records[0].get("latent_stride", 1)) if v["pseudo"] else 1
+
+    def sample_fn(g, bs):  # one real and (for the pseudo variants) one pseudo micro-batch per update
+        raw, rawp = sample_real_batch(cache, bs, r_frames, r_stride, chunk, g), None
+        if v["pseudo"] and per_frame:
+            rawp = sample_pseudo_batch(pseudo_records, bs, n_future, p_stride, chunk, g)
+        elif v["pseudo"]:  # windows anywhere in the rollout, encoded from its frames like the real ones
+            rawp = sample_pseudo_frame_batch(pseudo_records, bs, r_frames, r_stride, chunk, g)
+        return raw, rawp
+
+    def step_fn(step, g, bs, batch):
+        raw, rawp = batch
         lr_losses = model.flow_matching_losses(_student_batch(model, vae, text, raw, env.device, True), "real",
                                                generator=g, **shifts)
         loss = lr_ * (lr_losses["action"] + beta * lr_losses["video"])
         logs = {"loss": loss.detach(), "real_action": lr_losses["action"].detach(), "real_video": lr_losses["video"].detach()}
         if v["pseudo"]:
-            if per_frame:
-                rawp = sample_pseudo_batch(pseudo_records, bs, n_future,
-                                           int(pseudo_records[0].get("latent_stride", 1)), chunk, g)
-            else:  # windows anywhere in the rollout, encoded from its frames like the real ones
-                rawp = sample_pseudo_frame_batch(pseudo_records, bs, r_frames, r_stride, chunk, g)
             pl = model.flow_matching_losses(_student_batch(model, vae, text, rawp, env.device, not per_frame),
                                             "pseudo",
                                             action_loss=v["pseudo_action"], video_loss=v["pseudo_video"],
@@ -429,7 +449,7 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
 
     res = train_loop(step_fn=step_fn, models={"model": model}, tcfg=tcfg, out_dir=out, env=env, seed=seed,
                      desc=f"student/{variant}", resume=resume, stop_after=stop_after,
-                     max_micro=auto_micro_batch(cfg, "student", env))
+                     max_micro=auto_micro_batch(cfg, "student", env), sample_fn=sample_fn, workers=data_workers(cfg))
     model = res["models"]["model"]  # unsharded (None on ranks > 0 of a sharded run)
     if env.is_main and res["finished"]:
         save_student(out, model, vae, cfg, variant, action_range=(acts.min(0).tolist(), acts.max(0).tolist()))

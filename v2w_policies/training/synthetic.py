@@ -109,10 +109,10 @@ def pseudo_records(episodes, cfg: dict, stride: int = 4) -> list[dict]:
     vae = VideoVAE.from_config(cfg["student"]["vae"])
     out = []
     for ep in episodes:
-        frames = episode_frames(ep, tuple(cfg["view_size"]))[::stride]
+        full = episode_frames(ep, tuple(cfg["view_size"]))
         with torch.no_grad():
-            z = vae.encode(torch.from_numpy(np.ascontiguousarray(frames))[None])[0].numpy()
-        out.append({"latents": z, "latent_mask": np.ones(z.shape[1], np.uint8), "actions": ep.actions,
+            z = vae.encode(torch.from_numpy(np.ascontiguousarray(full[::stride]))[None])[0].numpy()
+        out.append({"frames": full, "latents": z, "latent_mask": np.ones(z.shape[1], np.uint8), "actions": ep.actions,
                     "states": ep.states, "action_mask": np.ones(len(ep.actions), np.uint8),
                     "instruction": ep.instruction, "latent_stride": stride, "task_id": ep.task_id})
     return out
