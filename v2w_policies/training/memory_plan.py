@@ -60,9 +60,10 @@ def student_params(model_cfg: dict, latent_channels: int, text_dim: int, action_
                                               "action_ffn_dim", "freq_dim"))
     p = math.prod(int(x) for x in m["patch_size"])
     video = (latent_channels * p * dv + dv + _wam_embedder(dv, text_dim, fq) + L * _wam_block(dv, fv, inner)
-             + 2 * dv + _linear(dv, latent_channels * p))
-    stream = (_linear(action_dim, da) + _linear(state_dim, da) + _wam_embedder(da, text_dim, fq)
-              + L * _wam_block(da, fa, inner) + 2 * da + _linear(da, action_dim))
+             + 2 * dv + _linear(dv, latent_channels * p)
+             + _linear(state_dim, text_dim))  # proprio encoder: a context token shared by both experts
+    stream = (_linear(action_dim, da) + _wam_embedder(da, text_dim, fq) + L * _wam_block(da, fa, inner)
+              + _linear(da, action_dim))  # Fast-WAM's ActionDiT: linear encoder, blocks, linear head
     b = int(m["adapter_bottleneck"])
     adapters = 4 * (2 * da + _linear(da, b) + _linear(b, da)) if use_adapters else 0
     return {"video_expert": video, "action_experts": num_action_experts * stream, "adapters": adapters,
