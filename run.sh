@@ -4,7 +4,9 @@
 #   bash run.sh test         the test suite
 #   bash run.sh v2w ARGS...  any v2w command inside the project's .venv
 # Creates or reuses .venv/ at the repo root; installs Debian's headless-GL packages
-# (EGL, OSMesa) when they are missing, and the package with pinned dependencies.
+# (EGL, OSMesa) when they are missing, and the package with everything: the core, the
+# models extra (torch, diffusers, transformers) and the test extras, at the tested
+# versions (constraints.txt).
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -29,11 +31,11 @@ if [ ! -x .venv/bin/python ]; then
 fi
 # Reinstall only when the dependency list changed.
 stamp=.venv/.vid2wam-installed
-want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+want=$(cat pyproject.toml constraints.txt | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[run.sh] installing vid2wam and its pinned dependencies into .venv (a few minutes the first time)"
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[test,ray]"
+  .venv/bin/python -m pip install -q -e ".[models,test,ray]" -c constraints.txt
   echo "$want" > "$stamp"
 fi
 

@@ -40,9 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from v2w_policies.extras import MissingExtraError
+
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as err:
+    except (ValueError, FileNotFoundError, MissingExtraError) as err:  # MissingExtraError: e.g. train without [models]
         print(f"v2w {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -146,8 +146,10 @@ def write_suite(cfg: dict, out: Path) -> Path:
 
 def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart", force: bool = False) -> int:
     from v2w_cli.main import main as v2w
+    from v2w_policies.extras import require_models
 
     cfg = load_config(config)
+    require_models("v2w quickstart (it trains the IDM, the teacher and the students)")  # before any stage runs
     out = Path(out)
     (out / ".stages").mkdir(parents=True, exist_ok=True)
     write_suite(cfg, out)

@@ -1,8 +1,10 @@
 """Name -> factory registry for policies.
 
 Built-ins are lazy ``"module:callable"`` strings (importing the package never
-imports torch); third-party packages add theirs through the
-``vid2wam.policies`` entry-point group, and scripts through :func:`register`.
+imports torch); third-party packages add theirs through the ``vid2wam.policies``
+entry-point group, and scripts through :func:`register`. The learned built-ins
+need the ``models`` extra, checked by name before they load, so ``v2w eval`` says
+so before it starts any worker.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import difflib
 import importlib
 from importlib.metadata import entry_points
 from typing import Callable
+
+from v2w_policies.extras import MODELS_POLICIES, require_models
 
 ENTRY_POINT_GROUP = "vid2wam.policies"
 
@@ -31,6 +35,11 @@ def _load(target: Callable | str) -> Callable:
         return target
     module, _, attr = target.partition(":")
     return getattr(importlib.import_module(module), attr)
+
+
+def _check_extras(name: str) -> None:
+    if name in MODELS_POLICIES and _REGISTRY.get(name) == _BUILTINS[name]:
+        require_models(f"policy {name!r}")
 
 
 def _load_entry_points() -> None:
@@ -63,6 +72,7 @@ def entry(name: str) -> Callable | str:
     _load_entry_points()
     if name not in _REGISTRY:
         make(name)  # raises the "Unknown policy ... Did you mean" error
+    _check_extras(name)
     return _REGISTRY[name]
 
 
@@ -83,4 +93,5 @@ def make(name: str, **kwargs):
         hint = difflib.get_close_matches(name, list(_REGISTRY), n=1)
         did = f" Did you mean {hint[0]!r}?" if hint else ""
         raise ValueError(f"Unknown policy {name!r}. Registered policies: {', '.join(available())}.{did}")
+    _check_extras(name)
     return _load(_REGISTRY[name])(**kwargs)

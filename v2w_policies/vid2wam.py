@@ -12,6 +12,10 @@ from __future__ import annotations
 import json
 import os
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import numpy as np
 import torch
 

@@ -6,6 +6,10 @@ signature (plain data), and ``from_config`` / ``save_pretrained(path)`` /
 ``from_pretrained(path)`` round-trip through safetensors plus ``config.json``.
 """
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 from v2w_policies.models.adapters import ResidualAdapter, SourceAdapters
 from v2w_policies.models.idm import IDMResNet, spatial_softmax_keypoints
 from v2w_policies.models.student import WAMTransformer, shift_timesteps

@@ -29,6 +29,10 @@ import shutil
 import time
 from dataclasses import asdict, dataclass
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import numpy as np
 import torch
 import torch.distributed as dist

@@ -6,6 +6,10 @@ composite ``[agentview | wrist]`` at the config's view size.
 
 from __future__ import annotations
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import numpy as np
 import torch
 

@@ -22,6 +22,10 @@ import copy
 import os
 import time
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import numpy as np
 import torch
 

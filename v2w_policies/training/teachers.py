@@ -18,6 +18,10 @@ from __future__ import annotations
 
 from typing import Callable, Protocol, runtime_checkable
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import numpy as np
 import torch
 
