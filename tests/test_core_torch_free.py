@@ -36,11 +36,11 @@ class _ModelsExtraBlocker(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, _ModelsExtraBlocker())
 """
 # The packages of the core install, every module of which must import without the extra.
-CORE_PACKAGES = ("v2w_envs", "suites", "leaderboards")
+CORE_PACKAGES = ("v2w_envs", "suites", "leaderboards", "v2w_cli")
 CORE_POLICY_MODULES = ("v2w_policies", "v2w_policies.base", "v2w_policies.registry", "v2w_policies.extras",
                        "v2w_policies.expert", "v2w_policies.random_policy", "v2w_policies.sb3_adapter",
                        "v2w_policies.fastwam", "v2w_policies.configs", "v2w_policies.training",
-                       "v2w_policies.training.cli", "v2w_policies.training.buffer")
+                       "v2w_policies.training.buffer")
 # Modules that need the extra: importing them must raise MissingExtraError naming it.
 MODELS_MODULES = ("v2w_policies.vid2wam", "v2w_policies.teacher_idm", "v2w_policies.models",
                   "v2w_policies.models.student", "v2w_policies.training.pipeline", "v2w_policies.training.teachers",
@@ -129,7 +129,7 @@ def test_policies_and_commands_name_the_extra(blocked_env, tmp_path):
         assert line.startswith(f"{name} -> policy {name!r} needs the 'models' extra"), line
         assert "pip install 'vid2wam[models]'" in line
 
-    cli = [sys.executable, "-m", "suites.cli"]
+    cli = [sys.executable, "-m", "v2w_cli"]
     help_out = subprocess.run(cli + ["--help"], env=blocked_env, capture_output=True, text=True, timeout=120)
     assert help_out.returncode == 0, help_out.stderr
     for command in ("eval", "leaderboard", "data", "train", "quickstart"):
@@ -170,7 +170,7 @@ def test_plugin_eval_and_leaderboard_without_the_models_extra(blocked_env, tmp_p
     (tmp_path / "tiny.yaml").write_text("description: one Meta-World episode\nbenchmark: metaworld\n"
                                         "regime: low-data\ntasks: [reach-v3]\ntrials: 1\nseeds: [7]\n"
                                         "image_size: 32\nmax_steps: 12\n")
-    cli = [sys.executable, "-m", "suites.cli"]
+    cli = [sys.executable, "-m", "v2w_cli"]
     db = str(tmp_path / "results.db")
     # --workers 1: the episode runs in a spawned worker, which inherits the blocker.
     ev = subprocess.run(cli + ["eval", str(tmp_path / "tiny.yaml"), "--plugin", str(tmp_path / "reach_up.py"),
