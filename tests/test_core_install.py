@@ -100,7 +100,7 @@ def test_core_venv_has_no_models_extra(core_venv, tmp_path):
 
 
 def test_readme_env_example_in_the_core_venv(core_venv, tmp_path):
-    code = _readme_block("python", 'gym.make("Vid2WAM/LiberoNovel-v0"')
+    code = _readme_block("python", "import v2w_envs  # registers the Vid2WAM/* ids")
     code += "\nassert obs['agentview'].shape == (224, 224, 3) and isinstance(info['is_success'], bool)\n" \
             "assert env.unwrapped.task.is_novel\nprint('instruction:', env.unwrapped.task.instruction)\n"
     out = _run([str(core_venv / "bin" / "python"), "-c", code], cwd=tmp_path, env=_clean_env(tmp_path), timeout=300)

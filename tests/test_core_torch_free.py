@@ -40,11 +40,12 @@ CORE_PACKAGES = ("v2w_envs", "suites", "leaderboards", "v2w_cli")
 CORE_POLICY_MODULES = ("v2w_policies", "v2w_policies.base", "v2w_policies.registry", "v2w_policies.extras",
                        "v2w_policies.expert", "v2w_policies.random_policy", "v2w_policies.sb3_adapter",
                        "v2w_policies.fastwam", "v2w_policies.configs", "v2w_policies.training",
-                       "v2w_policies.training.buffer")
+                       "v2w_policies.training.buffer", "v2w_policies.training.memory_plan")
 # Modules that need the extra: importing them must raise MissingExtraError naming it.
 MODELS_MODULES = ("v2w_policies.vid2wam", "v2w_policies.teacher_idm", "v2w_policies.models",
                   "v2w_policies.models.student", "v2w_policies.training.pipeline", "v2w_policies.training.teachers",
-                  "v2w_policies.training.data", "v2w_policies.training.common", "v2w_policies.training.paper_path")
+                  "v2w_policies.training.data", "v2w_policies.training.common", "v2w_policies.training.paper_path",
+                  "v2w_policies.training.text_cache")
 
 
 def _all_modules(package: str) -> list[str]:

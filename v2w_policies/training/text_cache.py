@@ -13,6 +13,10 @@ import hashlib
 import json
 import os
 
+from v2w_policies.extras import require_models
+
+require_models(__name__)  # torch and the model libraries come with vid2wam[models]
+
 import torch
 import torch.distributed as dist
 
