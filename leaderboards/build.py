@@ -35,6 +35,9 @@ import yaml
 
 from leaderboards import paired
 from suites import db as results_db
+from v2w_envs.libero.descriptor import LIBERO
+from v2w_envs.liberoplus.descriptor import LIBERO_PLUS
+from v2w_envs.metaworld.descriptor import METAWORLD
 
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 REFERENCE_PATH = Path(__file__).resolve().parent / "reference.yaml"
@@ -42,11 +45,10 @@ DEFAULT_LATENCY_JSON = Path("benchmarks") / "latency.json"
 DEFAULT_MIN_EPISODES = 50
 FEW_MARK = "†"
 
-LIBERO_SUITES = (("spatial", "Spatial"), ("object", "Object"), ("goal", "Goal"), ("long", "Long"))
-PLUS_FACTORS = (("camera", "Cam."), ("robot", "Robot"), ("language", "Lang."), ("light", "Light"),
-                ("background", "BG"), ("noise", "Noise"), ("layout", "Layout"))
-METAWORLD_COLUMNS = (("easy", "Easy"), ("medium", "Medium"), ("hard", "Hard"), ("very_hard", "Very hard"),
-                     ("seen", "Seen"), ("novel", "Novel"), ("overall", "Overall"))
+# Column ids and headers come from the benchmarks' descriptors.
+LIBERO_SUITES = LIBERO.suite_columns
+PLUS_FACTORS = LIBERO_PLUS.factor_columns
+METAWORLD_COLUMNS = METAWORLD.leaderboard_columns
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -206,7 +208,7 @@ def _suite_dims(plus: bool = False) -> dict:
 def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, plus: bool, m: int,
                  by: str, withheld: bool = False) -> Table:
     """LIBERO / LIBERO-Plus tables, sectioned ``by`` regime (main tables) or split (sensitivity)."""
-    benchmark = "libero-plus" if plus else "libero"
+    benchmark = (LIBERO_PLUS if plus else LIBERO).name
     total = "overall" if plus and not withheld else "avg"
     columns = list(LIBERO_SUITES) + (list(PLUS_FACTORS) if plus and not withheld else [])
     columns.append((total, "Overall" if total == "overall" else "Avg."))
@@ -253,26 +255,23 @@ def _ablation(ref: dict, episodes: list[dict], m: int) -> Table:
               columns, source=ref.get("source", ""))
     for rec in ref.get("rows", []):
         t.rows.append(_ref_row([f"{rec['method']} (paper)", "paper"], rec, columns))
-    eps = [e for e in episodes if e["benchmark"] == "libero" and e["regime"] == "low-data"]
+    eps = [e for e in episodes if e["benchmark"] == LIBERO.name and e["regime"] == "low-data"]
     for (suite, policy, ckpt), g in sorted(_group(eps, _row_key).items()):
         t.rows.append(Row([_model_label(policy, ckpt), suite], _cells(g, columns, _suite_dims(), "avg", m)))
     return t
 
 
 def _metaworld(episodes: list[dict], m: int) -> Table:
-    try:
-        from v2w_envs.metaworld.tasks import TASK_DIFFICULTY
-    except ImportError:  # pragma: no cover - the protocol module ships with the package
-        TASK_DIFFICULTY = {}
     columns = list(METAWORLD_COLUMNS)
     t = Table("metaworld", "Meta-World (MT50)",
               "Success rates (%) on Meta-World by difficulty bucket (Seo et al. 2022) and seen/novel tasks. "
               "The paper reports no Meta-World numbers, so there are no reference rows.",
               ["Regime", "Model", "Protocol"], columns)
-    dims = {d: (lambda e, d=d: TASK_DIFFICULTY.get(e["task_name"]) == d) for d in ("easy", "medium", "hard", "very_hard")}
+    groups = sorted(set(METAWORLD.task_groups.values()), key=[c for c, _ in columns].index)
+    dims = {d: (lambda e, d=d: METAWORLD.task_groups.get(e["task_name"]) == d) for d in groups}
     dims["seen"] = lambda e: not e["is_novel"]
     dims["novel"] = lambda e: bool(e["is_novel"])
-    eps = [e for e in episodes if e["benchmark"] == "metaworld"]
+    eps = [e for e in episodes if e["benchmark"] == METAWORLD.name]
     for (suite, policy, ckpt), g in sorted(_group(eps, _row_key).items(), key=lambda kv: (kv[1][0]["regime"], kv[0])):
         sec = g[0]["regime"] + (f" {g[0]['split']}" if g[0]["split"] else "")
         t.rows.append(Row([sec, _model_label(policy, ckpt), suite], _cells(g, columns, dims, "overall", m)))

@@ -45,18 +45,10 @@ from typing import Any
 import yaml
 
 from v2w_envs import protocol
+from v2w_envs.benchmark import benchmark_names, get_benchmark
+from v2w_envs.liberoplus.catalog import FACTORS as CATALOG_FACTORS
 
 SUITES_DIR = Path(__file__).resolve().parent
-BENCHMARKS = ("libero", "libero-plus", "metaworld")
-LIBERO_PLUS_FACTORS = ("camera", "robot", "language", "light", "background", "noise", "layout")
-DEFAULT_ENV_IDS = {
-    ("libero", "low-data"): "Vid2WAM/LiberoLowData-v0",
-    ("libero", "novel"): "Vid2WAM/LiberoNovel-v0",
-    ("libero-plus", "low-data"): "Vid2WAM/LiberoPlus-v0",
-    ("libero-plus", "novel"): "Vid2WAM/LiberoPlus-v0",
-    ("metaworld", "low-data"): "Vid2WAM/MetaWorldLowData-v0",
-    ("metaworld", "novel"): "Vid2WAM/MetaWorldNovel-v0",
-}
 DEFAULT_SEEDS = (7,)  # OpenVLA/openpi; LIBERO's fixed init states make it matter little
 DEFAULT_IMAGE_SIZE = 224
 DEFAULT_MIN_EPISODES = 50
@@ -66,18 +58,12 @@ KNOWN_KEYS = {
     "tasks", "trials", "trial_start", "seeds", "image_size", "step_protocol", "max_steps",
     "replan_every", "variants", "env_kwargs", "min_episodes",
 }
-VARIANT_KEYS = {"catalog", "factors", "per_suite"}
 DEFAULT_CATALOG = "liberoplus/catalog"  # v2w_envs/liberoplus/catalog.yaml
 # Named catalogs are looked up here, then in the envs package (where the stored one lives).
 CATALOG_DIRS = (SUITES_DIR, Path(__file__).resolve().parents[1] / "v2w_envs")
 
 
-def _unknown_keys(where: str, got, valid) -> None:
-    unknown = sorted(set(got) - set(valid))
-    if unknown:
-        hints = [f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, valid, n=1)) else repr(k)
-                 for k in unknown]
-        raise ValueError(f"{where}: unknown keys {', '.join(hints)}. Valid keys: {', '.join(sorted(valid))}.")
+_unknown_keys = protocol.check_keys
 
 
 @dataclass(frozen=True)
@@ -146,24 +132,6 @@ class Suite:
     path: str | None = None
 
     # ------------------------------------------------------------------ expansion
-    def _libero_tasks(self) -> list[tuple[str, int]]:
-        out = []
-        n = {s: len(protocol.LIBERO_TASKS[s]) for s in self.task_suites}
-        novel = set(protocol.NOVEL_SPLITS[self.split]) if self.split else set()
-        for s in self.task_suites:
-            if self.tasks == "all":
-                ids = range(n[s])
-            elif self.tasks == "novel":
-                ids = sorted(novel)
-            elif self.tasks == "seen":
-                ids = [i for i in range(n[s]) if i not in novel]
-            elif isinstance(self.tasks, dict):
-                ids = self.tasks.get(s, [])
-            else:
-                ids = self.tasks
-            out.extend((s, int(i)) for i in ids)
-        return out
-
     def _common(self) -> dict:
         kw = {"image_size": self.image_size, "step_protocol": self.step_protocol}
         if self.max_steps is not None:
@@ -171,113 +139,45 @@ class Suite:
             kw["max_steps"] = self.max_steps
         if self.regime == "novel":
             kw["split"] = self.split
-        if self.benchmark == "libero-plus":
-            kw["regime"] = self.regime  # one env id serves both regimes
+        kw.update(get_benchmark(self.benchmark).regime_env_kwargs(self.regime))
         kw.update(self.env_kwargs)
         return kw
 
+    def task_units(self):
+        """The suite's (task, variant) units in their fixed order, from the benchmark's descriptor."""
+        bm = get_benchmark(self.benchmark)
+        variants = None
+        if bm.factors:
+            variants = {**self.variants, "records": load_catalog(self.variants.get("catalog", DEFAULT_CATALOG))}
+        return bm.task_units(self.task_suites, self.tasks, self.split, variants)
+
     def episodes(self, trials: int | None = None) -> list[EpisodeSpec]:
         """All episodes of the suite, in a fixed order (``trials`` overrides trials per task)."""
-        given = trials is not None
         trials = self.trials if trials is None else trials
         if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
             raise ValueError(f"trials must be a positive integer, got {trials!r}")
-        if given and self.benchmark != "libero-plus" and self.trial_start + trials > protocol.NUM_LIBERO_TRIALS:
-            # Meta-World also has 50 fixed variations per task (metaworld.tasks.N_TRIALS).
-            n = protocol.NUM_LIBERO_TRIALS
-            raise ValueError(f"--trials {trials}: trials {self.trial_start}..{self.trial_start + trials - 1} of suite "
-                             f"{self.name!r} exceed the benchmark's {n} fixed initial states (0-{n - 1}); "
-                             f"use at most {n - self.trial_start}")
+        bm = get_benchmark(self.benchmark)
         base = dict(suite=self.name, benchmark=self.benchmark, env_id=self.env_id, regime=self.regime,
                     split=self.split or "", max_steps=self.max_steps, replan_every=self.replan_every)
         common = self._common()
         out: list[EpisodeSpec] = []
-        if self.benchmark == "libero":
-            novel = set(protocol.NOVEL_SPLITS[self.split]) if self.regime == "novel" else set()
-            for s, tid in self._libero_tasks():
-                kw = tuple(sorted({**common, "suite": s, "task_id": tid}.items()))
-                for seed in self.seeds:
-                    for trial in range(self.trial_start, self.trial_start + trials):
-                        out.append(EpisodeSpec(**base, env_kwargs=kw, task_suite=s, task_id=tid,
-                                               task_name=protocol.LIBERO_TASKS[s][tid], trial=trial, seed=seed,
-                                               expected_novel=tid in novel))
-        elif self.benchmark == "libero-plus":
-            novel = set(protocol.NOVEL_SPLITS[self.split]) if self.regime == "novel" else set()
-            for v in self._libero_plus_variants():
-                s, tid = v["suite"], v["task_id"]
-                kw = tuple(sorted({**common, "suite": s, "task_id": tid, "factor": v["factor"],
-                                   "variant": v["variant"]}.items()))
-                for seed in self.seeds:
-                    # LIBERO-Plus: one trial per variant (the variant fixes the init state);
-                    # trials > 1 repeats it from further init states.
-                    for k in range(trials):
-                        trial = (v.get("trial", 0) + k) % protocol.NUM_LIBERO_TRIALS
-                        out.append(EpisodeSpec(**base, env_kwargs=kw, task_suite=s, task_id=tid,
-                                               task_name=protocol.LIBERO_TASKS[s][tid], trial=trial, seed=seed,
-                                               factor=v["factor"], variant=v["variant"],
-                                               expected_novel=tid in novel))
-        else:  # metaworld
-            from v2w_envs.metaworld import tasks as mw
-
-            novel = set(mw.NOVEL_SPLIT_TASKS[self.split]) if self.regime == "novel" else set()
-            for tid, name in self._metaworld_tasks():
-                kw = tuple(sorted({**common, "task": name}.items()))
-                for seed in self.seeds:
-                    for trial in range(self.trial_start, self.trial_start + trials):
-                        out.append(EpisodeSpec(**base, env_kwargs=kw, task_suite=mw.SUITE, task_id=tid,
-                                               task_name=name, trial=trial, seed=seed,
-                                               expected_novel=name in novel))
-        return out
-
-    def _metaworld_tasks(self) -> list[tuple[int, str]]:
-        from v2w_envs.metaworld import tasks as mw
-
-        names = list(mw.MT50_TASKS)
-        if isinstance(self.tasks, list):
-            picked = [mw.resolve_task(str(t)) for t in self.tasks]
-        elif self.tasks == "all":
-            picked = names
-        else:
-            novel = set(mw.NOVEL_SPLIT_TASKS[self.split])
-            picked = [n for n in names if (n in novel) == (self.tasks == "novel")]
-        return [(mw.TASK_IDS[n], n) for n in picked]
-
-    def _libero_plus_variants(self) -> list[dict]:
-        catalog = load_catalog(self.variants.get("catalog", DEFAULT_CATALOG))
-        factors = self.variants.get("factors", list(LIBERO_PLUS_FACTORS))
-        per_suite = self.variants.get("per_suite", "all")
-        novel = set(protocol.NOVEL_SPLITS[self.split]) if self.split else set()
-        out = []
-        for s in self.task_suites:
-            pool = [v for v in catalog if v["suite"] == s and v["factor"] in factors]
-            if self.tasks == "novel":
-                pool = [v for v in pool if v["task_id"] in novel]
-            elif self.tasks == "seen":
-                pool = [v for v in pool if v["task_id"] not in novel]
-            elif isinstance(self.tasks, (list, dict)):
-                ids = self.tasks.get(s, []) if isinstance(self.tasks, dict) else self.tasks
-                pool = [v for v in pool if v["task_id"] in ids]
-            out.extend(pool if per_suite == "all" else _stratified(pool, int(per_suite), factors))
+        for unit in self.task_units():
+            kw = tuple(sorted({**common, **unit.env_kwargs}.items()))
+            for seed in self.seeds:
+                for k in range(trials):
+                    if unit.first_trial is None:
+                        trial = self.trial_start + k
+                    else:  # a variant's own init state; trials > 1 repeats it from further init states
+                        trial = (unit.first_trial + k) % bm.num_trials
+                    out.append(EpisodeSpec(**base, env_kwargs=kw, task_suite=unit.suite, task_id=unit.task_id,
+                                           task_name=unit.task_name, trial=trial, seed=seed, factor=unit.factor,
+                                           variant=unit.variant, expected_novel=unit.novel))
         return out
 
     def fingerprint(self) -> str:
         """A short hash of the protocol, to tell two different files of the same name apart."""
         d = {k: v for k, v in asdict(self).items() if k not in ("path", "description")}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
-
-
-def _stratified(pool: list[dict], n: int, factors) -> list[dict]:
-    """``n`` variants spread evenly over the factors present, evenly spaced within each."""
-    by_factor = {f: [v for v in pool if v["factor"] == f] for f in factors}
-    by_factor = {f: vs for f, vs in by_factor.items() if vs}
-    if not by_factor:
-        return []
-    share, extra = divmod(n, len(by_factor))
-    out = []
-    for i, (f, vs) in enumerate(by_factor.items()):
-        k = min(len(vs), share + (1 if i < extra else 0))
-        out.extend(vs[int(j * len(vs) / k)] for j in range(k)) if k else None
-    return out
 
 
 # --------------------------------------------------------------------------- catalog
@@ -314,7 +214,7 @@ def _read_catalog(path: str, mtime: float) -> tuple:
         if missing:
             raise ValueError(f"catalog {path}: record {i} lacks {sorted(missing)}")
         factor = str(r["factor"])
-        protocol.choose("factor", factor, LIBERO_PLUS_FACTORS)
+        protocol.choose("factor", factor, CATALOG_FACTORS)
         rec = {"suite": protocol.canonical_suite(str(r["suite"])), "task_id": int(r["task_id"]),
                "factor": factor, "variant": int(r["variant"])}
         if r.get("trial") not in (None, ""):
@@ -379,23 +279,15 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
         if req not in data:
             raise ValueError(f"{where}: missing required key {req!r}")
     benchmark, regime = data["benchmark"], data["regime"]
-    protocol.choose("benchmark", benchmark, BENCHMARKS)
+    protocol.choose("benchmark", benchmark, benchmark_names())
     protocol.choose("regime", regime, protocol.REGIMES)
     split = data.get("split")
     if split is not None:
         split = str(split)
-    if benchmark == "metaworld":
-        from v2w_envs.metaworld import tasks as mw
-
-        splits, default_split = mw.NOVEL_SPLITS, mw.DEFAULT_SPLIT
-        step_limits, default_steps = mw.STEP_LIMITS, mw.DEFAULT_STEP_PROTOCOL
-        n_trials = mw.N_TRIALS
-    else:
-        splits, default_split = protocol.NOVEL_SPLITS, protocol.DEFAULT_SPLIT
-        step_limits, default_steps = protocol.STEP_LIMITS, protocol.DEFAULT_STEP_PROTOCOL
-        n_trials = protocol.NUM_LIBERO_TRIALS
+    bm = get_benchmark(benchmark)
+    step_limits, default_steps, n_trials = bm.step_limits, bm.default_step_protocol, bm.num_trials
     if regime == "novel":
-        split = protocol.check_split(split or default_split, splits)
+        split = protocol.check_split(split or bm.default_split, bm.splits)
     elif split is not None:
         raise ValueError(f"{where}: split {split!r} given, but the low-data regime has no withheld tasks; remove it")
 
@@ -407,9 +299,9 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
             raise ValueError(f"{where}: {key} must be a {'non-negative' if key == 'trial_start' else 'positive'} integer, got {v!r}")
         return v
 
-    trials = pos_int("trials", 1 if benchmark == "libero-plus" else protocol.NUM_LIBERO_TRIALS)
+    trials = pos_int("trials", bm.default_trials)
     trial_start = pos_int("trial_start", 0)
-    if benchmark != "libero-plus" and trial_start + trials > n_trials:
+    if not bm.trials_wrap and trial_start + trials > n_trials:
         raise ValueError(f"{where}: trials {trial_start}..{trial_start + trials - 1} exceed the benchmark's "
                          f"{n_trials} fixed initial states (0-{n_trials - 1})")
     seeds = data.get("seeds", list(DEFAULT_SEEDS))
@@ -436,51 +328,33 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
     paper_table = data.get("paper_table") or ()
     paper_table = (paper_table,) if isinstance(paper_table, str) else tuple(paper_table)
 
-    task_suites = data.get("task_suites", list(protocol.LIBERO_TASKS))
-    if benchmark == "metaworld":
+    task_suites = data.get("task_suites", list(bm.suites))
+    if not bm.selectable_suites:
         if "task_suites" in data:
-            raise ValueError(f"{where}: task_suites applies to LIBERO benchmarks; Meta-World suites list tasks")
+            raise ValueError(f"{where}: task_suites applies to benchmarks with several task suites "
+                             f"({', '.join(n for n in benchmark_names() if get_benchmark(n).selectable_suites)}); "
+                             f"{bm.title} suites list tasks")
         task_suites = []
     else:
         if isinstance(task_suites, str):
             task_suites = [task_suites]
-        task_suites = [protocol.canonical_suite(s) for s in task_suites]
+        task_suites = [bm.canonical_suite(s) for s in task_suites]
     tasks = data.get("tasks", "all")
     if isinstance(tasks, str):
         protocol.choose("tasks selector", tasks, ("all", "novel", "seen"))
         if tasks != "all" and split is None:
             raise ValueError(f"{where}: tasks: {tasks} needs a novel split (regime: novel, split: ...)")
-    elif isinstance(tasks, dict):
-        if benchmark == "metaworld":
-            raise ValueError(f"{where}: Meta-World tasks must be 'all' or a list of task names")
-        _unknown_keys(f"{where}: tasks", tasks, task_suites)
-        for s, ids in tasks.items():
-            for i in ids:
-                protocol.check_task_id(i, len(protocol.LIBERO_TASKS[s]))
-    elif isinstance(tasks, list):
-        if benchmark != "metaworld":
-            for i in tasks:
-                protocol.check_task_id(i, 10)
-        else:
-            for t in tasks:
-                protocol.choose("Meta-World task", mw.resolve_task(str(t)), mw.MT50_TASKS)
+    elif isinstance(tasks, (dict, list)):
+        if isinstance(tasks, dict) and bm.selectable_suites:
+            _unknown_keys(f"{where}: tasks", tasks, task_suites)
+        bm.check_task_refs(where, tasks, task_suites)
     else:
         raise ValueError(f"{where}: tasks must be all|novel|seen, a list or a mapping, got {tasks!r}")
 
     variants = data.get("variants") or {}
-    if benchmark == "libero-plus":
-        if not isinstance(variants, dict):
-            raise ValueError(f"{where}: variants must be a mapping with keys {sorted(VARIANT_KEYS)}")
-        _unknown_keys(f"{where}: variants", variants, VARIANT_KEYS)
-        for f in variants.get("factors", []):
-            protocol.choose("factor", f, LIBERO_PLUS_FACTORS)
-        ps = variants.get("per_suite", "all")
-        if ps != "all" and (isinstance(ps, bool) or not isinstance(ps, int) or ps < 1):
-            raise ValueError(f"{where}: variants.per_suite must be 'all' or a positive integer, got {ps!r}")
-    elif variants:
-        raise ValueError(f"{where}: variants apply to libero-plus suites only")
+    bm.check_variants(where, variants)
 
-    env_id = data.get("env_id") or DEFAULT_ENV_IDS[(benchmark, regime)]
+    env_id = data.get("env_id") or bm.env_id(regime)
     return Suite(
         name=str(data.get("name", default_name)), benchmark=benchmark, regime=regime, env_id=env_id, split=split,
         description=str(data.get("description", "")).strip(), paper_table=paper_table,

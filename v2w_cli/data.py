@@ -69,9 +69,12 @@ def make_policy(name: str):
 
 
 def _collect(args) -> int:
+    from v2w_envs import protocol
+    from v2w_envs.benchmark import benchmark_names, get_benchmark
     from v2w_envs.data import collect, hdf5
 
-    suite = args.suite or ("spatial" if args.benchmark == "libero" else "mt50")
+    protocol.choose("benchmark", args.benchmark, benchmark_names(records_demos=True))
+    suite = args.suite or get_benchmark(args.benchmark).default_suite
     reports = collect.collect(
         args.benchmark, suite, args.tasks, args.demos_per_task, args.out, image_size=args.image_size,
         policy=functools.partial(make_policy, args.policy), policy_name=args.policy, workers=args.workers, max_steps=args.max_steps, max_trials=args.max_trials,

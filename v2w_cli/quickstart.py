@@ -25,6 +25,8 @@ from pathlib import Path
 
 import yaml
 
+from v2w_envs.benchmark import get_benchmark
+
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "quickstart.yaml"
 CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "demos_per_task", "image_size",
                "model_config", "first_frame_trials", "eval_trials", "eval_workers", "policies"}
@@ -54,14 +56,7 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
 
 
 def task_ids(cfg: dict, names: list) -> list[int]:
-    if cfg["benchmark"] == "metaworld":
-        from v2w_envs.metaworld.tasks import TASK_IDS
-
-        bad = [n for n in names if n not in TASK_IDS]
-        if bad:
-            raise ValueError(f"unknown Meta-World tasks {bad}; valid: {', '.join(TASK_IDS)}")
-        return [TASK_IDS[n] for n in names]
-    return [int(n) for n in names]
+    return get_benchmark(cfg["benchmark"]).resolve_task_ids(cfg["suite"], names)
 
 
 # Quickstart policy names that are a registered policy under another checkpoint and label.
@@ -118,11 +113,13 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
             raise ValueError(f"quickstart policy {name!r} unknown; valid: {', '.join(checkpoints)}")
         stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", POLICY_OF.get(name, name), *checkpoints[name],
                                         "--db", db, "--workers", str(cfg["eval_workers"])]))
-    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print", ("metaworld" if cfg["benchmark"] == "metaworld" else "libero") + ",paired"]))
+    stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print",
+                                   get_benchmark(cfg["benchmark"]).leaderboard_table + ",paired"]))
     return stages
 
 
 def write_suite(cfg: dict, out: Path) -> Path:
+    bm = get_benchmark(cfg["benchmark"])
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     suite = {
         "name": cfg["name"],
@@ -132,8 +129,8 @@ def write_suite(cfg: dict, out: Path) -> Path:
         "benchmark": cfg["benchmark"],
         "regime": cfg["regime"],
         **({"split": cfg["split"]} if cfg["regime"] == "novel" else {}),
-        **({"task_suites": [cfg["suite"]]} if cfg["benchmark"] == "libero" else {}),
-        "tasks": cfg["seen_tasks"] + cfg["withheld_tasks"] if cfg["benchmark"] == "metaworld" else seen + withheld,
+        **({"task_suites": [cfg["suite"]]} if bm.selectable_suites else {}),
+        "tasks": [bm.task_key(cfg["suite"], t) for t in seen + withheld],
         "trials": cfg["eval_trials"],
         **({"trial_start": cfg["eval_trial_start"]} if cfg["eval_trial_start"] else {}),
         "image_size": cfg["image_size"],

@@ -22,10 +22,12 @@ from __future__ import annotations
 import argparse
 import json
 
+from v2w_envs.benchmark import benchmark_names
+
 
 def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
     p.add_argument("--data", required=data_required, nargs="+", help="HDF5 demonstration file(s) or folder")
-    p.add_argument("--benchmark", default="libero", choices=["libero", "metaworld"])
+    p.add_argument("--benchmark", default="libero", choices=benchmark_names(records_demos=True))
     p.add_argument("--suite", default="spatial", help="benchmark suite (e.g. spatial, object, goal, long; Meta-World: its suite)")
     p.add_argument("--regime", default="low-data", choices=["low-data", "novel"])
     p.add_argument("--split", default=None, help='novel-task split, e.g. "8/9"')

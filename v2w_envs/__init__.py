@@ -17,29 +17,16 @@ Example::
 
 import os
 
-import gymnasium as gym
-
 # Headless rendering unless the user chose a backend (EGL works on CPU-only machines).
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 # The envs truncate at their own, suite-dependent step limit, so no TimeLimit here.
-_ENVS = {
-    "Vid2WAM/LiberoLowData-v0": ("v2w_envs.libero.env:LiberoEnv", {"regime": "low-data"}),
-    "Vid2WAM/LiberoNovel-v0": ("v2w_envs.libero.env:LiberoEnv", {"regime": "novel"}),
-    "Vid2WAM/LiberoPlus-v0": ("v2w_envs.liberoplus.env:LiberoPlusEnv", {}),
-    "Vid2WAM/MetaWorldLowData-v0": ("v2w_envs.metaworld.env:MetaWorldEnv", {"regime": "low-data"}),
-    "Vid2WAM/MetaWorldNovel-v0": ("v2w_envs.metaworld.env:MetaWorldEnv", {"regime": "novel"}),
-}
+# Each benchmark's descriptor (v2w_envs/<benchmark>/descriptor.py) owns its ids.
+from v2w_envs.benchmark import benchmark_names, get_benchmark, register_envs  # noqa: E402
 
-# Gymnasium's PassiveEnvChecker is off: in gymnasium 1.4 a first reset() that raises
-# (e.g. trial 50) leaves the checker without its reset data, and every later step()
-# then fails inside the checker with a TypeError, even after a valid reset. The envs
-# check their own arguments, options and actions (v2w_envs/validation.py), and the
-# tests run gymnasium's full check_env on every id instead.
-for _env_id, (_entry_point, _kwargs) in _ENVS.items():
-    if _env_id not in gym.registry:
-        gym.register(id=_env_id, entry_point=_entry_point, kwargs=_kwargs, disable_env_checker=True)
+for _name in benchmark_names():
+    register_envs(get_benchmark(_name))
 
-ENV_IDS = tuple(_ENVS)
+ENV_IDS = tuple(env_id for name in benchmark_names() for env_id in get_benchmark(name).envs)
 __all__ = ["ENV_IDS"]

@@ -111,6 +111,15 @@ def choose(name: str, value, valid) -> None:
     raise ValueError(f"Unknown {name} {value!r}. Valid {name}s: {', '.join(map(str, valid))}.{did}")
 
 
+def check_keys(where: str, got, valid) -> None:
+    """Raise a ValueError naming the keys of `got` not in `valid` (with suggestions)."""
+    unknown = sorted(set(got) - set(valid))
+    if unknown:
+        hints = [f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, valid, n=1)) else repr(k)
+                 for k in unknown]
+        raise ValueError(f"{where}: unknown keys {', '.join(hints)}. Valid keys: {', '.join(sorted(valid))}.")
+
+
 def canonical_suite(suite: str) -> str:
     suite = LIBERO_SUITE_ALIASES.get(suite, suite)
     choose("suite", suite, list(LIBERO_TASKS) + list(LIBERO_SUITE_ALIASES))

@@ -8,15 +8,15 @@ chosen from ``task.benchmark`` at reset and built once per benchmark.
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
-# benchmark -> "module:Class"; each class has bind(env), reset(task), act(obs, instruction).
-EXPERTS = {
-    "libero": "v2w_envs.experts.libero:LiberoExpert",
-    "metaworld": "v2w_envs.experts.metaworld:MetaWorldExpert",
-}
+from v2w_envs.benchmark import benchmark_names, get_benchmark
+from v2w_envs.registry import load_target
+
+# benchmark -> "module:Class" (the descriptors' experts); each class has bind(env), reset(task), act(obs, instruction).
+# LIBERO-Plus envs run LIBERO tasks and report task.benchmark "libero", so the benchmarks with their own
+# tasks (records_demos) are the keys.
+EXPERTS = {name: get_benchmark(name).expert for name in benchmark_names(records_demos=True) if get_benchmark(name).expert}
 
 
 class ExpertPolicy:
@@ -38,8 +38,7 @@ class ExpertPolicy:
         if self._env is None:
             raise RuntimeError("the expert reads the simulator: call bind(env) before reset (the harness does)")
         if benchmark not in self._experts:
-            module, _, cls = EXPERTS[benchmark].partition(":")
-            self._experts[benchmark] = getattr(importlib.import_module(module), cls)(**self.expert_kwargs)
+            self._experts[benchmark] = load_target(EXPERTS[benchmark])(**self.expert_kwargs)
         self._active = self._experts[benchmark]
         self._active.bind(self._env)
         self._active.reset(task)

@@ -58,11 +58,9 @@ def resolve_regime(benchmark: str, regime, split: str | None) -> protocol.Regime
     protocol.choose("regime", regime, protocol.REGIMES)
     if regime == "low-data" and split is not None:
         raise ValueError("split applies to the novel regime only; the low-data regime withholds no task")
-    if benchmark == "metaworld":
-        from v2w_envs.metaworld.env import make_metaworld_regime
+    from v2w_envs.benchmark import get_benchmark
 
-        return make_metaworld_regime(regime, split)
-    return protocol.make_regime(regime, split)
+    return get_benchmark(benchmark).make_regime(regime, split)
 
 
 class RegimeDataset:

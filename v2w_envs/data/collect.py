@@ -22,12 +22,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from v2w_envs import protocol
+from v2w_envs.benchmark import benchmark_names, get_benchmark
 from v2w_envs.data import hdf5
 from v2w_envs.data.episode import Episode
 
-BENCHMARKS = ("libero", "metaworld")
-# The low-data id: recording does not depend on the regime, and it withholds nothing.
-ENV_IDS = {"libero": "Vid2WAM/LiberoLowData-v0", "metaworld": "Vid2WAM/MetaWorldLowData-v0"}
 DEFAULT_IMAGE_SIZE = 128  # the official LIBERO files' resolution
 
 
@@ -55,37 +53,20 @@ class TaskReport:
 
 # ---------------------------------------------------------------------------- benchmarks
 def canonical_suite(benchmark: str, suite: str) -> str:
-    protocol.choose("benchmark", benchmark, BENCHMARKS)
-    if benchmark == "libero":
-        return protocol.canonical_suite(suite)
-    from v2w_envs.metaworld import tasks as mw
-
-    protocol.choose("Meta-World suite", suite, (mw.SUITE,))
-    return suite
+    protocol.choose("benchmark", benchmark, benchmark_names(records_demos=True))
+    return get_benchmark(benchmark).canonical_suite(suite)
 
 
 def task_ids(benchmark: str, suite: str) -> tuple[int, ...]:
-    if benchmark == "libero":
-        return tuple(range(len(protocol.LIBERO_TASKS[suite])))
-    from v2w_envs.metaworld import tasks as mw
-
-    return tuple(range(mw.N_TASKS))
+    return get_benchmark(benchmark).task_ids(suite)
 
 
 def num_trials(benchmark: str) -> int:
-    if benchmark == "libero":
-        return protocol.NUM_LIBERO_TRIALS
-    from v2w_envs.metaworld import tasks as mw
-
-    return mw.N_TRIALS
+    return get_benchmark(benchmark).num_trials
 
 
 def instruction_of(benchmark: str, suite: str, task_id: int) -> str:
-    if benchmark == "libero":
-        return protocol.LIBERO_TASKS[suite][task_id]
-    from v2w_envs.metaworld import tasks as mw
-
-    return mw.INSTRUCTIONS[mw.MT50_TASKS[task_id]]
+    return get_benchmark(benchmark).instruction(suite, task_id)
 
 
 def parse_tasks(spec: str | None, benchmark: str, suite: str) -> list[int]:
@@ -202,7 +183,7 @@ def collect_task(env, policy, path: str, demos: int, *, policy_name: str = "", m
     u = env.unwrapped
     task = u.task
     benchmark, suite, tid = task.benchmark, task.suite, int(task.task_id)
-    env_args = {"env_name": ENV_IDS[benchmark], "type": 1,
+    env_args = {"env_name": get_benchmark(benchmark).env_id("low-data"), "type": 1,
                 "env_kwargs": {"suite": suite, "task_id": tid, "image_size": int(getattr(u, "image_size", 0)),
                                "max_steps": _step_limit(env)}}
     bddl = getattr(getattr(u, "libero_task", None), "bddl_file", None)

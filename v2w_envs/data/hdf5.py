@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from v2w_envs import protocol
+from v2w_envs.benchmark import BENCHMARKS, get_benchmark
+from v2w_envs.libero.descriptor import LIBERO_STATE_LAYOUT
 from v2w_envs.data.episode import Episode
 
 FORMAT = "vid2wam-demos/1"
@@ -56,7 +58,6 @@ OPENCV = "opencv"  # robosuite's "opencv" convention: raw flipped vertically
 ORIENTATIONS = (UPRIGHT, ROBOSUITE_RAW, OPENCV)
 
 IMAGE_DATASETS = {"agentview": "obs/agentview_rgb", "wrist": "obs/eye_in_hand_rgb"}
-LIBERO_STATE_LAYOUT = (("ee_pos", 3), ("ee_ori", 3), ("gripper_states", 2))
 EXTRA_DATASETS = {"joint_states": "obs/joint_states", "sim_states": "states", "ee_quat": "obs/ee_quat"}
 CONSUMER_FACING = ("actions",) + tuple(IMAGE_DATASETS.values())
 
@@ -110,8 +111,8 @@ def state_layout_for(benchmark: str, state_dim: int) -> tuple[tuple[str, int], .
     """How an Episode's state vector is split into the layout's ``obs/*`` keys."""
     if state_dim == 8:
         return LIBERO_STATE_LAYOUT
-    if benchmark == "metaworld" and state_dim == 4:
-        return (("ee_pos", 3), ("gripper_states", 1))  # hand position, gripper opening
+    if benchmark in BENCHMARKS:
+        return get_benchmark(benchmark).state_layout(state_dim)
     return (("state", int(state_dim)),)
 
 
@@ -719,7 +720,7 @@ def import_files(paths, out_dir: str, *, suite: str | None = None, progress: boo
             raise ValueError(f"{src} is already in place in {out_dir}; import into another directory")
         writer = DemoWriter(dst, benchmark=info.benchmark, suite=info.suite, task_id=info.task_id,
                             instruction=info.instruction,
-                            env_args={"env_name": ENV_IDS_BY_BENCHMARK.get(info.benchmark, info.benchmark),
+                            env_args={"env_name": _low_data_env_id(info.benchmark),
                                       "type": 1, "env_kwargs": {"imported_from": os.path.abspath(src)}})
         done = _imported_demos(dst) if os.path.exists(dst) else set()
         todo = [d for d in info.demos if (os.path.basename(src), d.key) not in done]
@@ -738,7 +739,8 @@ def import_files(paths, out_dir: str, *, suite: str | None = None, progress: boo
     return results
 
 
-ENV_IDS_BY_BENCHMARK = {"libero": "Vid2WAM/LiberoLowData-v0", "metaworld": "Vid2WAM/MetaWorldLowData-v0"}
+def _low_data_env_id(benchmark: str) -> str:
+    return get_benchmark(benchmark).env_id("low-data") if benchmark in BENCHMARKS else benchmark
 
 
 def _imported_demos(path: str) -> set[tuple[str, str]]:

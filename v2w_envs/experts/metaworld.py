@@ -19,6 +19,7 @@ import numpy as np
 
 from v2w_envs import protocol
 from v2w_envs.metaworld import tasks as T
+from v2w_envs.metaworld.descriptor import METAWORLD
 
 
 def _task_name(task) -> str:
@@ -45,7 +46,7 @@ class MetaWorldExpert:
     def bind(self, env) -> None:
         env = getattr(env, "unwrapped", env)
         task = getattr(env, "task", None)
-        if getattr(task, "benchmark", None) != "metaworld" or not hasattr(env, "raw_obs"):
+        if getattr(task, "benchmark", None) != METAWORLD.name or not hasattr(env, "raw_obs"):
             raise ValueError(f"MetaWorldExpert needs a Vid2WAM Meta-World env, got {type(env).__name__}.")
         self._env = env
 

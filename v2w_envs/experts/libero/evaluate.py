@@ -48,8 +48,8 @@ def run_episode(suite: str, task_id: int, trial: int, env=None, verbose: bool = 
     return result
 
 
-def _run_task(args) -> list[dict]:
-    suite, task_id, trials = args
+def _run_task(job) -> list[dict]:
+    suite, task_id, trials = job
     import gymnasium as gym
 
     import v2w_envs  # noqa: F401
