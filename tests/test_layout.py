@@ -45,6 +45,15 @@ def test_imports_only_run_down_the_layers():
     assert sum(1 for p in LAYERS for _ in _sources(p)) > 50  # the walk saw the code
 
 
+def test_deployed_policies_need_nothing_from_training():
+    """A policy loads its models from v2w_policies.models; training/ is only for making them."""
+    policies = [p for p in (ROOT / "v2w_policies").glob("*.py")]
+    assert len(policies) >= 6
+    uses = [f"{p.name}:{line} imports {n}" for p in policies for line, names in _imported_modules(p)
+            for n in names if n.startswith("v2w_policies.training")]
+    assert uses == [], "\n".join(uses)
+
+
 def test_no_branch_on_a_benchmark_name_outside_the_descriptors():
     names = "|".join(re.escape(n) for n in benchmark_names())
     literal = rf"[\"'](?:{names})[\"']"

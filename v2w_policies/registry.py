@@ -1,4 +1,4 @@
-"""Name -> factory registry for policies.
+"""Name -> factory registry for policies (a :class:`v2w_envs.registry.Registry`).
 
 Built-ins are lazy ``"module:callable"`` strings (importing the package never
 imports torch); third-party packages add theirs through the ``vid2wam.policies``
@@ -9,11 +9,9 @@ so before it starts any worker.
 
 from __future__ import annotations
 
-import difflib
-import importlib
-from importlib.metadata import entry_points
 from typing import Callable
 
+from v2w_envs.registry import Registry, load_target
 from v2w_policies.extras import MODELS_POLICIES, require_models
 
 ENTRY_POINT_GROUP = "vid2wam.policies"
@@ -26,72 +24,40 @@ _BUILTINS: dict[str, str] = {
     "teacher-idm": "v2w_policies.teacher_idm:make_teacher_idm_policy",
     "sb3": "v2w_policies.sb3_adapter:SB3Policy",
 }
-_REGISTRY: dict[str, Callable | str] = dict(_BUILTINS)
-_entry_points_loaded = False
-
-
-def _load(target: Callable | str) -> Callable:
-    if callable(target):
-        return target
-    module, _, attr = target.partition(":")
-    return getattr(importlib.import_module(module), attr)
+POLICIES = Registry("policy", _BUILTINS, entry_point_group=ENTRY_POINT_GROUP, plural="policies")
 
 
 def _check_extras(name: str) -> None:
-    if name in MODELS_POLICIES and _REGISTRY.get(name) == _BUILTINS[name]:
+    if name in MODELS_POLICIES and POLICIES.entry(name) == _BUILTINS[name]:
         require_models(f"policy {name!r}")
-
-
-def _load_entry_points() -> None:
-    global _entry_points_loaded
-    if _entry_points_loaded:
-        return
-    _entry_points_loaded = True
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        _REGISTRY.setdefault(ep.name, ep.value)
 
 
 def register(name: str, factory: Callable | str, *, overwrite: bool = False) -> None:
     """Add a policy factory under ``name`` (a callable or a ``"module:attr"`` string)."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"policy name must be a non-empty string, got {name!r}")
-    _load_entry_points()
-    if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise ValueError(f"a policy named {name!r} is already registered; pass overwrite=True to replace it")
-    _REGISTRY[name] = factory
+    POLICIES.register(name, factory, overwrite=overwrite)
 
 
 def available() -> list[str]:
-    _load_entry_points()
-    return sorted(_REGISTRY)
+    return POLICIES.available()
 
 
 def entry(name: str) -> Callable | str:
     """The registered entry for ``name``: a callable or a lazy ``"module:attr"`` string
     (picklable, so worker processes can rebuild the policy)."""
-    _load_entry_points()
-    if name not in _REGISTRY:
-        make(name)  # raises the "Unknown policy ... Did you mean" error
+    target = POLICIES.entry(name)  # raises the "Unknown policy ... Did you mean" error
     _check_extras(name)
-    return _REGISTRY[name]
+    return target
 
 
 def load_factory(target: Callable | str) -> Callable:
     """Resolve an :func:`entry` to the factory callable."""
-    return _load(target)
+    return load_target(target)
 
 
 def is_registered(name: str) -> bool:
-    _load_entry_points()
-    return name in _REGISTRY
+    return name in POLICIES
 
 
 def make(name: str, **kwargs):
     """Build the policy registered as ``name``."""
-    _load_entry_points()
-    if name not in _REGISTRY:
-        hint = difflib.get_close_matches(name, list(_REGISTRY), n=1)
-        did = f" Did you mean {hint[0]!r}?" if hint else ""
-        raise ValueError(f"Unknown policy {name!r}. Registered policies: {', '.join(available())}.{did}")
-    _check_extras(name)
-    return _load(_REGISTRY[name])(**kwargs)
+    return load_target(entry(name))(**kwargs)

@@ -24,11 +24,10 @@ from v2w_policies.base import as_chunk
 class TeacherIDMPolicy:
     def __init__(self, checkpoint: str | None = None, idm: str | None = None, device: str = "cpu",
                  execute_steps: int = 8, seed: int = 0, sample_steps: int | None = None):
-        from v2w_policies.training.pipeline import load_idm
-        from v2w_policies.training.teachers import _model_dir
-        from v2w_policies.models.teacher import VideoTeacher
-
         import os
+
+        from v2w_policies.models.idm import load_idm
+        from v2w_policies.models.teacher import VideoTeacher, checkpoint_dir
 
         if not checkpoint:
             raise ValueError("teacher-idm needs checkpoint=TEACHER_DIR (and idm=IDM_DIR)")
@@ -37,7 +36,7 @@ class TeacherIDMPolicy:
             checkpoint = os.path.join(checkpoint, "teacher")
         if not idm:  # default: an idm/ folder beside the teacher's
             idm = os.path.join(os.path.dirname(os.path.abspath(checkpoint)), "idm")
-        self.teacher = VideoTeacher.from_pretrained(_model_dir(checkpoint), device=device)
+        self.teacher = VideoTeacher.from_pretrained(checkpoint_dir(checkpoint), device=device)
         if sample_steps:
             self.teacher.options["sample_steps"] = int(sample_steps)
         self.idm = load_idm(idm, "action", device)

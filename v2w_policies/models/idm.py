@@ -277,3 +277,15 @@ def val_split_size(n: int) -> int:
     if n < 2:
         raise ValueError(f"need at least 2 IDM samples to hold one out for validation, got {n}")
     return max(1, min(int(0.05 * n), 2000))
+
+
+def load_idm(path: str, target: str = "action", device: str = "cpu") -> "IDMResNet":
+    """The trained ``target`` IDM under ``path`` (``v2w train idm --out``: ``path/<target>/model``)."""
+    import os
+
+    from v2w_policies.models.vae import load_diffusers_model
+
+    for cand in (os.path.join(path, target, "model"), os.path.join(path, "model"), path):
+        if os.path.exists(os.path.join(cand, "config.json")):
+            return load_diffusers_model(IDMResNet, cand).to(device).eval()
+    raise FileNotFoundError(f"no {target} IDM under {path} (expected {path}/{target}/model/config.json)")

@@ -386,3 +386,11 @@ class VideoTeacher(nn.Module):
         if opts.get("image_encoder_path") and not os.path.isabs(opts["image_encoder_path"]):
             opts["image_encoder_path"] = os.path.join(path, opts["image_encoder_path"])
         return cls(tr, vae, text, opts).to(device).eval()
+
+
+def checkpoint_dir(path: str) -> str:
+    """The teacher checkpoint folder at ``path`` or at ``path/model`` (``v2w train teacher --out``)."""
+    for cand in (path, os.path.join(path, "model")):
+        if os.path.exists(os.path.join(cand, "teacher_config.json")):
+            return cand
+    raise FileNotFoundError(f"no teacher checkpoint under {path} (looked for teacher_config.json in it and in model/)")

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from v2w_policies.models.frames import resize_uint8
-from v2w_policies.models.idm import IDMResNet, val_accuracy
+from v2w_policies.models.idm import IDMResNet, load_idm, val_accuracy  # noqa: F401  (load_idm: the stages' API)
 from v2w_policies.models.student import WAMTransformer, init_action_experts_from_video, load_wan_video_expert
 from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
@@ -202,13 +202,6 @@ def augment_idm_windows(x: torch.Tensor, strength: float, seed: int) -> torch.Te
             arr[i] = _gaussian_blur(arr[i], sigma)
         arr[i] *= 1.0 + rng.normal(0.0, rng.uniform(0, 0.3 * strength), size=arr[i].shape).astype(np.float32)
     return torch.from_numpy(np.clip(np.rint(arr), 0, 255).astype(np.uint8))
-
-
-def load_idm(path: str, target: str = "action", device: str = "cpu") -> IDMResNet:
-    for cand in (os.path.join(path, target, "model"), os.path.join(path, "model"), path):
-        if os.path.exists(os.path.join(cand, "config.json")):
-            return load_diffusers_model(IDMResNet, cand).to(device).eval()
-    raise FileNotFoundError(f"no {target} IDM under {path} (expected {path}/{target}/model/config.json)")
 
 
 # ============================================================================ teacher

@@ -25,6 +25,7 @@ require_models(__name__)  # torch and the model libraries come with vid2wam[mode
 import numpy as np
 import torch
 
+from v2w_envs.registry import Registry
 from v2w_policies.models.frames import compose
 
 
@@ -43,11 +44,11 @@ class LearnedTeacher:
 
     def __init__(self, checkpoint: str | None = None, device: str = "cpu", seed: int = 0, spec: str = "learned",
                  config: dict | None = None, **_):
-        from v2w_policies.models.teacher import VideoTeacher
+        from v2w_policies.models.teacher import VideoTeacher, checkpoint_dir
 
         if not checkpoint:
             raise ValueError("the learned teacher needs a checkpoint folder (from `v2w train teacher --out`)")
-        self.model = VideoTeacher.from_pretrained(_model_dir(checkpoint), device=device)
+        self.model = VideoTeacher.from_pretrained(checkpoint_dir(checkpoint), device=device)
         self.view_size = tuple(self.model.options["view_size"])
         self.seed = seed
 
@@ -57,53 +58,33 @@ class LearnedTeacher:
         return self.model.generate_from_frame(frame, first_frame.instruction, num_frames, generator=g)
 
 
-def _model_dir(path: str) -> str:
-    import os
-
-    for cand in (path, os.path.join(path, "model")):
-        if os.path.exists(os.path.join(cand, "teacher_config.json")):
-            return cand
-    raise FileNotFoundError(f"no teacher checkpoint under {path} (looked for teacher_config.json in it and in model/)")
-
-
 ENTRY_POINT_GROUP = "vid2wam.teachers"
-_TEACHERS: dict[str, Callable | str] = {
+TEACHERS = Registry("teacher", {
     "learned": LearnedTeacher,
-    # Simulator teachers of the teacher-quality ladder (issue 8), imported on first use.
+    # Simulator teachers of the teacher-quality ladder, imported on first use.
     "oracle": "v2w_policies.training.sim_teachers:OracleTeacher",
     "degraded": "v2w_policies.training.sim_teachers:DegradedTeacher",
     "oracle-idm": "v2w_policies.training.sim_teachers:make_oracle_idm",
-}
+}, entry_point_group=ENTRY_POINT_GROUP)
 
 
 def register_teacher(name: str, factory: Callable | str, overwrite: bool = False) -> None:
     """Add a teacher: a callable or a lazy ``"module:attr"`` string, called as
     ``factory(spec=..., checkpoint=..., device=..., config=...)`` (``spec`` is the full ``name:args`` string)."""
-    if name in _TEACHERS and not overwrite and _TEACHERS[name] is not factory:
-        raise ValueError(f"a teacher named {name!r} is already registered")
-    _TEACHERS[name] = factory
+    TEACHERS.register(name, factory, overwrite=overwrite)
 
 
 def available_teachers() -> list[str]:
-    from importlib.metadata import entry_points
-
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        _TEACHERS.setdefault(ep.name, ep.value)
-    return sorted(_TEACHERS)
+    return TEACHERS.available()
 
 
 def make_teacher(spec: str, checkpoint: str | None = None, device: str = "cpu", config: dict | None = None,
                  **kw) -> Teacher:
     """``spec`` is ``name`` or ``name:args`` (e.g. ``degraded:blur=0.5``); the factory parses its args."""
-    import importlib
-
     kind = spec.split(":", 1)[0]
-    if kind not in available_teachers():
+    if kind not in TEACHERS:
         raise ValueError(f"unknown teacher {spec!r}; registered teachers: {', '.join(available_teachers())}")
-    factory = _TEACHERS[kind]
-    if isinstance(factory, str):
-        module, _, attr = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attr)
+    factory = TEACHERS.factory(kind)
     if config is not None:
         kw.setdefault("view_size", tuple(config["view_size"]))
     return factory(spec=spec, checkpoint=checkpoint, device=device, config=config, **kw)
