@@ -379,3 +379,41 @@ def test_constructed_envs_fork():
 
     out = subprocess.run([sys.executable, "-c", _FORK_SCRIPT], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "forked ok" in out.stdout, out.stderr[-3000:]
+
+
+# ------------------------------------------------------ parity with Meta-World's renderer
+def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
+    """Same task, trial and actions rendered by Meta-World's ``render_mode="rgb_array"``
+    (in its own process) and by us: equal at reset and after steps, both cameras, also
+    when our observations are read only after the next reset; ``fast`` differs."""
+    from v2w_envs.metaworld import reference
+
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-1, 1, size=(5, 4)).astype(np.float32)
+    tasks, ours, fast = ["door-open-v3", "pick-place-v3"], [], None
+    for task in tasks:
+        env = make(task)
+        obs, _ = env.reset(options={"trial": 2})
+        kept = {0: obs}
+        for i, a in enumerate(acts):
+            obs, *_ = env.step(a)
+            kept[i + 1] = obs
+        env.reset(options={"trial": 9})  # moves the objects: late reads must not follow
+        ours.append({view: {k: o[view] for k, o in kept.items()} for view in ("agentview", "wrist")})
+        env.close()
+    env = make("door-open-v3", render_quality="fast")
+    fast = env.reset(options={"trial": 2})[0]["agentview"]
+    env.close()
+    refs = reference.run_in_subprocess([reference.Episode(t, 2, acts, SIZE) for t in tasks])
+    for task, mine, theirs in zip(tasks, ours, refs):
+        for view in ("agentview", "wrist"):
+            for step in range(len(acts) + 1):
+                diff = np.abs(mine[view][step].astype(int) - theirs[view][step])
+                assert diff.mean() <= 0.5 and (diff.max(-1) <= 8).mean() >= 0.99, (task, view, step, diff.mean())
+        assert np.abs(theirs["wrist"][0].astype(int) - theirs["wrist"][5]).mean() > 1.0  # the arm moved
+    assert np.abs(fast.astype(int) - refs[0]["agentview"][0]).mean() > 1.0
+
+
+def test_bad_render_quality_names_the_choices():
+    with pytest.raises(ValueError, match="Valid render qualities: metaworld, fast"):
+        make("reach-v3", render_quality="libero")

@@ -19,6 +19,7 @@ import pickle
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,9 +79,11 @@ def run_episode(ep: Episode) -> dict:
                 out["eef_pos"][step] = np.array(raw["robot0_eef_pos"])
 
         keep(0)
+        start = time.perf_counter()
         for i, action in enumerate(np.asarray(ep.actions, dtype=np.float64)):
-            raw, *_ = env.step(action)
+            raw, *_ = env.step(action)  # renders both cameras, as in every LIBERO eval loop
             keep(i + 1)
+        out["seconds"] = time.perf_counter() - start  # the action loop only
         out["body_pos"] = model.body_pos.copy()
         return out
     finally:

@@ -16,9 +16,18 @@ Observations (``spaces.Dict``):
                four entries of Meta-World's observation, LeRobot's ``agent_pos``).
 
 Images are rendered only when read (see ``lazy.py``) by one ``mujoco.Renderer``
-owned by this env, with shadows and multisampling off. Each observation keeps a
-snapshot of the simulator's configuration, so reading it late (after further
-steps, or after the next reset) still gives the image of its own time step.
+owned by this env. Each observation keeps a snapshot of the simulator's
+configuration, so reading it late (after further steps, or after the next reset)
+still gives the image of its own time step.
+
+By default (``render_quality="metaworld"``) the images are Meta-World's own:
+what ``render_mode="rgb_array"`` renders from the same camera at the same state
+(gymnasium's offscreen viewer, the scene XML's 4x multisampling and 4096 shadow
+map; Meta-World calls ``mj_forward`` after its physics steps, so the snapshot's
+configuration is exactly what it draws). ``tests/test_metaworld.py`` compares the
+two in separate processes. ``render_quality="fast"`` (opt-in) turns shadows and
+multisampling off: 8-15 of 255 mean absolute error against Meta-World's frames
+at 64 px, measured on reach, door-open and pick-place.
 
 Bad arguments, reset options and actions raise ``ValueError``, and ``step()``
 after the episode ended raises ``RuntimeError`` until ``reset()``: the checks
@@ -53,6 +62,8 @@ AGENTVIEW_CAMERA_POS = (0.75, 0.075, 0.7)  # LeRobot's placement of corner2
 WRIST_CAMERA = "gripperPOV"
 # view -> (Meta-World camera, rotate 180 degrees to make it upright)
 VIEWS = {"agentview": (AGENTVIEW_CAMERA, True), "wrist": (WRIST_CAMERA, False)}
+# "metaworld": Meta-World's own renderer settings; "fast": shadows and multisampling off.
+RENDER_QUALITIES = ("metaworld", "fast")
 # Meta-World's own bounds on hand xyz (SawyerXYZEnv._HAND_SPACE) and gripper opening.
 STATE_LOW = np.array([-0.525, 0.348, -0.0525, -1.0], np.float32)
 STATE_HIGH = np.array([0.525, 1.025, 0.7, 1.0], np.float32)
@@ -130,7 +141,8 @@ class MetaWorldEnv(gym.Env):
     def __init__(self, regime: str = "low-data", task: str | int | None = None,
                  task_id: int | None = None, split: str | None = None, image_size: int = 224,
                  render_mode: str | None = "rgb_array",
-                 step_protocol: str = T.DEFAULT_STEP_PROTOCOL, max_steps: int | None = None):
+                 step_protocol: str = T.DEFAULT_STEP_PROTOCOL, max_steps: int | None = None,
+                 render_quality: str = "metaworld"):
         self.regime = make_metaworld_regime(regime, split)
         tid = resolve_task_id(task, task_id)
         name = T.MT50_TASKS[tid]
@@ -144,6 +156,11 @@ class MetaWorldEnv(gym.Env):
         self.image_size = validation.check_image_size(image_size, 8, 2048)
         protocol.choose("render_mode", render_mode, [None, *self.metadata["render_modes"]])
         self.render_mode = render_mode
+        if render_quality not in RENDER_QUALITIES:
+            raise ValueError(f"Unknown render_quality {render_quality!r}. Valid render qualities: "
+                             f"{', '.join(RENDER_QUALITIES)} ('metaworld' gives Meta-World's own frames; "
+                             f"'fast' turns shadows and multisampling off).")
+        self.render_quality = render_quality
         protocol.choose("step_protocol", step_protocol, T.STEP_LIMITS)
         self.step_protocol = step_protocol
         self.max_steps = validation.check_max_steps(max_steps, T.STEP_LIMITS[step_protocol])
@@ -186,9 +203,9 @@ class MetaWorldEnv(gym.Env):
         raw.max_path_length = self.max_steps  # Meta-World refuses steps past its horizon
         model = raw.model
         model.cam_pos[model.camera(AGENTVIEW_CAMERA).id] = AGENTVIEW_CAMERA_POS
-        # Fast offscreen rendering: no multisampling, no shadow map.
-        model.vis.quality.offsamples = 0
-        model.vis.quality.shadowsize = 0
+        if self.render_quality == "fast":  # opt-in: no multisampling, no shadow map
+            model.vis.quality.offsamples = 0
+            model.vis.quality.shadowsize = 0
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.image_size)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.image_size)
         self._cameras = {view: model.camera(cam).id for view, (cam, _) in VIEWS.items()}
@@ -209,7 +226,8 @@ class MetaWorldEnv(gym.Env):
                     f"{os.environ.get('MUJOCO_GL')!r}). MuJoCo picks its GL backend when it is "
                     "first imported: import v2w_envs before mujoco, or set MUJOCO_GL=egl "
                     "(or osmesa) in the environment.") from exc
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            if self.render_quality == "fast":
+                renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             self._renderer = renderer
             _WITH_RENDERER.add(self)
             global _exit_hook_registered
