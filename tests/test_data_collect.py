@@ -97,7 +97,7 @@ def test_parse_tasks():
         collect.parse_tasks("1,x", "libero", "goal")
 
 
-def test_real_libero_recording_cli_and_first_frames(tmp_path):
+def test_real_libero_recording_cli_and_first_frames(tmp_path, capsys):
     """A real (short) recording through the LIBERO env, then the env's first frame for
     the same init state equals the stored one."""
     import v2w_policies
@@ -119,7 +119,10 @@ def test_real_libero_recording_cli_and_first_frames(tmp_path):
     assert ep.states.shape == (4, 8) and ep.extras["sim_states"].shape[0] == 4
     assert ep.extras["joint_states"].shape == (4, 7)
     assert np.all(np.diff(ep.states[:, 0]) > 0)  # +x actions move the end effector along +x
+    assert info.render_settings == {"render_quality": "libero", "image_size": 32,
+                                    "equal_to": "LIBERO OffScreenRenderEnv"}
     assert main(["data", "info", out, "--verify"]) == 0
+    assert "rendered render_quality=libero, image_size=32, equal_to=LIBERO OffScreenRenderEnv" in capsys.readouterr().out
     assert main(args) == 1 and hdf5.inspect(path).demos == info.demos  # resume: trial 0 is not re-run
 
     ds = RegimeDataset([out], "libero", "goal", "novel", split="8/9", tasks=[9])

@@ -131,6 +131,7 @@ def _info(args) -> int:
             "successful": len(info.successful), "trials": [d.trial for d in info.successful],
             "failed_trials": info.failed_trials, "image_shape": list(info.image_shape),
             "action_dim": info.action_dim, "image_orientation": info.image_orientation,
+            "render_settings": info.render_settings,
             "steps": [min(lengths), round(sum(lengths) / len(lengths), 1), max(lengths)] if lengths else [],
         })
     if args.json:
@@ -145,5 +146,15 @@ def _info(args) -> int:
                   f"{' (official LIBERO file)' if r['official'] else ''}\n"
                   f"  {r['successful']} successful of {r['demos']} demos, trials {r['trials']}, "
                   f"failed trials {r['failed_trials'] or '-'}\n"
-                  f"  images {r['image_shape']} stored {r['image_orientation']}, action dim {r['action_dim']}, {steps}")
+                  f"  images {r['image_shape']} stored {r['image_orientation']}, action dim {r['action_dim']}, {steps}\n"
+                  f"  rendered {_render_line(r)}")
     return 1 if bad else 0
+
+
+def _render_line(row: dict) -> str:
+    settings = row["render_settings"]
+    if settings:
+        return ", ".join(f"{k}={v}" for k, v in settings.items())
+    if row["official"]:
+        return "by LIBERO's own renderer (official file)"
+    return "with unrecorded settings (written before vid2wam recorded them: frames may predate LIBERO-equal rendering)"

@@ -186,10 +186,13 @@ def collect_task(env, policy, path: str, demos: int, *, policy_name: str = "", m
     env_args = {"env_name": get_benchmark(benchmark).env_id("low-data"), "type": 1,
                 "env_kwargs": {"suite": suite, "task_id": tid, "image_size": int(getattr(u, "image_size", 0)),
                                "max_steps": _step_limit(env)}}
+    render = getattr(u, "render_settings", None)
+    if render:
+        env_args["env_kwargs"]["render_quality"] = render["render_quality"]
     bddl = getattr(getattr(u, "libero_task", None), "bddl_file", None)
     writer = hdf5.DemoWriter(path, benchmark=benchmark, suite=suite, task_id=tid, instruction=u.instruction,
                              image_orientation=image_orientation, env_args=env_args,
-                             problem_name=getattr(task, "name", ""), bddl_file=bddl)
+                             problem_name=getattr(task, "name", ""), bddl_file=bddl, render_settings=render)
     report = TaskReport(benchmark, suite, tid, path, demos)
     limit = min(max_trials or num_trials(benchmark), num_trials(benchmark))
     attempted = writer.attempted_trials

@@ -18,8 +18,10 @@ One file holds the demos of one (benchmark, suite, task)::
 
 Frame t is the observation *before* action t (T frames, T actions), as in the
 official files. Files written here also carry ``vid2wam_format``, ``benchmark``,
-``suite``, ``task_id`` (the paper's id), ``image_orientation``, ``state_layout``
-and the trials that failed, so a resumed recording does not retry them.
+``suite``, ``task_id`` (the paper's id), ``image_orientation``, ``state_layout``,
+``render_settings`` (JSON: the env's render quality and image size; absent in files
+written before LIBERO-equal frames) and the trials that failed, so a resumed
+recording does not retry them.
 
 Images: the official LIBERO files store robosuite's raw render (upside down,
 ``macros_image_convention="opengl"``); ours are upright by default. Readers always
@@ -184,6 +186,9 @@ class FileInfo:
     action_dim: int
     demos: list[DemoInfo] = field(default_factory=list)
     failed_trials: list[int] = field(default_factory=list)
+    # How the frames were rendered (the env's ``render_settings``); None: not recorded
+    # (official files: LIBERO's own renderer; older vid2wam files: before LIBERO-equal frames).
+    render_settings: dict | None = None
 
     @property
     def successful(self) -> list[DemoInfo]:
@@ -363,6 +368,7 @@ def _inspect(path: str, suite_hint: str | None) -> FileInfo:
             if keys and "ee_pos" not in obs0 and "ee_states" in obs0:
                 layout = (("ee_states", 6), ("gripper_states", 2))  # files with only the combined key
             failed = []
+            render = None
         else:
             benchmark, suite = _attr(data, "benchmark"), _attr(data, "suite")
             task_id, instruction = int(_attr(data, "task_id")), _attr(data, "instruction")
@@ -371,8 +377,9 @@ def _inspect(path: str, suite_hint: str | None) -> FileInfo:
                 raise DemoFileError(f"{path}: unknown image_orientation {orientation!r}; valid: {', '.join(ORIENTATIONS)}")
             layout = tuple((str(k), int(d)) for k, d in (_json_attr(data, "state_layout", None) or LIBERO_STATE_LAYOUT))
             failed = [int(t) for t in _json_attr(data, "failed_trials", [])]
+            render = _json_attr(data, "render_settings", None)
         info = FileInfo(path, benchmark, suite, task_id, instruction, official, orientation, layout, (), 0,
-                        failed_trials=failed)
+                        failed_trials=failed, render_settings=render)
         for key in _demo_keys(data):
             demo = data[key]
             length, image_shape, action_dim = _check_demo(path, key, demo, layout, benchmark)
@@ -521,13 +528,15 @@ class DemoWriter:
 
     def __init__(self, path: str, *, benchmark: str, suite: str, task_id: int, instruction: str,
                  image_orientation: str = UPRIGHT, env_args: dict | None = None,
-                 problem_name: str = "", bddl_file: str | None = None, compression: str | None = "lzf"):
+                 problem_name: str = "", bddl_file: str | None = None, compression: str | None = "lzf",
+                 render_settings: dict | None = None):
         protocol.choose("image_orientation", image_orientation, (UPRIGHT, ROBOSUITE_RAW))
         self.path = os.fspath(path)
         self.benchmark, self.suite, self.task_id, self.instruction = benchmark, suite, int(task_id), instruction
         self.orientation, self.compression = image_orientation, compression
         self.env_args = env_args or {"env_name": f"{benchmark}/{suite}", "type": 1, "env_kwargs": {}}
         self.problem_name, self.bddl_file = problem_name, bddl_file
+        self.render_settings = render_settings
         for stale in glob.glob(glob.escape(self.path) + ".tmp-*"):
             os.remove(stale)  # left by a writer that was killed mid-commit; the original is intact
         self.info: FileInfo | None = None
@@ -539,6 +548,9 @@ class DemoWriter:
                 raise DemoFileError(f"{self.path} holds {theirs} (official={self.info.official}); "
                                     f"refusing to append demos of {mine}. Use another --out directory.")
             self.orientation = self.info.image_orientation
+            if render_settings is not None and self.info.render_settings != render_settings:
+                raise DemoFileError(f"{self.path} holds frames rendered with {self.info.render_settings or 'unrecorded settings'}; "
+                                    f"refusing to append frames rendered with {render_settings}. Use another --out directory.")
 
     @property
     def attempted_trials(self) -> set[int]:
@@ -587,6 +599,8 @@ class DemoWriter:
         if self.bddl_file:
             a["bddl_file_name"] = self.bddl_file
         a["failed_trials"] = "[]"
+        if self.render_settings is not None:
+            a["render_settings"] = json.dumps(self.render_settings)
         a["state_layout"] = "null"  # set with the first demo, from its state size
 
     def _dataset(self, group, name, array, image=False):
@@ -806,7 +820,8 @@ def repair(path: str) -> dict:
                             instruction=info.instruction, image_orientation=info.image_orientation,
                             env_args=json.loads(attrs.get("env_args") or "null"),
                             problem_name=json.loads(attrs.get("problem_info") or "{}").get("problem_name", ""),
-                            bddl_file=attrs.get("bddl_file_name"))
+                            bddl_file=attrs.get("bddl_file_name"),
+                            render_settings=json.loads(attrs.get("render_settings") or "null"))
         with h5py.File(source, "r") as f:
             writer.append_many((_read_demo(f, source, d, info, True, False, False), d.success) for d in info.demos)
 

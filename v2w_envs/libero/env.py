@@ -217,6 +217,12 @@ class LiberoEnv(gym.Env):
         return self.raw_env.sim.data._data
 
     # ------------------------------------------------------------------ rendering
+    @property
+    def render_settings(self) -> dict:
+        """How this env's images are rendered (recorded in demo files, shown by ``v2w data info``)."""
+        equal_to = "LIBERO OffScreenRenderEnv" if self.render_quality == "libero" else None
+        return {"render_quality": self.render_quality, "image_size": self.image_size, "equal_to": equal_to}
+
     def _capture_render_state(self) -> int:
         """Observable sensor: copy what the renderer reads from the live MjData, now."""
         data = self.raw_env.sim.data._data

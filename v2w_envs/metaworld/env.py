@@ -214,6 +214,12 @@ class MetaWorldEnv(gym.Env):
         self._raw = raw
         return raw
 
+    @property
+    def render_settings(self) -> dict:
+        """How this env's images are rendered (recorded in demo files, shown by ``v2w data info``)."""
+        equal_to = "Meta-World render_mode='rgb_array'" if self.render_quality == "metaworld" else None
+        return {"render_quality": self.render_quality, "image_size": self.image_size, "equal_to": equal_to}
+
     def _ensure_renderer(self):
         if self._renderer is None:
             import mujoco
