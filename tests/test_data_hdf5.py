@@ -280,3 +280,21 @@ def test_repair_keeps_intact_demos(tmp_path):
     hdf5.DemoWriter(holed, benchmark="libero", suite="goal", task_id=9,
                     instruction="turn on the stove").append(make_episode(trial=3, seed=3, T=12, size=24))
     assert [d.trial for d in hdf5.verify(holed).demos] == [0, 1, 2, 4, 3]
+
+
+def test_render_settings_are_recorded_and_never_mixed(tmp_path):
+    path = str(tmp_path / "t.hdf5")
+    settings = {"render_quality": "libero", "image_size": 16, "equal_to": "LIBERO OffScreenRenderEnv"}
+    hdf5.DemoWriter(path, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove",
+                    render_settings=settings).append(make_episode())
+    assert hdf5.inspect(path).render_settings == settings
+    fast = dict(settings, render_quality="fast", equal_to=None)
+    with pytest.raises(hdf5.DemoFileError, match="refusing to append frames rendered with"):
+        hdf5.DemoWriter(path, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove",
+                        render_settings=fast)
+    old = str(tmp_path / "old.hdf5")  # a file from before settings were recorded
+    hdf5.DemoWriter(old, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove").append(make_episode())
+    assert hdf5.inspect(old).render_settings is None
+    with pytest.raises(hdf5.DemoFileError, match="unrecorded settings"):
+        hdf5.DemoWriter(old, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove",
+                        render_settings=settings)
