@@ -10,8 +10,11 @@ sizes cut, every structural choice kept) and random weights are written in the l
 of the paper's checkpoints. With it, ``/models`` must hold the diffusers-format folders
 ``Wan2.2-TI2V-5B-Diffusers/`` and ``Wan2.1-I2V-14B-Diffusers/`` (with ``image_encoder/``,
 ``text_encoder/``, ``tokenizer/``); the real sizes then train one step each at batch 1 in
-bf16 autocast with fp32 master weights and AdamW, which for the 6B student is about
-100 GB of weights, gradients and optimizer state: one H200, or shard it.
+bf16 with fp32 master weights and AdamW (FSDP2 on one rank). The plan for the GPU is printed
+first, and a stage whose weights, gradients and AdamW state do not fit (the 6B student needs
+about 96 GB of them, the 16.4B teacher about 262 GB) trains with FSDP2 CPU offload, which needs
+that much host RAM instead; the trained teacher is loaded in bf16 for the rollouts and released
+before the student stage.
 """
 
 from __future__ import annotations
@@ -41,6 +44,25 @@ def meta_counts() -> dict:
             "teacher_params": sum(p.numel() for p in teacher.parameters())}
 
 
+def offload_what_does_not_fit(cfg: dict, device: str) -> None:
+    """Print ``v2w plan`` for this GPU and turn on FSDP2 CPU offload for each training stage that does not fit."""
+    import torch
+
+    from v2w_policies.training.memory_plan import format_plan, plan
+
+    if not device.startswith("cuda"):
+        return
+    mem = torch.cuda.get_device_properties(0).total_memory / 2**30
+    stages = plan(cfg, 1, mem)
+    print(format_plan(stages, 1, mem, cfg["name"], False))
+    names = {"IDM training": "idm", "teacher training": "teacher", "student training": "student"}
+    for s in stages:
+        key = names.get(s.name.split(" (")[0])
+        if key and s.largest_micro_batch(mem) < 1:
+            cfg[key]["train"]["cpu_offload"] = True
+            print(f"[paper-path] {s.name} does not fit {mem:.0f} GiB: {key}.train.cpu_offload=true")
+
+
 def main() -> int:
     import torch
 
@@ -67,6 +89,7 @@ def main() -> int:
                               "teacher.train.steps=1", "teacher.train.batch_size=1", "teacher.train.micro_batch=1",
                               "teacher.sample_steps=2", "student.train.steps=1", "student.train.batch_size=1",
                               "student.sample_steps=2", "distill.num_frames=49"])
+        offload_what_does_not_fit(cfg, args.device)
     else:
         cfg = narrow_paper_config()
     apply_overrides(cfg, args.overrides)

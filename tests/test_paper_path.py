@@ -56,6 +56,7 @@ def test_paper_code_path_runs_every_stage_at_narrow_width(tmp_path):
     # the student sees the 48-channel TI2V latents (4x temporal): 17 frames -> 5 latent frames
     assert st["student"]["latent_channels"] == 48 and st["distill"]["latents"][:2] == [48, 5]
     assert st["distill"]["actions"] == [17, 7]
+    assert st["distill"]["teacher_released"]  # not kept on the device through the student stage
     # executes 10 of its 32-action chunk (paper silent; Fast-WAM's LIBERO replan_steps 10)
     assert st["policies"]["chunk"] == {"vid2wam": [10, 7], "teacher-idm": [8, 7]}
     # the student's video expert started from the Wan folder's weights

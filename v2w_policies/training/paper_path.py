@@ -19,6 +19,7 @@ Vid2WAM and teacher+IDM policies.
 from __future__ import annotations
 
 import copy
+import gc
 import os
 import time
 
@@ -181,8 +182,13 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
         from v2w_policies.training.teachers import make_teacher
 
         res = P.train_teacher(episodes, cfg, teacher_dir, env=env, resume=False)
-        learned["teacher"] = make_teacher("learned", checkpoint=teacher_dir, device=device, config=cfg)
+        # Loaded on the CPU, cast to the rollout precision, then moved: never a full fp32 copy on the GPU.
+        learned["teacher"] = make_teacher("learned", checkpoint=teacher_dir, device="cpu", config=cfg)
         t = learned["teacher"].model
+        if device.startswith("cuda") and cfg["teacher"]["train"].get("dtype") == "bfloat16":
+            t.to(torch.bfloat16)
+        t.to(device)
+        t.text_encoder.device = device
         return {"loss": round(float(res["logs"]["loss"]), 4),
                 "in_channels": int(t.transformer.config.in_channels), "image_tokens": t.uses_image,
                 "vae_latent_channels": t.vae.latent_channels}
@@ -191,8 +197,13 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
         firsts = [first_frame(e) for e in episodes[:1]]
         P.distill(firsts, learned["teacher"], P.load_idm(idm_dir, "action", device), P.load_idm(idm_dir, "state", device), cfg,
                   os.path.join(workdir, "buffer"), env=env, progress=False)
+        learned.clear()  # the teacher (and its text encoder) leave the GPU before the student stage
+        gc.collect()
+        if torch.cuda.is_available():
+            torch.cuda.empty_cache()
         rec = PseudoBuffer(os.path.join(workdir, "buffer")).read(0)
-        return {"latents": list(rec["latents"].shape), "actions": list(rec["actions"].shape)}
+        return {"latents": list(rec["latents"].shape), "actions": list(rec["actions"].shape),
+                "teacher_released": not learned}
 
     def student():
         recs = PseudoBuffer(os.path.join(workdir, "buffer")).load_all()
