@@ -108,12 +108,17 @@ def test_two_ranks_match_one_process(two_ranks, tmp_path, capsys):
     assert "global batch 8 = 1 rank(s) x 2 accumulation step(s) x micro-batch 4" in capsys.readouterr().out
     ref = [h["loss"] for h in one["history"]]
     assert len(ref) == len(curves["student"]) == STEPS
+    print(f"\nstudent loss, 2 ranks: {curves['student']}\nstudent loss, 1 process: {ref}\nmax relative difference "
+          f"{max(abs(a - b) / abs(b) for a, b in zip(curves['student'], ref)):.2e}")
     np.testing.assert_allclose(curves["student"], ref, rtol=RTOL)
     assert ref[0] != pytest.approx(ref[-1], rel=1e-3)  # the curve moves: the comparison is not trivial
     a, b = _weights(out / "student" / "model"), _weights(tmp_path / "student" / "model")
     assert set(a) == set(b) and all(torch.allclose(a[k], b[k], atol=1e-4) for k in a)
     idm = P.train_idm(eps, config(), str(tmp_path / "idm"), "action")
-    np.testing.assert_allclose(curves["idm"], [h["loss"] for h in idm["history"]], rtol=RTOL)
+    ref_idm = [h["loss"] for h in idm["history"]]
+    print(f"IDM loss, 2 ranks: {curves['idm']}\nIDM loss, 1 process: {ref_idm}\nmax relative difference "
+          f"{max(abs(a - b) / abs(b) for a, b in zip(curves['idm'], ref_idm)):.2e}")
+    np.testing.assert_allclose(curves["idm"], ref_idm, rtol=RTOL)
 
 
 def test_killed_sharded_run_resumes_on_two_ranks_and_on_one(two_ranks, tmp_path):

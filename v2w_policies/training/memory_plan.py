@@ -224,7 +224,8 @@ def plan(cfg: dict, gpus: int, gpu_mem_gb: float, cpu_offload: bool = False, act
 
     # Teacher training: Wan transformer, per-block units; VAE and CLIP frozen on the GPU.
     d = int(tt["num_attention_heads"]) * int(tt["attention_head_dim"])
-    ctx = tok["text"] + tok["image"]
+    # Wan-I2V splits image tokens off assuming 512 text tokens, so the teacher pads its text to 512.
+    ctx = (max(tok["text"], 512) if tok["image"] else tok["text"]) + tok["image"]
     layer = _layer_bytes(tok["teacher_video"], d, int(tt["ffn_dim"]), ctx)
     boundary = 2 * tok["teacher_video"] * d
     act = te["layers"] * boundary + layer if activation_checkpointing else te["layers"] * layer
