@@ -150,9 +150,20 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     return row
 
 
-def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str, command: str) -> None:
+def variant_command(row: dict, config_path: str) -> str:
+    """The command that produced a row (older JSON files lack it: rebuilt from the overrides)."""
+    if row.get("command"):
+        return row["command"]
+    trials = row["withheld_rollouts"] // max(len(row["withheld_tasks"]), 1)
+    return (f'python benchmarks/idm_study.py --config {config_path} --variant "{row["name"]}:'
+            f'{",".join(row["overrides"])}" --withheld-trials {trials} --num-frames 120')
+
+
+def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str) -> None:
     lines = ["# Action IDM: validation and withheld-task oracle frames", "",
-             f"Produced by `{command}`; machine: 2-core x86_64 CPU, no GPU, shared with other jobs. Study: "
+             "Produced by `benchmarks/idm_study.py` (one command per row, listed below the table) on the "
+             "quickstart's demonstrations (`v2w quickstart`'s data stage); machine: 2-core x86_64 CPU, no GPU, "
+             "shared with other jobs. Study: "
              f"{cfg_study['benchmark']} {cfg_study['regime']} regime ({config_path}); seen tasks "
              f"{', '.join(cfg_study['seen_tasks'])} ({cfg_study['demos_per_task']} demos each), withheld "
              f"{', '.join(cfg_study['withheld_tasks']) or 'none'}. The IDM trains on the seen tasks' demonstrations "
@@ -165,16 +176,21 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
              "baselines on the same frames: the seen demos' per-step average action, and the training mean.",
              "",
              "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
-             "ValAcc | L1 | step-average L1 | train time |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "ValAcc | L1 | step-average L1 | train mean L1 | train time |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         w = r["withheld"]
         lines.append(f"| {r['name']} | {r['frame_offset']} | {r['view_size'][0]} | {r['steps']} | "
                      f"{r['n_train']} / {r['n_val']} | {r['val_loss']:.4f} | {100 * r['val_acc']:.1f}% | "
                      f"{r['val_l1']:.4f} | {100 * w['val_acc']:.1f}% (n={w['n']}) | {w['l1']:.4f} | "
-                     f"{r['withheld_step_mean']['l1']:.4f} | {r['seconds'] / 60:.1f} min |")
-    lines += ["", "Overrides per variant: " + "; ".join(f"`{r['name']}`: {', '.join(r['overrides']) or '(config)'}"
-                                                         for r in rows), "",
+                     f"{r['withheld_step_mean']['l1']:.4f} | {r['withheld_train_mean']['l1']:.4f} | "
+                     f"{r['seconds'] / 60:.1f} min |")
+    beats = [r["name"] for r in rows if r["withheld"]["l1"] < r["withheld_step_mean"]["l1"]]
+    lines += ["", "On the withheld tasks' oracle frames, the IDM beats the seen demos' per-step average action in: "
+              + (", ".join(f"`{b}`" for b in beats) if beats else "no variant") + ". Validation frames are random "
+              "frames of the training episodes, so ValAcc rewards interpolating between neighbouring training "
+              "frames; the withheld columns measure what the pseudo buffer gets.",
+              "", "Commands:", ""] + [f"- `{r['name']}`: `{variant_command(r, config_path)}`" for r in rows] + ["",
               "Paper (tab:idm_results, LIBERO, ResNet-50 at 224x448, 200k steps): action ValAcc 85.8%, val L1 0.0112; "
               "state ValAcc 100.0%, val L1 0.0020.", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -192,17 +208,25 @@ def main() -> int:
     ap.add_argument("--withheld-trials", type=int, default=10, help="withheld first frames (init states) per task")
     ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
     ap.add_argument("--out", default=str(ROOT / "leaderboards" / "idm.md"))
+    ap.add_argument("--report-from", nargs="+", default=None, metavar="JSON",
+                    help="only render the table from earlier runs' JSON files (their rows, in order)")
     args = ap.parse_args()
     cfg_study = load_config(args.config)
-    base = Path(args.base)
-    if not (base / "data").is_dir():
-        raise SystemExit(f"{base / 'data'} is missing: run `v2w quickstart` (or its data stage) first")
-    rows = [run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames)
-            for v in (args.variant or ["config:"])]
+    config_rel = os.path.relpath(args.config, ROOT)
     out = Path(args.out)
-    command = "python benchmarks/idm_study.py " + " ".join(
-        [f"--config {os.path.relpath(args.config, ROOT)}"] + [f'--variant "{v}"' for v in args.variant])
-    write_report(rows, out, cfg_study, os.path.relpath(args.config, ROOT), command)
+    if args.report_from:
+        rows = [r for p in args.report_from for r in json.loads(Path(p).read_text())]
+    else:
+        base = Path(args.base)
+        if not (base / "data").is_dir():
+            raise SystemExit(f"{base / 'data'} is missing: run `v2w quickstart` (or its data stage) first")
+        rows = []
+        for v in args.variant or ["config:"]:
+            row = run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames)
+            row["command"] = (f'python benchmarks/idm_study.py --config {config_rel} --variant "{v}" '
+                              f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}")
+            rows.append(row)
+    write_report(rows, out, cfg_study, config_rel)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))
     print(out.read_text())
     return 0

@@ -10,11 +10,12 @@ data: {stream: false, workers: 0}
 
 idm:
   view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
-  frame_offset: 1            # d in (t-d, t, t+d), recorded steps
+  frame_offset: 3            # d in (t-d, t, t+d), recorded steps; at 32 px a Meta-World hand moves under a
+                             # pixel per step: d=3 lifts ValAcc 6.9% -> 22.2% (leaderboards/idm.md)
   model: {block: basic, layers: [1, 1], width: 16, num_keypoints: 16, hidden_dim: 128, dropout: 0.1}
   pretrained: null           # torchvision ResNet state dict (.pth / .safetensors) to initialise the trunk
-  train: {steps: 400, batch_size: 32, lr: 3.0e-4, betas: [0.9, 0.999], weight_decay: 0.01,
-          warmup_steps: 20, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 50, save_every: 100}
+  train: {steps: 800, batch_size: 32, lr: 3.0e-4, betas: [0.9, 0.999], weight_decay: 0.01,
+          warmup_steps: 20, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 100, save_every: 200}
 
 teacher:
   vae: {kind: patch, patch: 4}

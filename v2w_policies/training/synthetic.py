@@ -79,6 +79,7 @@ def micro_config(**over) -> dict:
     cfg["teacher"]["transformer"].update(attention_head_dim=8, ffn_dim=32, num_layers=1)
     cfg["teacher"].update(clip_frames=5, chunk_latent_frames=5, sample_steps=3)
     cfg["idm"]["model"].update(width=8, num_keypoints=8, hidden_dim=32)
+    cfg["idm"]["frame_offset"] = 1  # the synthetic scenes move a full cell per step
     for key, val in over.items():
         node = cfg
         *path, last = key.split(".")
