@@ -1,7 +1,7 @@
 """The sharded engine (FSDP2, torchrun, gloo on CPU) against one process at the same global batch.
 
-One torchrun launch (2 ranks) trains the Vid2WAM student (real + pseudo forwards per update) and an
-IDM (BatchNorm, dropout), each with a global batch of 8 = 2 ranks x micro-batch 4; it also trains a
+One torchrun launch (2 ranks) trains the Vid2WAM student (real + pseudo forwards per update), an
+IDM (BatchNorm, dropout) and the video teacher (sharded per Wan block), each with a global batch of 8 = 2 ranks x micro-batch 4; it also trains a
 student that is killed after 3 updates (checkpoint at step 2) and resumed on 2 ranks. The test process
 then trains the same runs unsharded on 1 rank (micro-batch 4 x 2 accumulation steps) and resumes a
 2-rank checkpoint on 1 rank. Loss curves must agree to 1e-4 relative (only the order of float sums
@@ -33,6 +33,8 @@ def config():
         "student.train.save_every": 2,
         "idm.train.steps": STEPS, "idm.train.batch_size": 8, "idm.train.micro_batch": 4,
         "idm.train.eval_every": 2, "idm.train.save_every": 2,
+        "teacher.train.steps": 3, "teacher.train.batch_size": 4, "teacher.train.micro_batch": 2,
+        "teacher.train.save_every": 3,
     })
 
 
@@ -61,6 +63,8 @@ SCRIPT = textwrap.dedent(
     res["student"] = [h["loss"] for h in r["history"]]
     r = P.train_idm(eps, cfg, os.path.join(out, "idm"), "action", env)
     res["idm"] = [h["loss"] for h in r["history"]]
+    r = P.train_teacher(eps, cfg, os.path.join(out, "teacher"), env)
+    res["teacher"] = [h["loss"] for h in r["history"]]
     r = P.train_student(eps, recs, cfg, os.path.join(out, "killed"), "vid2wam", env, stop_after=3)
     assert not r["finished"]
     r = P.train_student(eps, recs, cfg, os.path.join(out, "killed"), "vid2wam", env)  # resume on 2 ranks
@@ -119,6 +123,9 @@ def test_two_ranks_match_one_process(two_ranks, tmp_path, capsys):
     print(f"IDM loss, 2 ranks: {curves['idm']}\nIDM loss, 1 process: {ref_idm}\nmax relative difference "
           f"{max(abs(a - b) / abs(b) for a, b in zip(curves['idm'], ref_idm)):.2e}")
     np.testing.assert_allclose(curves["idm"], ref_idm, rtol=RTOL)
+    teacher = P.train_teacher(eps, config(), str(tmp_path / "teacher"))  # per-block FSDP units on 2 ranks
+    np.testing.assert_allclose(curves["teacher"], [h["loss"] for h in teacher["history"]], rtol=RTOL)
+    assert (out / "teacher" / "model" / "transformer" / "config.json").exists()
 
 
 def test_killed_sharded_run_resumes_on_two_ranks_and_on_one(two_ranks, tmp_path):
@@ -150,3 +157,31 @@ def test_missing_or_truncated_shard_names_the_folder(two_ranks, tmp_path):
     shard.unlink()
     with pytest.raises(CheckpointError, match=r"run/checkpoint-last is missing shard __1_0.distcp"):
         Checkpointer(str(tmp_path / "run"), DistEnv()).check()
+
+
+def test_activation_checkpointing_leaves_the_losses_unchanged(tmp_path):
+    """Per-layer (student) and per-block (teacher, IDM) recomputation gives the same curves as keeping activations."""
+    eps, recs = data()
+    for key, run in (("student", lambda c, o: P.train_student(eps, recs, c, o, "vid2wam")),
+                     ("teacher", lambda c, o: P.train_teacher(eps, c, o)),
+                     ("idm", lambda c, o: P.train_idm(eps, c, o, "action"))):
+        curves = []
+        for ac in (False, True):
+            cfg = config()
+            cfg[key]["train"].update(steps=2, activation_checkpointing=ac)
+            curves.append([h["loss"] for h in run(cfg, str(tmp_path / f"{key}{ac}"))["history"]])
+        np.testing.assert_allclose(curves[1], curves[0], rtol=1e-5)
+
+
+def test_activation_checkpointing_wraps_blocks():
+    from v2w_policies.training.common import enable_activation_checkpointing, shard_units
+
+    cfg = config()
+    student = P.build_student(cfg, "vid2wam", 7, 8, 16, 12)
+    assert shard_units(student) == [] and enable_activation_checkpointing(student) == 2
+    assert student.gradient_checkpointing
+    teacher = P.build_teacher(cfg)
+    units = shard_units(teacher.transformer)
+    assert len(units) == cfg["teacher"]["transformer"]["num_layers"]
+    assert enable_activation_checkpointing(teacher.transformer) == len(units)
+    assert all(u._v2w_checkpointed for u in units)
