@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import socket
 import sqlite3
 import time
 from pathlib import Path
@@ -69,19 +70,75 @@ POLICY_ERROR_TYPES = ("policy", "chunk")
 INFRA_ERROR_TYPES = ("env", "worker")
 
 
+def _problem(path: Path, what: str) -> ValueError:
+    return ValueError(f"results database {str(path)!r}: {what}")
+
+
+def _tables(conn: sqlite3.Connection, path: Path) -> set[str]:
+    try:
+        return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    except sqlite3.DatabaseError as err:  # "file is not a database", "database disk image is malformed"
+        conn.close()
+        raise _problem(path, f"not a SQLite database ({err})") from None
+
+
 def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connection:
+    """A connection for writing episodes (``create=True``), else :func:`open_readonly`.
+
+    A file that is not SQLite, or a SQLite database of something else (tables but
+    no ``episodes``), is refused before anything is written to it.
+    """
     path = Path(path)
-    if not create and not path.exists():
-        raise FileNotFoundError(f"results database {str(path)!r} does not exist (run `v2w eval` first)")
+    if not create:
+        return open_readonly(path)
+    if path.is_dir():
+        raise _problem(path, "is a directory; give a file name such as results.db")
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-    conn = sqlite3.connect(str(path), timeout=BUSY_TIMEOUT_MS / 1000)
+    if path.exists() and path.stat().st_size > 0:
+        peek = open_readonly(path, require_episodes=False)
+        tables = _tables(peek, path)
+        peek.close()
+        if tables and "episodes" not in tables:
+            raise _problem(path, f"is a SQLite database of something else (tables: {', '.join(sorted(tables))}, "
+                                 "no 'episodes'); use a new file")
+    try:
+        # URI mode, so merge() can ATTACH its sources read-only.
+        conn = sqlite3.connect(path.resolve().as_uri(), uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
+    except sqlite3.Error as err:
+        raise _problem(path, f"cannot be opened ({err})") from None
     conn.row_factory = sqlite3.Row
     conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
-    _retry(lambda: conn.execute("PRAGMA journal_mode=WAL"))
-    conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL is durable against process kills
-    if create:
+    try:
+        _retry(lambda: conn.execute("PRAGMA journal_mode=WAL"))
+        conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL is durable against process kills
         _retry(lambda: _create(conn))
+    except sqlite3.DatabaseError as err:
+        conn.close()
+        raise _problem(path, f"not a usable SQLite database ({err})") from None
+    return conn
+
+
+def open_readonly(path: str | os.PathLike, *, require_episodes: bool = True) -> sqlite3.Connection:
+    """Open an existing results database for reading only: the file is never changed
+    (no journal-mode switch, no tables created; a 0-byte file stays 0 bytes)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"results database {str(path)!r} does not exist (run `v2w eval` first)")
+    if path.is_dir():
+        raise _problem(path, "is a directory, not a results database file")
+    if require_episodes and path.stat().st_size == 0:
+        raise _problem(path, "is an empty file (0 bytes), not a results database (run `v2w eval` first)")
+    try:
+        conn = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
+    except sqlite3.Error as err:
+        raise _problem(path, f"cannot be opened ({err})") from None
+    conn.row_factory = sqlite3.Row
+    tables = _tables(conn, path)
+    if require_episodes and "episodes" not in tables:
+        conn.close()
+        raise _problem(path, "has no 'episodes' table, so it is not a v2w results database"
+                             + (f" (tables: {', '.join(sorted(tables))})" if tables else ""))
     return conn
 
 
@@ -107,6 +164,10 @@ def _create(conn: sqlite3.Connection) -> None:
         conn.execute(
             "CREATE TABLE IF NOT EXISTS checkpoint_hashes (path TEXT PRIMARY KEY, size INTEGER, mtime REAL, sha256 TEXT)"
         )
+        # Concurrent runs of the same policy share the work: each claims an episode before running it.
+        conn.execute("CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, host TEXT, pid INTEGER, heartbeat REAL)")
+        conn.execute(f"CREATE TABLE IF NOT EXISTS claims ({', '.join(KEY_COLUMNS)}, run_id TEXT NOT NULL, "
+                     f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
 
 
 def episode_key(row: dict) -> tuple:
@@ -183,6 +244,72 @@ def rows(conn: sqlite3.Connection, where: str = "", params: Iterable = ()) -> li
     return [dict(r) for r in conn.execute(sql, tuple(params))]
 
 
+# --------------------------------------------------------------------------- claims
+# A run claims an episode just before it runs it. A claim counts while its run is
+# alive: its heartbeat (refreshed every HEARTBEAT_S by a thread) is recent and, on
+# this host, its process still exists, so a killed run's claims free up at once
+# and a resumed run redoes them.
+HEARTBEAT_S = 5.0
+STALE_S = 30.0
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def register_run(conn: sqlite3.Connection, run_id: str) -> None:
+    with conn:
+        _retry(lambda: conn.execute("INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?)",
+                                    (run_id, socket.gethostname(), os.getpid(), time.time())))
+
+
+def heartbeat(conn: sqlite3.Connection, run_id: str) -> None:
+    with conn:
+        _retry(lambda: conn.execute("UPDATE runs SET heartbeat=? WHERE run_id=?", (time.time(), run_id)))
+
+
+def end_run(conn: sqlite3.Connection, run_id: str) -> None:
+    with conn:
+        _retry(lambda: conn.execute("DELETE FROM claims WHERE run_id=?", (run_id,)))
+        _retry(lambda: conn.execute("DELETE FROM runs WHERE run_id=?", (run_id,)))
+
+
+def _run_alive(conn: sqlite3.Connection, run_id: str) -> bool:
+    row = conn.execute("SELECT host, pid, heartbeat FROM runs WHERE run_id=?", (run_id,)).fetchone()
+    if row is None or time.time() - row[2] > STALE_S:
+        return False
+    return row[0] != socket.gethostname() or _pid_alive(int(row[1]))
+
+
+def claim(conn: sqlite3.Connection, run_id: str, key: tuple) -> bool:
+    """Claim the episode ``key`` (in :data:`KEY_COLUMNS` order) for ``run_id``.
+
+    False when it is already recorded or claimed by another live run.
+    """
+    where = " AND ".join(f"{c}=?" for c in KEY_COLUMNS)
+
+    def attempt() -> bool:
+        conn.execute("BEGIN IMMEDIATE")  # one claimer at a time: check and write atomically
+        try:
+            if conn.execute(f"SELECT 1 FROM episodes WHERE {where}", key).fetchone():
+                return False
+            row = conn.execute(f"SELECT run_id FROM claims WHERE {where}", key).fetchone()
+            if row is not None and row[0] != run_id and _run_alive(conn, row[0]):
+                return False
+            conn.execute(f"INSERT OR REPLACE INTO claims VALUES ({', '.join('?' * (len(key) + 1))})", (*key, run_id))
+            return True
+        finally:
+            conn.execute("COMMIT")
+
+    return _retry(attempt)
+
+
 # --------------------------------------------------------------------------- checkpoints
 def _hash_path(path: Path) -> str:
     h = hashlib.sha256()
@@ -254,10 +381,9 @@ def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
     cols = ", ".join(COLUMN_NAMES)
     key_match = " AND ".join(f"t.{c} = s.{c}" for c in KEY_COLUMNS)
     for i, src in enumerate(sources):
-        # Make sure the source has the current schema (a read-only peek would miss columns).
-        connect(src).close()
+        open_readonly(src).close()  # a named error for a source that is not a results database
         alias = f"src{i}"
-        target.execute(f"ATTACH DATABASE ? AS {alias}", (str(src),))
+        target.execute(f"ATTACH DATABASE ? AS {alias}", (Path(src).resolve().as_uri() + "?mode=ro",))
         try:
             conflicts = target.execute(
                 f"SELECT COUNT(*) FROM {alias}.episodes s JOIN main.episodes t ON {key_match} "

@@ -21,7 +21,8 @@ from typing import Any
 
 from suites import db as results_db
 from suites.loader import EpisodeSpec
-from suites.rollout import MAX_ATTEMPTS, EvalError, WorkerConfig, format_error, pack, setup_worker, unpack
+from suites.rollout import (MAX_ATTEMPTS, EvalError, WorkerConfig, first_line, format_error, pack, setup_worker,
+                            unpack)
 
 
 def _worker_main(wid: int, payload, conn) -> None:
@@ -73,7 +74,8 @@ def _worker_main(wid: int, payload, conn) -> None:
         db_conn.close()
 
 
-def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event):
+def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event,
+              claim=lambda e: True):
     ctx = mp.get_context("spawn")
     # Inherited by the spawned workers (read in _worker_main before torch is imported there).
     os.environ["V2W_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
@@ -105,18 +107,22 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
         return wid
 
     def next_item(wid):
-        key = last_group.get(wid)
-        if key not in groups or not groups[key]:
-            busy = {last_group[w] for w in procs if w != wid and current.get(w)}
-            free = [k for k, q in groups.items() if q and k not in busy]
-            key = free[0] if free else next((k for k, q in groups.items() if q), None)
-        if key is None:
-            return None
-        item = groups[key].popleft()
-        if not groups[key]:
-            del groups[key]
-        last_group[wid] = key
-        return item
+        nonlocal remaining
+        while True:
+            key = last_group.get(wid)
+            if key not in groups or not groups[key]:
+                busy = {last_group[w] for w in procs if w != wid and current.get(w)}
+                free = [k for k, q in groups.items() if q and k not in busy]
+                key = free[0] if free else next((k for k, q in groups.items() if q), None)
+            if key is None:
+                return None
+            item = groups[key].popleft()
+            if not groups[key]:
+                del groups[key]
+            last_group[wid] = key
+            if claim(item[1]):
+                return item
+            remaining -= 1  # a concurrent run of the same policy has it
 
     def send(wid, msg) -> None:
         try:
@@ -170,7 +176,7 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
                     on_event(msg + ({w: q.pid for w, q in procs.items()},) if msg[0] == "start" else msg)
                 kind = msg[0]
                 if kind == "fatal":
-                    raise EvalError(f"worker could not start (policy {cfg.policy.name!r}):\n{msg[2]}")
+                    raise EvalError(f"worker could not start (policy {cfg.policy.name!r}): {first_line(msg[2])}", msg[2])
                 if kind == "ready":
                     dispatch(wid)
                 elif kind == "done":

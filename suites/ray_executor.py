@@ -13,7 +13,8 @@ from suites.loader import EpisodeSpec
 from suites.rollout import EvalError, WorkerConfig, pack, setup_worker, unpack
 
 
-def run_ray(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event):
+def run_ray(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event,
+            claim=lambda e: True):
     try:
         import ray
         from ray.util import ActorPool
@@ -41,13 +42,27 @@ def run_ray(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers:
         workers = cpus
     actors = [_EvalActor.remote(payload) for _ in range(max(1, min(workers, len(pending))))]
     pool = ActorPool(actors)
-    # Episodes of a task are adjacent in `pending`, so actors mostly reuse their env.
+    # Episodes of a task are adjacent in `pending`, so actors mostly reuse their env. Each is
+    # claimed just before it is submitted, so a concurrent run of the same policy shares the work.
+    todo = iter(pending)
+
+    def submit_next() -> bool:
+        for e in todo:
+            if claim(e):
+                pool.submit(lambda a, spec: a.run.remote(spec, ranks[spec]), e)
+                return True
+        return False
+
     try:
-        for row in pool.map_unordered(lambda a, e: a.run.remote(e, ranks[e]), pending):
+        while pool.has_free() and submit_next():
+            pass
+        while pool.has_next():
+            row = pool.get_next_unordered()
             results_db.insert_episode(conn, row)  # the driver writes: cluster nodes may not share a disk
             if on_event:
                 on_event(("done", -1, -1, row["success"], row["error_type"], row["error"] or "", True))
             record(row["success"], row["error_type"], row["error"])
+            submit_next()
     except ray.exceptions.RayActorError as err:
         raise EvalError(f"a Ray worker could not start or died: {err}") from err
     finally:

@@ -32,7 +32,18 @@ ERROR_TEXT_LIMIT = 4000
 
 
 class EvalError(RuntimeError):
-    """A run could not go on (policy failed to build, --fail-fast error, workers keep dying)."""
+    """A run could not go on (policy failed to build, --fail-fast error, workers keep dying).
+
+    The message is one line; ``detail`` keeps the worker's traceback (``v2w --debug`` prints it).
+    """
+
+    def __init__(self, message: str, detail: str = ""):
+        super().__init__(message)
+        self.detail = detail
+
+
+def first_line(text: str) -> str:
+    return next((line.strip() for line in str(text).splitlines() if line.strip()), "")
 
 
 class _EpisodeError(Exception):

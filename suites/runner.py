@@ -30,7 +30,7 @@ from suites.loader import EpisodeSpec, Suite, load_suite
 from suites.local_executor import run_local
 from suites.plugins import PolicyConfig, factory_target, import_plugin, parse_policy_args, resolve_plugin  # noqa: F401
 from suites.ray_executor import run_ray
-from suites.rollout import MAX_ATTEMPTS, EpisodeRunner, EvalError, WorkerConfig, setup_worker  # noqa: F401
+from suites.rollout import MAX_ATTEMPTS, EpisodeRunner, EvalError, WorkerConfig, first_line, setup_worker  # noqa: F401
 from suites.video import VideoConfig
 
 EXECUTORS = ("local", "ray")
@@ -51,10 +51,13 @@ class RunSummary:
     recorded: int = 0
     interrupted: bool = False
     run_id: str = ""
+    elsewhere: int = 0  # pending here, but claimed (or recorded) by a concurrent run of the same policy
 
     def lines(self) -> list[str]:
         out = [f"{self.suite} / {self.policy} (checkpoint {self.checkpoint_hash[:12]}): ran {self.ran}, "
                f"skipped {self.skipped} already recorded, {self.total} in suite"]
+        if self.elsewhere:
+            out.append(f"{self.elsewhere} episode(s) left to a concurrent run of the same policy and checkpoint")
         if self.recorded:
             out.append(f"recorded: {self.recorded_successes}/{self.recorded} successes "
                        f"({100.0 * self.recorded_successes / self.recorded:.1f}%)")
@@ -134,12 +137,12 @@ def run_suite(
     if video_episodes and not video_dir:
         raise ValueError("--video-episodes needs --video-dir")
 
+    eps = plan(suite, trials, shard)  # checks --trials before the database is touched
     conn = results_db.connect(db_path)
     ckpt_hash = results_db.checkpoint_hash(checkpoint, conn)
     _check_fingerprint(conn, suite)
     if retry_errors:
         results_db.delete_errors(conn, suite.name, label, ckpt_hash)
-    eps = plan(suite, trials, shard)
     done_keys = results_db.recorded_keys(conn, suite.name, label, ckpt_hash)
     pending = [e for e in eps if e.key(label, ckpt_hash) not in done_keys]
     run_id = uuid.uuid4().hex[:12]
@@ -170,33 +173,79 @@ def run_suite(
             bar.set_postfix_str(f"success {summary.successes}/{summary.ran} ({100.0 * summary.successes / summary.ran:.0f}%)"
                                 + (f", errors {sum(summary.errors.values())}" if summary.errors else ""))
         if fail_fast and error_type:
-            raise EvalError(f"episode failed with a {error_type} error (--fail-fast):\n{error}")
+            raise EvalError(f"episode failed with a {error_type} error (--fail-fast): {first_line(error)}", error or "")
+
+    def claim(e: EpisodeSpec) -> bool:
+        """Take ``e`` for this run; False (and counted) if a concurrent run has it or recorded it."""
+        if results_db.claim(conn, run_id, e.key(label, ckpt_hash)):
+            return True
+        summary.elsewhere += 1
+        if bar is not None:
+            bar.total -= 1
+            bar.refresh()
+        return False
 
     wcfg = WorkerConfig(str(db_path), pcfg, checkpoint or "", ckpt_hash, run_id, video, list(sys.path))
+    beat = _Heartbeat(str(db_path), run_id) if pending else None
     try:
         if not pending:
             pass
         elif executor == "ray":
-            run_ray(wcfg, pending, ranks, max(workers, 1), conn, record, on_event)
+            run_ray(wcfg, pending, ranks, max(workers, 1), conn, record, on_event, claim)
         elif workers == 0:
             runner = setup_worker(wcfg)
             try:
                 for e in pending:
+                    if not claim(e):
+                        continue
                     row = runner.run(e, ranks[e])
                     results_db.insert_episode(conn, row)
                     record(row["success"], row["error_type"], row["error"])
             finally:
                 runner.close()
         else:
-            run_local(wcfg, pending, ranks, workers, conn, record, on_event)
+            run_local(wcfg, pending, ranks, workers, conn, record, on_event, claim)
     except KeyboardInterrupt:
         summary.interrupted = True
     finally:
         if bar is not None:
             bar.close()
+        if beat is not None:
+            beat.stop()
+            results_db.end_run(conn, run_id)
         summary.recorded, summary.recorded_successes = results_db.recorded_counts(conn, suite.name, label, ckpt_hash)
         conn.close()
     return summary
+
+
+class _Heartbeat:
+    """Keeps this run's claims alive (suites.db.claim) from a thread with its own connection."""
+
+    def __init__(self, db_path: str, run_id: str):
+        import threading
+
+        self.db_path, self.run_id = db_path, run_id
+        self._stop = threading.Event()
+        conn = results_db.connect(db_path)
+        results_db.register_run(conn, run_id)
+        conn.close()
+        self._thread = threading.Thread(target=self._loop, name="v2w-eval-heartbeat", daemon=True)
+        self._thread.start()
+
+    def _loop(self):
+        conn = results_db.connect(self.db_path)
+        try:
+            while not self._stop.wait(results_db.HEARTBEAT_S):
+                try:
+                    results_db.heartbeat(conn, self.run_id)
+                except Exception:  # noqa: BLE001 - a missed beat only lets another run take an episode
+                    pass
+        finally:
+            conn.close()
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(timeout=2 * results_db.HEARTBEAT_S)
 
 
 def _check_fingerprint(conn, suite: Suite) -> None:

@@ -83,6 +83,8 @@ def _cmd_eval(args) -> int:
             executor=args.executor, shard=args.shard, video_dir=args.video_dir, video_episodes=args.video_episodes,
             retry_errors=args.retry_errors, fail_fast=args.fail_fast, progress=not args.no_progress)
     except EvalError as err:
+        if getattr(args, "debug", False) and err.detail:
+            print(err.detail, file=sys.stderr)
         print(f"v2w eval: error: {err}", file=sys.stderr)
         return 1
     for line in summary.lines():

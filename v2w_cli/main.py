@@ -12,6 +12,8 @@ import importlib
 import os
 import sys
 
+from v2w_policies.extras import MissingExtraError
+
 # (module, what it adds). Order is the order in `v2w --help`.
 COMMAND_MODULES = (
     "v2w_cli.quickstart",  # quickstart
@@ -25,6 +27,8 @@ COMMAND_MODULES = (
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards.")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the full traceback of an error (errors are otherwise one line naming the problem)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_commands(sub)
@@ -36,17 +40,37 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # accepted anywhere on the line, also after the subcommand
+    argv = [a for a in argv if a != "--debug"]
     args = parser.parse_args(argv)
+    args.debug = debug
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from v2w_policies.extras import MissingExtraError
-
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, MissingExtraError) as err:  # MissingExtraError: e.g. train without [models]
-        print(f"v2w {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"v2w {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - one line for the user; --debug re-raises for the traceback
+        if args.debug:
+            raise
+        print(f"v2w {args.command}: error: {one_line(err)}", file=sys.stderr)
+        return 2 if isinstance(err, USER_ERRORS) else 1
+
+
+# Errors that mean "fix your input" (exit 2); anything else exits 1 and says how to see more.
+USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError,
+               MissingExtraError)  # MissingExtraError: e.g. train without the [models] extra
+
+
+def one_line(err: BaseException) -> str:
+    """The error as one line: its message (type name added where it is not a user error)."""
+    text = " ".join(str(err).split()) or repr(err)
+    if isinstance(err, USER_ERRORS):
+        return text
+    return f"{type(err).__name__}: {text} (add --debug for the traceback)"
 
 
 if __name__ == "__main__":

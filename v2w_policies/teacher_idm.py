@@ -36,6 +36,11 @@ class TeacherIDMPolicy:
             checkpoint = os.path.join(checkpoint, "teacher")
         if not idm:  # default: an idm/ folder beside the teacher's
             idm = os.path.join(os.path.dirname(os.path.abspath(checkpoint)), "idm")
+        from v2w_policies.checkpoint_files import check_folder
+
+        for folder in (checkpoint, idm):
+            if os.path.isdir(folder):
+                check_folder(folder)  # a damaged weights/config file is named before loading
         self.teacher = VideoTeacher.from_pretrained(checkpoint_dir(checkpoint), device=device)
         if sample_steps:
             self.teacher.options["sample_steps"] = int(sample_steps)

@@ -9,7 +9,6 @@ teacher, no IDM, no pseudo adapter.
 
 from __future__ import annotations
 
-import json
 import os
 
 from v2w_policies.extras import require_models
@@ -38,9 +37,11 @@ class WAMPolicy:
         from v2w_policies.models.text import TextEncoder
         from v2w_policies.models.vae import VideoVAE, load_diffusers_model
 
+        from v2w_policies.checkpoint_files import check_folder, check_json
+
         root = resolve_student_dir(checkpoint)
-        with open(os.path.join(root, "wam_config.json")) as f:
-            self.meta = json.load(f)
+        self.meta = check_json(os.path.join(root, "wam_config.json"))
+        check_folder(root)  # a truncated weights file is named here, not deep inside safetensors
         self.variant = self.meta["variant"]
         if expect_variant == "fastwam" and self.variant != "fastwam":
             print(f"note: loading a {self.variant!r} student as fastwam")
