@@ -376,12 +376,12 @@ def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
             raise FileNotFoundError(f"results database {str(src)!r} does not exist")
         if Path(src).resolve() == into.resolve():
             raise ValueError(f"--into {str(into)!r} is also one of the sources; choose a new file")
+        open_readonly(src).close()  # a named error for a source that is not a results database, before any write
     target = connect(into)
     stats = {"sources": len(sources), "inserted": 0, "duplicates": 0, "conflicts": 0}
     cols = ", ".join(COLUMN_NAMES)
     key_match = " AND ".join(f"t.{c} = s.{c}" for c in KEY_COLUMNS)
     for i, src in enumerate(sources):
-        open_readonly(src).close()  # a named error for a source that is not a results database
         alias = f"src{i}"
         target.execute(f"ATTACH DATABASE ? AS {alias}", (Path(src).resolve().as_uri() + "?mode=ro",))
         try:

@@ -131,6 +131,10 @@ def run_suite(
         if not Path(checkpoint).exists():
             raise FileNotFoundError(f"checkpoint {checkpoint!r} does not exist")
         kwargs["checkpoint"] = str(checkpoint)
+        if Path(checkpoint).is_dir():
+            from v2w_policies.checkpoint_files import check_folder
+
+            check_folder(checkpoint)  # a damaged file is named now, before any worker starts or the db is opened
     label = label or policy
     pcfg = PolicyConfig(policy, label, target, kwargs, plugins)
     video = VideoConfig(video_dir, video_episodes or "first:1") if video_dir else None

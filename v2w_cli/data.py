@@ -117,7 +117,11 @@ def _info(args) -> int:
     from v2w_envs.data import hdf5
 
     rows, bad = [], 0
-    for path in hdf5.find_files(args.paths):
+    files = hdf5.find_files(args.paths)
+    if not files:
+        raise ValueError(f"no demo files (*.hdf5) in {', '.join(map(str, args.paths))}; "
+                         "record some with `v2w data collect` or `v2w data import`")
+    for path in files:
         try:
             info = hdf5.verify(path) if args.verify else hdf5.inspect(path)
         except hdf5.DemoFileError as err:

@@ -27,7 +27,10 @@ def add_commands(subparsers) -> None:
                     "is recorded in the results database. Re-running skips recorded episodes.")
     p.add_argument("suite", nargs="?", help="suite name (see --list) or path to a suite YAML")
     p.add_argument("--list", action="store_true", help="list the suites and exit")
-    p.add_argument("--policy", help="registered policy name (built in: random, expert, fastwam, vid2wam, teacher-idm, sb3)")
+    from v2w_policies import registry
+
+    p.add_argument("--policy", help=f"registered policy name: {', '.join(registry.available())}, or one a --plugin "
+                                    "registers")
     p.add_argument("--checkpoint", help="checkpoint file or directory (its sha256 identifies the results)")
     p.add_argument("--policy-arg", action="append", default=[], metavar="KEY=VALUE",
                    help="keyword argument for the policy factory (repeatable; values parsed as YAML)")

@@ -28,20 +28,21 @@ from v2w_envs.benchmark import benchmark_names
 def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
     p.add_argument("--data", required=data_required, nargs="+", help="HDF5 demonstration file(s) or folder")
     p.add_argument("--benchmark", default="libero", choices=benchmark_names(records_demos=True))
-    p.add_argument("--suite", default="spatial", help="benchmark suite (e.g. spatial, object, goal, long; Meta-World: its suite)")
+    p.add_argument("--suite", default="spatial", help="benchmark suite: spatial, object, goal or long (LIBERO); mt50 (Meta-World)")
     p.add_argument("--regime", default="low-data", choices=["low-data", "novel"])
-    p.add_argument("--split", default=None, help='novel-task split, e.g. "8/9"')
+    p.add_argument("--split", default=None,
+                   help="novel-task split: 0/1, 3/6 or 8/9 (LIBERO); ml45, ml10, siblings or very-hard (Meta-World)")
     p.add_argument("--tasks", default=None, help="restrict to these paper task ids, e.g. 0,1,2 (default: the suite)")
     p.add_argument("--demos-per-task", type=int, default=None, help="demo budget per seen task (default: the regime's)")
     p.add_argument("--allow-fewer", action="store_true", help="accept tasks with fewer demos than the budget")
-    p.add_argument("--config", default="tiny", help="tiny, paper, or a YAML path")
+    p.add_argument("--config", default="tiny", help="tiny (default), paper, or a YAML path")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config entry, e.g. student.train.steps=50 (repeatable)")
     p.add_argument("--weights-root", default=None,
                    help="folder with Wan2.2-TI2V-5B-Diffusers/ and Wan2.1-I2V-14B-Diffusers/: fills the config's "
                         "weight paths (paper scale)")
     p.add_argument("--out", required=True, help="output folder (checkpoints, final model)")
-    p.add_argument("--device", default=None, help="cpu or cuda (default: the config's)")
+    p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the config's)")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--no-resume", dest="resume", action="store_false", help="ignore OUT/checkpoint-last")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
@@ -224,8 +225,13 @@ def add_commands(subparsers) -> None:
 
     p = subparsers.add_parser("distill", help="build the pseudo-data buffer with a frozen teacher and IDM")
     _common(p)
-    p.add_argument("--teacher", default=None,
-                   help="teacher checkpoint folder (the learned teacher), or a registered teacher spec, e.g. oracle")
+    p.add_argument("--teacher", default=None, metavar="SPEC",
+                   help="which teacher generates the rollouts: a teacher checkpoint folder (from `v2w train teacher`; "
+                        "the learned teacher); 'oracle' (the simulator driven by the scripted expert, an upper "
+                        "bound); 'degraded:<blur|speckle|jitter|drift|stop>=<0..1>[,...]' (the oracle with a "
+                        "controlled generation error); 'oracle-idm' (true actions instead of IDM labels) or "
+                        "'oracle-idm:<blur|speckle>=<s>'; or a teacher registered by --plugin or the "
+                        "vid2wam.teachers entry-point group")
     p.add_argument("--teacher-checkpoint", default=None, help="checkpoint for a registered teacher that needs one")
     p.add_argument("--teacher-kind", default=None, help=argparse.SUPPRESS)
     p.add_argument("--plugin", action="append", default=[], help="import MODULE first (registers extra teachers)")
