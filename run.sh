@@ -35,7 +35,7 @@ want=$(cat pyproject.toml constraints.txt | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[run.sh] installing vid2wam and its pinned dependencies into .venv (a few minutes the first time)"
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[models,test,ray]" -c constraints.txt
+  .venv/bin/python -m pip install -q -e ".[models,test,ray,sb3]" -c constraints.txt
   echo "$want" > "$stamp"
 fi
 
