@@ -24,7 +24,10 @@ def check_json(path: str | Path) -> dict:
 
 
 def check_safetensors(path: str | Path) -> None:
-    from safetensors import safe_open
+    try:
+        from safetensors import safe_open
+    except ImportError:  # the core install (no [models] extra): the policy that loads it says what is missing
+        return
 
     path = Path(path)
     try:
