@@ -153,10 +153,16 @@ class Suite:
 
     def episodes(self, trials: int | None = None) -> list[EpisodeSpec]:
         """All episodes of the suite, in a fixed order (``trials`` overrides trials per task)."""
+        given = trials is not None
         trials = self.trials if trials is None else trials
         if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
             raise ValueError(f"trials must be a positive integer, got {trials!r}")
         bm = get_benchmark(self.benchmark)
+        if given and not bm.trials_wrap and self.trial_start + trials > bm.num_trials:
+            n = bm.num_trials  # the same check as the suite YAML's trials, for --trials
+            raise ValueError(f"--trials {trials}: trials {self.trial_start}..{self.trial_start + trials - 1} of suite "
+                             f"{self.name!r} exceed the benchmark's {n} fixed initial states (0-{n - 1}); "
+                             f"use at most {n - self.trial_start}")
         base = dict(suite=self.name, benchmark=self.benchmark, env_id=self.env_id, regime=self.regime,
                     split=self.split or "", max_steps=self.max_steps, replan_every=self.replan_every)
         common = self._common()
