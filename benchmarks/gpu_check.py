@@ -1,6 +1,6 @@
 """A short GPU check of the paper-scale path: real widths, few layers, bf16, FSDP2 on one rank.
 
-    python benchmarks/gpu_check.py                       # on a GPU: about 2-4 minutes on one H100 / H200
+    python benchmarks/gpu_check.py                       # on one H100 / H200 (sized for < 8 min; not yet timed)
     python benchmarks/gpu_check.py --out leaderboards/gpu_check.md
     python benchmarks/gpu_check.py --tiny --device cpu   # CI: narrow widths, seconds
 

@@ -64,3 +64,16 @@ def test_v2w_plan_command_prints_every_stage():
     bad = subprocess.run([sys.executable, "-m", "v2w_cli", "plan", "--gpus", "0"], capture_output=True, text=True,
                          timeout=300)
     assert bad.returncode != 0 and "--gpus must be >= 1" in bad.stderr
+
+
+def test_tiny_config_counts_match_the_models():
+    from v2w_policies.training.pipeline import build_student, build_teacher
+
+    cfg = load_config("tiny")
+    z = 3 * cfg["student"]["vae"]["patch"] ** 2
+    m = build_student(cfg, "vid2wam", 7, 8, 384, z, meta=True)
+    assert student_params(cfg["student"]["model"], z, 384)["total"] == sum(p.numel() for p in m.parameters())
+    t = build_teacher(cfg).transformer
+    zt = 3 * cfg["teacher"]["vae"]["patch"] ** 2
+    assert wan_params(cfg["teacher"]["transformer"], zt, 384)["transformer"] == sum(p.numel() for p in t.parameters())
+    assert len(plan(cfg, 1, 16)) == 5

@@ -37,6 +37,12 @@ CLIP_VIT_H = dict(hidden_size=1280, intermediate_size=5120, num_hidden_layers=32
                   image_size=224, patch_size=14, projection_dim=1024)
 
 
+# diffusers' WanTransformer3DModel defaults for keys a config leaves out
+WAN_DEFAULTS = dict(patch_size=(1, 2, 2), num_attention_heads=40, attention_head_dim=128, freq_dim=256,
+                    ffn_dim=13824, num_layers=40, cross_attn_norm=False, qk_norm="rms_norm_across_heads",
+                    image_dim=None, added_kv_proj_dim=None)
+
+
 # ----------------------------------------------------------------------------- parameter counts
 def _linear(i, o, bias=True):
     return i * o + (o if bias else 0)
@@ -72,6 +78,7 @@ def student_params(model_cfg: dict, latent_channels: int, text_dim: int, action_
 
 def wan_params(t: dict, latent_channels: int, text_dim: int) -> dict:
     """Parameters of diffusers' ``WanTransformer3DModel`` with the teacher's config (I2V channel layout)."""
+    t = {**WAN_DEFAULTS, **t}
     d = int(t["num_attention_heads"]) * int(t["attention_head_dim"])
     ffn, L, fq = int(t["ffn_dim"]), int(t["num_layers"]), int(t["freq_dim"])
     cin = int(t.get("in_channels") or 2 * latent_channels + 4)
@@ -82,7 +89,7 @@ def wan_params(t: dict, latent_channels: int, text_dim: int) -> dict:
     img = int(t.get("image_dim") or 0)
     if img:  # WanImageEmbedding: LayerNorm, FeedForward(img -> img -> d), LayerNorm
         cond += 2 * img + _linear(img, img) + _linear(img, d) + 2 * d
-    attn = 4 * _linear(d, d) + 2 * d
+    attn = 4 * _linear(d, d) + (2 * d if t.get("qk_norm") else 0)
     kv = int(t.get("added_kv_proj_dim") or 0)
     cross = attn + (2 * _linear(kv, d) + d if kv else 0)
     block = attn + cross + (2 * d if t.get("cross_attn_norm") else 0) + _linear(d, ffn) + _linear(ffn, d) + 6 * d
