@@ -385,14 +385,14 @@ def test_constructed_envs_fork():
 def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
     """Same task, trial and actions rendered by Meta-World's ``render_mode="rgb_array"``
     (in its own process) and by us: equal at reset and after steps, both cameras, also
-    when our observations are read only after the next reset; ``fast`` differs."""
+    when our observations are read only after the next reset; ``fast`` (the default) differs."""
     from v2w_envs.metaworld import reference
 
     rng = np.random.default_rng(1)
     acts = rng.uniform(-1, 1, size=(5, 4)).astype(np.float32)
     tasks, ours, fast = ["door-open-v3", "pick-place-v3"], [], None
     for task in tasks:
-        env = make(task)
+        env = make(task, render_quality="metaworld")
         obs, _ = env.reset(options={"trial": 2})
         kept = {0: obs}
         for i, a in enumerate(acts):
@@ -401,7 +401,8 @@ def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
         env.reset(options={"trial": 9})  # moves the objects: late reads must not follow
         ours.append({view: {k: o[view] for k, o in kept.items()} for view in ("agentview", "wrist")})
         env.close()
-    env = make("door-open-v3", render_quality="fast")
+    env = make("door-open-v3")  # the default: fast
+    assert env.unwrapped.render_quality == "fast"
     fast = env.reset(options={"trial": 2})[0]["agentview"]
     env.close()
     refs = reference.run_in_subprocess([reference.Episode(t, 2, acts, SIZE) for t in tasks])

@@ -20,14 +20,20 @@ owned by this env. Each observation keeps a snapshot of the simulator's
 configuration, so reading it late (after further steps, or after the next reset)
 still gives the image of its own time step.
 
-By default (``render_quality="metaworld"``) the images are Meta-World's own:
+Two render qualities. ``render_quality="metaworld"`` gives Meta-World's own frames:
 what ``render_mode="rgb_array"`` renders from the same camera at the same state
-(gymnasium's offscreen viewer, the scene XML's 4x multisampling and 4096 shadow
-map; Meta-World calls ``mj_forward`` after its physics steps, so the snapshot's
-configuration is exactly what it draws). ``tests/test_metaworld.py`` compares the
-two in separate processes. ``render_quality="fast"`` (opt-in) turns shadows and
-multisampling off: 8-15 of 255 mean absolute error against Meta-World's frames
-at 64 px, measured on reach, door-open and pick-place.
+(gymnasium's offscreen viewer, the scene XML's 4x multisampling and 4096 shadow map;
+Meta-World calls ``mj_forward`` after its physics steps, so the snapshot's
+configuration is exactly what it draws). ``tests/test_metaworld.py`` compares the two
+in separate processes: equal. The default, ``render_quality="fast"``, differs from
+Meta-World's frames in exactly two settings, both for speed: no shadow map (the
+4096x4096 depth pass dominates a CPU frame) and no multisampling. That costs 8-15 of
+255 mean absolute error at 64 px (reach, door-open, pick-place; softer edges, no
+shadows) and makes a frame about 6x cheaper on CPU (108 vs 688 ms per step with both
+64 px images, 2-core CPU under load). It stays the default because every Meta-World
+study, demo set and leaderboard of this project was made with it; pass
+``render_quality="metaworld"`` for policies trained on Meta-World's own frames
+(LeRobot's Meta-World data).
 
 Bad arguments, reset options and actions raise ``ValueError``, and ``step()``
 after the episode ended raises ``RuntimeError`` until ``reset()``: the checks
@@ -62,7 +68,7 @@ AGENTVIEW_CAMERA_POS = (0.75, 0.075, 0.7)  # LeRobot's placement of corner2
 WRIST_CAMERA = "gripperPOV"
 # view -> (Meta-World camera, rotate 180 degrees to make it upright)
 VIEWS = {"agentview": (AGENTVIEW_CAMERA, True), "wrist": (WRIST_CAMERA, False)}
-# "metaworld": Meta-World's own renderer settings; "fast": shadows and multisampling off.
+# "metaworld": Meta-World's own renderer settings; "fast" (default): shadows and multisampling off.
 RENDER_QUALITIES = ("metaworld", "fast")
 # Meta-World's own bounds on hand xyz (SawyerXYZEnv._HAND_SPACE) and gripper opening.
 STATE_LOW = np.array([-0.525, 0.348, -0.0525, -1.0], np.float32)
@@ -142,7 +148,7 @@ class MetaWorldEnv(gym.Env):
                  task_id: int | None = None, split: str | None = None, image_size: int = 224,
                  render_mode: str | None = "rgb_array",
                  step_protocol: str = T.DEFAULT_STEP_PROTOCOL, max_steps: int | None = None,
-                 render_quality: str = "metaworld"):
+                 render_quality: str = "fast"):
         self.regime = make_metaworld_regime(regime, split)
         tid = resolve_task_id(task, task_id)
         name = T.MT50_TASKS[tid]
