@@ -173,7 +173,8 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
              "truth; the validation split is the paper's (min(floor(0.05 N), 2000) random frame-level samples). "
              "*Withheld oracle* = the simulator's frames of the scripted expert on the withheld tasks from their "
              "first frames (what the `oracle` rung of the ladder labels), scored against the expert's actions; "
-             "baselines on the same frames: the seen demos' per-step average action, and the training mean.",
+             "baselines on the same frames: the seen demos' per-step average action, and the training mean. "
+             "Train time is wall clock, so it grows with the shared machine's load.",
              "",
              "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
              "ValAcc | L1 | step-average L1 | train mean L1 | train time |",
