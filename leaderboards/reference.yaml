@@ -1,4 +1,4 @@
-# The paper's reported numbers (shared/paper/vid2wam.tex), as data.
+# The paper's reported numbers (paper/vid2wam.tex), as data.
 # Success rates are percentages; each table names the tex label it was copied from.
 # `v2w leaderboard` shows these as reference rows, marked "(paper)", beside what
 # the results database actually recorded. Do not edit numbers without the tex.

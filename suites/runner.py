@@ -10,8 +10,7 @@ Data flow::
 The pieces live beside this module: :mod:`suites.plugins` (plugins, policy
 configs), :mod:`suites.video`, :mod:`suites.rollout` (one episode),
 :mod:`suites.local_executor`, :mod:`suites.ray_executor`, and
-:mod:`suites.db` (every SQL statement). The pitfalls these avoid are in
-shared/notes/anchors.md B2-B5, B10. A resumed run skips recorded keys; the
+:mod:`suites.db` (every SQL statement). A resumed run skips recorded keys; the
 unique index ignores a second write of a key.
 """
 

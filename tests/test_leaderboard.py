@@ -244,9 +244,7 @@ def test_every_policy_gets_rows_and_references_are_marked(board):
 
 def test_reference_numbers_match_the_paper_tables():
     ref = lb.load_reference()
-    tex = Path("/work/shared/paper/vid2wam.tex")
-    if not tex.exists():
-        pytest.skip("paper source not available")
+    tex = Path(__file__).resolve().parents[1] / "paper" / "vid2wam.tex"  # the paper's LaTeX source, in the repo
     # every reference row's numbers appear in the tex as one table row: consecutive cells "a & b & ..."
     text = re.sub(r"\\textbf\{([^}]*)\}", r"\1", tex.read_text())
     for key, table in ref.items():
@@ -287,9 +285,9 @@ def test_every_latex_table_is_well_formed(board):
 
 
 def test_markdown_rows_have_as_many_cells_as_the_header(board):
-    for path in board["out"].glob("*.md"):
-        if path.name == "LEADERBOARD.md":
-            continue
+    mds = sorted(p for p in board["out"].glob("*.md") if p.name != "LEADERBOARD.md")
+    assert len(mds) == len(board["tables"])  # one per table: the loop below checks something
+    for path in mds:
         lines = [l for l in path.read_text().splitlines() if l.startswith("|")]
         n = len(re.split(r"(?<!\\)\|", lines[0])) - 2
         for l in lines:

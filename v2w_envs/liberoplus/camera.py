@@ -13,6 +13,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from v2w_envs.geometry import rotation_about
+
 CAMERA = "agentview"
 
 
@@ -30,12 +32,6 @@ def parameters(seed: int, strength: float) -> dict:
         "roll_deg": draw(1.0, 5.0),
         "fovy_delta_deg": draw(3.0, 12.0),
     }
-
-
-def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
-    axis = axis / np.linalg.norm(axis)
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
 def apply(model, data, seed: int, strength: float) -> dict:
@@ -59,9 +55,9 @@ def apply(model, data, seed: int, strength: float) -> dict:
     target = pos + dist * forward
 
     offset = pos - target
-    offset = _rot(np.array([0.0, 0.0, 1.0]), np.radians(p["yaw_deg"])) @ offset
+    offset = rotation_about(np.array([0.0, 0.0, 1.0]), np.radians(p["yaw_deg"])) @ offset
     side = np.cross(offset, [0.0, 0.0, 1.0])
-    offset = _rot(side, np.radians(p["pitch_deg"])) @ offset
+    offset = rotation_about(side, np.radians(p["pitch_deg"])) @ offset
     new_pos = target + offset * p["distance_scale"]
 
     f = target - new_pos
@@ -69,7 +65,7 @@ def apply(model, data, seed: int, strength: float) -> dict:
     right = np.cross(f, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
     up = np.cross(right, f)
-    roll = _rot(f, np.radians(p["roll_deg"]))
+    roll = rotation_about(f, np.radians(p["roll_deg"]))
     r_cam = np.stack([roll @ right, roll @ up, -f], axis=1)  # columns: camera x, y, z
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, r_cam.reshape(-1))

@@ -34,6 +34,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from v2w_envs.geometry import RAY_STEP, quat_about, quat_mul, ray_down
+
 # Small graspable objects of the original LIBERO library (not LIBERO-PRO's recoloured copies).
 DISTRACTOR_POOL = (
     "alphabet_soup", "bbq_sauce", "butter", "chocolate_pudding", "cookies", "cream_cheese", "ketchup",
@@ -167,19 +169,6 @@ def _footprint(model, data, geoms, body_xy) -> tuple[np.ndarray, float]:
     return (lo + hi) / 2 - body_xy, float(np.linalg.norm(hi - lo) / 2)
 
 
-def _quat_axis(axis: str, angle: float) -> np.ndarray:
-    q = np.zeros(4)
-    q[0] = np.cos(angle / 2)
-    q["xyz".index(axis) + 1] = np.sin(angle / 2)
-    return q
-
-
-def _qmul(a, b):
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
-    return out
-
-
 class _Scene:
     """What placement needs to know about a robosuite LIBERO env."""
 
@@ -224,17 +213,12 @@ class _Scene:
 
     def ray_down(self, xy, exclude_body=-1, z_from=3.0):
         """(height, body) of the first non-robot geom below (x, y, z_from); (None, -1) if none."""
-        origin = np.array([xy[0], xy[1], z_from], dtype=np.float64)
-        gid = np.zeros(1, np.int32)
-        for _ in range(50):  # the arm is not a surface: look through it
-            d = mujoco.mj_ray(self.model, self.data, origin, np.array([0.0, 0.0, -1.0]), None, 1, exclude_body, gid)
-            if d < 0:
-                return None, -1
-            origin[2] -= d + 1e-4
-            body = int(self.model.geom_bodyid[gid[0]])
-            if body not in self.robot_bodies:
-                return float(origin[2] + 1e-4), body
-        return None, -1
+        # The arm is not a surface: look through it.
+        z, geom = ray_down(self.model, self.data, (xy[0], xy[1], z_from),
+                           lambda g: int(self.model.geom_bodyid[g]) in self.robot_bodies, exclude_body)
+        if z is None:
+            return None, -1
+        return float(z + RAY_STEP), int(self.model.geom_bodyid[geom])
 
     def obstacles(self, skip: str):
         """(xy, radius) circles of every other object and fixture collision geom."""
@@ -293,137 +277,168 @@ def _goal_sites(env):
     return out
 
 
-def arrange(env, distractors: list[tuple[str, str]], seed: int, strength: float, trial: int) -> dict:
-    """Place the distractors and displace the target in ``env`` (robosuite LIBERO env, in its start state)."""
-    scene = _Scene(env, [n for n, _ in distractors])
-    m, d = scene.model, scene.data
-    mujoco.mj_forward(m, d)
-    rng = np.random.default_rng([seed, 7, trial])
-    target = goal_target(env)
-    start = {n: scene.pose(n) for n in env.objects_dict}
-    parking = {name: np.array([0.0, 0.0, -5.0 - 0.5 * i]) for i, (name, _) in enumerate(distractors)}
-    eef_xy = d.site_xpos[m.site("gripper0_grip_site").id][:2].copy()
-    goal_circles = []
-    for site in _goal_sites(env):
-        sid = m.site(site).id
-        goal_circles.append((d.site_xpos[sid][:2].copy(), max(float(np.linalg.norm(m.site_size[sid][:2])), 0.05)))
+class _Placement:
+    """One layout's fixed context (start poses, goal regions, placement area) and its placement steps.
 
-    # Placement area: the objects' own spread, widened; free_spot keeps footprints over the support.
-    movable = [n for n in env.objects_dict if not n.startswith(PREFIX)]
-    xy = np.array([start[n][0][:2] for n in movable])
-    lo, hi = xy.min(0) - AREA_MARGIN, xy.max(0) + AREA_MARGIN
-    # Rays for free spots start above the objects but below the arm, which is not an obstacle on the table.
-    ray_from = max(float(start[n][0][2]) for n in movable) + 0.15
+    :func:`arrange` runs the draws; each draw restores the start, moves the target
+    (:meth:`displace_target`), places the distractors (:meth:`place_distractors`) and
+    is then checked as a whole. The draws share one random stream, so a layout is a
+    function of (seed, trial).
+    """
 
-    target_info = {"target": target, "displaced": False, "shift_m": 0.0}
-    # Does the target rest on the support (table/floor)?
-    target_movable = False
-    if target is not None:
-        tpos, _ = start[target]
-        low = _lowest_z(m, d, scene.geoms[target])
+    def __init__(self, env, distractors, seed: int, strength: float, trial: int):
+        self.env, self.distractors, self.strength = env, distractors, strength
+        self.scene = scene = _Scene(env, [n for n, _ in distractors])
+        m, d = self.m, self.d = scene.model, scene.data
+        mujoco.mj_forward(m, d)
+        self.rng = np.random.default_rng([seed, 7, trial])
+        self.target = goal_target(env)
+        self.start = {n: scene.pose(n) for n in env.objects_dict}
+        self.parking = {name: np.array([0.0, 0.0, -5.0 - 0.5 * i]) for i, (name, _) in enumerate(distractors)}
+        self.eef_xy = d.site_xpos[m.site("gripper0_grip_site").id][:2].copy()
+        self.goal_circles = []
+        for site in _goal_sites(env):
+            sid = m.site(site).id
+            self.goal_circles.append((d.site_xpos[sid][:2].copy(),
+                                      max(float(np.linalg.norm(m.site_size[sid][:2])), 0.05)))
+        # Placement area: the objects' own spread, widened; free_spot keeps footprints over the support.
+        movable = [n for n in env.objects_dict if not n.startswith(PREFIX)]
+        xy = np.array([self.start[n][0][:2] for n in movable])
+        self.lo, self.hi = xy.min(0) - AREA_MARGIN, xy.max(0) + AREA_MARGIN
+        # Rays for free spots start above the objects but below the arm, which is not an obstacle on the table.
+        self.ray_from = max(float(self.start[n][0][2]) for n in movable) + 0.15
+        self.rejected: dict[str, int] = {}
+        self.target_info = {"target": self.target, "displaced": False, "shift_m": 0.0}
+        self.target_movable = self._target_rests_on_table()
+
+    def _target_rests_on_table(self) -> bool:
+        if self.target is None:
+            return False
+        scene, target = self.scene, self.target
+        tpos, _ = self.start[target]
+        low = _lowest_z(self.m, self.d, scene.geoms[target])
         # Cast from inside the object (itself excluded): what is right under it. Not from high up:
         # the arm above would shadow it; not from its bottom: some init states sink it into the floor.
         surf, body = scene.ray_down(tpos[:2], exclude_body=scene.root[target], z_from=max(low + 0.03, float(tpos[2])))
         # Official init states hold objects a few cm up (they drop during the settle steps): what
         # matters is that the table, not a box or a drawer, is the first thing below.
-        target_movable = body in scene.support_bodies and surf is not None and low - surf < 0.1
-        if not target_movable:
-            below = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) if body >= 0 else None
-            target_info["reason"] = f"target does not rest on the table (below it: {below})"
+        movable = body in scene.support_bodies and surf is not None and low - surf < 0.1
+        if not movable:
+            below = mujoco.mj_id2name(self.m, mujoco.mjtObj.mjOBJ_BODY, body) if body >= 0 else None
+            self.target_info["reason"] = f"target does not rest on the table (below it: {below})"
+        return movable
 
-    rejected: dict[str, int] = {}
+    def reject(self, why: str) -> None:
+        self.rejected[why] = self.rejected.get(why, 0) + 1
 
-    def reject(why):
-        rejected[why] = rejected.get(why, 0) + 1
-
-    def free_spot(name, xy_c, radius, placed, clearance=CLEARANCE, gripper=True):
+    def free_spot(self, name, xy_c, radius, placed, clearance=CLEARANCE, gripper=True):
         """Support height if a footprint circle at ``xy_c`` is free, else None."""
-        surf = None
+        scene, surf = self.scene, None
         for dxy in ((0, 0), (radius, 0), (-radius, 0), (0, radius), (0, -radius)):
-            z, body = scene.ray_down(xy_c + np.asarray(dxy), exclude_body=scene.root[name], z_from=ray_from)
+            z, body = scene.ray_down(xy_c + np.asarray(dxy), exclude_body=scene.root[name], z_from=self.ray_from)
             if z is None or body not in scene.support_bodies:
-                return reject("not over the table")
+                return self.reject("not over the table")
             surf = z if surf is None else max(surf, z)
-        for c, r in scene.obstacles(name) + goal_circles + placed:
+        for c, r in scene.obstacles(name) + self.goal_circles + placed:
             if np.linalg.norm(xy_c - c) < r + radius + clearance:
-                return reject("too close to an object")
-        if gripper and np.linalg.norm(xy_c - eef_xy) < GRIPPER_CLEARANCE + radius:
-            return reject("under the gripper")
+                return self.reject("too close to an object")
+        if gripper and np.linalg.norm(xy_c - self.eef_xy) < GRIPPER_CLEARANCE + radius:
+            return self.reject("under the gripper")
         return surf
 
-    for draw in range(MAX_DRAWS):
-        # Restore the start layout before each draw, distractors parked apart far below the floor.
-        for n, (p, q) in start.items():
-            scene.set_pose(n, parking[n] if n in parking else p, q)
-        placed: list[tuple[np.ndarray, float]] = []
-        ok = True
-        info = dict(target_info)
-        if target_movable:
-            tpos, tquat = start[target]
-            park = np.array([0.0, 0.0, -9.0])
-            info.update(displaced=False, reason="no free spot on this draw")
-            for _ in range(TARGET_TRIES):
-                shift = target_shift(strength) * rng.uniform(0.7, 1.0)
-                ang = rng.uniform(0, 2 * np.pi)
-                new_xy = tpos[:2] + shift * np.array([np.cos(ang), np.sin(ang)])
-                scene.set_pose(target, np.array([*new_xy, tpos[2]]), tquat)
-                offset, radius = _footprint(m, d, scene.geoms[target], new_xy)
-                scene.set_pose(target, park, tquat)
-                # LIBERO's own layouts are tighter than our bounding circles: for the target the
-                # circles only screen candidates, and the contact test below decides.
-                surf = free_spot(target, new_xy + offset, TARGET_RADIUS_FACTOR * radius, placed, clearance=0.0,
-                                 gripper=False)  # the target starts near the gripper anyway
-                if surf is None:
-                    continue
-                scene.drop_to_surface(target, new_xy, tquat, surf)
-                if scene.touching_other_than_support([target]):
-                    reject("target would touch another object")
-                    continue
-                placed.append((new_xy + offset, radius))
-                info.update(displaced=True, shift_m=round(float(shift), 4), angle_rad=round(float(ang), 4))
-                info.pop("reason", None)
-                break
-            else:
-                scene.set_pose(target, tpos, tquat)
-        poses = {}
-        for name, cat in distractors:
-            obj = env.objects_dict[name]
-            rot, axis = getattr(obj, "rotation", None), getattr(obj, "rotation_axis", None) or "z"
-            if isinstance(rot, dict) or axis not in ("x", "y", "z"):
-                rot, axis = 0.0, "z"  # an unusual convention: upright as authored
-            angle = float(np.mean(rot)) if isinstance(rot, (tuple, list)) else float(rot or 0.0)
-            base = _quat_axis(axis, angle)
-            quat = _qmul(_quat_axis("z", rng.uniform(0, 2 * np.pi)), base)
+    def restore_start(self) -> None:
+        """The start layout, distractors parked apart far below the floor."""
+        for n, (p, q) in self.start.items():
+            self.scene.set_pose(n, self.parking[n] if n in self.parking else p, q)
+
+    def displace_target(self, placed: list, info: dict) -> None:
+        """Slide the target to a free spot nearby (recorded in ``info``), or leave it where it was."""
+        scene, target = self.scene, self.target
+        tpos, tquat = self.start[target]
+        park = np.array([0.0, 0.0, -9.0])
+        info.update(displaced=False, reason="no free spot on this draw")
+        for _ in range(TARGET_TRIES):
+            shift = target_shift(self.strength) * self.rng.uniform(0.7, 1.0)
+            ang = self.rng.uniform(0, 2 * np.pi)
+            new_xy = tpos[:2] + shift * np.array([np.cos(ang), np.sin(ang)])
+            scene.set_pose(target, np.array([*new_xy, tpos[2]]), tquat)
+            offset, radius = _footprint(self.m, self.d, scene.geoms[target], new_xy)
+            scene.set_pose(target, park, tquat)
+            # LIBERO's own layouts are tighter than our bounding circles: for the target the
+            # circles only screen candidates, and the contact test below decides.
+            surf = self.free_spot(target, new_xy + offset, TARGET_RADIUS_FACTOR * radius, placed, clearance=0.0,
+                                  gripper=False)  # the target starts near the gripper anyway
+            if surf is None:
+                continue
+            scene.drop_to_surface(target, new_xy, tquat, surf)
+            if scene.touching_other_than_support([target]):
+                self.reject("target would touch another object")
+                continue
+            placed.append((new_xy + offset, radius))
+            info.update(displaced=True, shift_m=round(float(shift), 4), angle_rad=round(float(ang), 4))
+            info.pop("reason", None)
+            return
+        scene.set_pose(target, tpos, tquat)
+
+    def _upright_quat(self, name: str) -> np.ndarray:
+        """The object's authored upright rotation, then a random yaw."""
+        obj = self.env.objects_dict[name]
+        rot, axis = getattr(obj, "rotation", None), getattr(obj, "rotation_axis", None) or "z"
+        if isinstance(rot, dict) or axis not in ("x", "y", "z"):
+            rot, axis = 0.0, "z"  # an unusual convention: upright as authored
+        angle = float(np.mean(rot)) if isinstance(rot, (tuple, list)) else float(rot or 0.0)
+        return quat_mul(quat_about("z", self.rng.uniform(0, 2 * np.pi)), quat_about(axis, angle))
+
+    def place_distractors(self, placed: list) -> dict | None:
+        """Each distractor on a free spot of the area; their poses, or None if one finds no spot."""
+        scene, poses = self.scene, {}
+        for name, cat in self.distractors:
+            quat = self._upright_quat(name)
             for _ in range(SPOT_TRIES):
-                cand = rng.uniform(lo, hi)  # where the footprint's centre goes
+                cand = self.rng.uniform(self.lo, self.hi)  # where the footprint's centre goes
                 scene.set_pose(name, np.array([*cand, 1.5]), quat)
-                offset, radius = _footprint(m, d, scene.geoms[name], cand)
-                scene.set_pose(name, parking[name], quat)
-                surf = free_spot(name, cand, radius, placed)
+                offset, radius = _footprint(self.m, self.d, scene.geoms[name], cand)
+                scene.set_pose(name, self.parking[name], quat)
+                surf = self.free_spot(name, cand, radius, placed)
                 if surf is not None:
                     pos = scene.drop_to_surface(name, cand - offset, quat, surf)
                     placed.append((cand, radius))
                     poses[name] = {"category": cat, "pos": pos.round(4).tolist()}
                     break
             else:
-                ok = False
-                reject(f"no spot for {cat}")
-                break
-        if not ok:
-            continue
-        check = [n for n, _ in distractors] + ([target] if info.get("displaced") else [])
-        touching = scene.touching_other_than_support(check)
+                self.reject(f"no spot for {cat}")
+                return None
+        return poses
+
+    def rejects_whole(self, info: dict, draw: int) -> bool:
+        """Whether the draw's layout fails a whole-scene check (contacts, goal already met, target unmoved)."""
+        check = [n for n, _ in self.distractors] + ([self.target] if info.get("displaced") else [])
+        touching = self.scene.touching_other_than_support(check)
         if touching:
-            reject("contact: " + touching[0])
+            self.reject("contact: " + touching[0])
+            return True
+        if self.env._check_success():
+            self.reject("goal already holds")
+            return True
+        # prefer a draw that really moves the target
+        return self.target_movable and not info.get("displaced") and draw < PREFER_DISPLACED_DRAWS
+
+
+def arrange(env, distractors: list[tuple[str, str]], seed: int, strength: float, trial: int) -> dict:
+    """Place the distractors and displace the target in ``env`` (robosuite LIBERO env, in its start state)."""
+    plan = _Placement(env, distractors, seed, strength, trial)
+    for draw in range(MAX_DRAWS):
+        plan.restore_start()
+        placed: list[tuple[np.ndarray, float]] = []
+        info = dict(plan.target_info)
+        if plan.target_movable:
+            plan.displace_target(placed, info)
+        poses = plan.place_distractors(placed)
+        if poses is None or plan.rejects_whole(info, draw):
             continue
-        if env._check_success():
-            reject("goal already holds")
-            continue
-        if target_movable and not info.get("displaced") and draw < PREFER_DISPLACED_DRAWS:
-            continue  # prefer a draw that really moves the target
-        return {**info, "draw": draw, "distractors": poses, "rejections": dict(rejected)}
+        return {**info, "draw": draw, "distractors": poses, "rejections": dict(plan.rejected)}
     raise RuntimeError(f"layout: no valid arrangement in {MAX_DRAWS} draws (seed {seed}, trial {trial}); "
-                       f"rejections: {rejected}")
+                       f"rejections: {plan.rejected}")
 
 
 # ------------------------------------------------------------------ goal reachability

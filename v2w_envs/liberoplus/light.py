@@ -13,7 +13,7 @@ import colorsys
 
 import numpy as np
 
-from v2w_envs.liberoplus.camera import _rot
+from v2w_envs.geometry import rotation_about
 
 
 def parameters(seed: int, strength: float) -> dict:
@@ -39,7 +39,7 @@ def apply(model, seed: int, strength: float) -> dict:
     colour = colour / colour.max()  # hue only; intensity comes from intensity_scale
     az = np.radians(p["tilt_azimuth_deg"])
     tilt_axis = np.array([np.cos(az), np.sin(az), 0.0])
-    rot = _rot(tilt_axis, np.radians(p["tilt_deg"]))
+    rot = rotation_about(tilt_axis, np.radians(p["tilt_deg"]))
     for i in range(model.nlight):
         model.light_diffuse[i] = np.clip(model.light_diffuse[i] * p["intensity_scale"] * colour, 0.0, 1.5)
         model.light_specular[i] = np.clip(model.light_specular[i] * p["intensity_scale"] * colour, 0.0, 1.0)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from v2w_envs.geometry import ray_down
+
 LIMIT_MARGIN = 0.1  # rad
 MAX_EEF_SHIFT = 0.3  # m
 MIN_EEF_ABOVE_TABLE = 0.05  # m
@@ -44,17 +46,8 @@ def contact_pairs(model, data, robot_only: bool = True) -> set[tuple[int, int]]:
 
 def surface_below(model, data, point) -> float:
     """Height of the first non-robot surface straight below ``point`` (the table, or what stands on it)."""
-    origin = np.array(point, dtype=np.float64)
-    down = np.array([0.0, 0.0, -1.0])
-    geomid = np.zeros(1, np.int32)
-    for _ in range(50):  # step through the arm's own geoms
-        dist = mujoco.mj_ray(model, data, origin, down, None, 1, -1, geomid)
-        if dist < 0:
-            return 0.0
-        origin = origin + (dist + 1e-4) * down
-        if not _is_robot(model, int(geomid[0])):
-            return float(origin[2])
-    return 0.0
+    z, _ = ray_down(model, data, point, lambda g: _is_robot(model, g))  # step through the arm's own geoms
+    return 0.0 if z is None else z
 
 
 def parameters(seed: int, strength: float, n_joints: int = 7) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from v2w_envs.geometry import quat_xyzw_to_mat
+
 
 class Scene:
     """Poses of the robot, objects, fixture parts and BDDL regions, in the world frame."""
@@ -110,17 +112,7 @@ class Scene:
         return bool(env.check_contact(env.get_object(a), env.get_object(b)))
 
 
-def quat_xyzw_to_mat(q) -> np.ndarray:
-    x, y, z, w = (float(v) for v in q)
-    n = x * x + y * y + z * z + w * w
-    s = 2.0 / n if n > 0 else 0.0
-    return np.array(
-        [
-            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-        ]
-    )
+
 
 
 def surface_z(scene: Scene, xy, z_from: float, exclude_body: int = -1, radius: float = 0.0) -> float:
