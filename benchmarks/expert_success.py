@@ -126,7 +126,6 @@ def _libero_jobs(args):
 
 def run_libero(args) -> list[dict]:
     from v2w_envs.experts.libero.evaluate import evaluate
-    from v2w_envs.protocol import LIBERO_TASKS
 
     t0 = time.time()
     episodes: list[dict] = []

@@ -130,7 +130,9 @@ def build_teacher(cfg, device, dtype):
     opts = {k: v for k, v in cfg["teacher"].items() if k in ("time_shift", "sample_steps", "cfg_language",
                                                              "cfg_history", "chunk_latent_frames")}
     text = TextEncoder(kind="hash", dim=int(cfg["text_encoder"]["dim"]), tokens=cfg["text_encoder"].get("tokens"))
-    teacher = VideoTeacher(tr, VideoVAE.from_config(cfg["teacher"]["vae"]), text, opts, image_encoder=torch.nn.Identity())
+    teacher = VideoTeacher(
+        tr, VideoVAE.from_config(cfg["teacher"]["vae"]), text, opts, image_encoder=torch.nn.Identity()
+    )
     teacher.vae.to(device, dtype)
     return teacher
 
@@ -295,9 +297,13 @@ def to_markdown(r: dict) -> str:
         peak = "n/a" if v["peak_gib"] is None else f"{v['peak_gib']:.2f}"
         lines.append(f"| {k} | {v['params'] / 1e9:.3f}B | {peak} | {v['plan_gib']:.3g} | {v['step_s']} |")
     a, b = r["layers"]
-    lines += ["", f"Chunk latency (ms): measured at {a} and {b} layers, extrapolated linearly to the paper's depth.", "",
-              f"| policy | {a} layers | {b} layers | paper depth | extrapolated | paper (RTX 4090) |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        f"Chunk latency (ms): measured at {a} and {b} layers, extrapolated linearly to the paper's depth.",
+        "",
+        f"| policy | {a} layers | {b} layers | paper depth | extrapolated | paper (RTX 4090) |",
+        "|---|---|---|---|---|---|",
+    ]
     for k, v in r["latency_ms"].items():
         lines.append(f"| {k} | " + " | ".join(str(x) for x in v.values()) + " |")
     return "\n".join(lines) + "\n"
@@ -309,7 +315,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--tiny", action="store_true", help="narrow widths (CPU, CI)")
-    ap.add_argument("--layers", default="2,4", help="two depths for the latency fit (default 2,4; training uses the first)")
+    ap.add_argument(
+        "--layers", default="2,4", help="two depths for the latency fit (default 2,4; training uses the first)"
+    )
     ap.add_argument("--batch", type=int, default=1, help="micro-batch of the training steps")
     ap.add_argument("--out", default=None, help="write a Markdown report (.md) or JSON here")
     args = ap.parse_args()

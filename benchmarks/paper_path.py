@@ -67,7 +67,12 @@ def main() -> int:
     import torch
 
     from v2w_policies.configs import apply_overrides, load_config
-    from v2w_policies.training.paper_path import narrow_paper_config, point_at_weights, run_paper_path, write_local_weights
+    from v2w_policies.training.paper_path import (
+        narrow_paper_config,
+        point_at_weights,
+        run_paper_path,
+        write_local_weights,
+    )
     from v2w_policies.training.synthetic import make_episodes
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

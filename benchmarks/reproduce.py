@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import sqlite3
 import sys
 import time
@@ -49,7 +48,9 @@ from leaderboards.paired import (REFERENCE_POLICY, PairedCounts, pair_outcomes, 
 
 
 def teacher_slug(spec: str) -> str:
-    return spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-").replace(" ", "-")
+    return (
+        spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-").replace(" ", "-")
+    )
 
 
 def main() -> int:
@@ -170,7 +171,9 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
         base_tag, seed = split_seed(tag)
         groups.setdefault((variant, spec, base_tag), {})[seed] = label
     rows = []
-    for (variant, spec, base_tag), by_seed in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])):
+    for (variant, spec, base_tag), by_seed in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])
+    ):
         if len(by_seed) < 2:
             continue
         seeds = sorted(by_seed)
@@ -194,11 +197,18 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
                     + " | ".join(cells) + f" | {p_cell} |")
     if not rows:
         return []
-    return ["", f"Pooled over training seeds, paired with Fast-WAM trained with the same text and seed on the same "
-                f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
-                "solved, of the matched ones), two-sided exact McNemar p:", "",
-            "| policy | seeds | " + " | ".join(f"{p}: k/n [95% CI]" for p in parts) + f" | {parts[-1]} vs Fast-WAM, paired |",
-            "|---|---|" + "---|" * len(parts) + "---|", *rows]
+    return [
+        "",
+        f"Pooled over training seeds, paired with Fast-WAM trained with the same text and seed on the same "
+        f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
+        "solved, of the matched ones), two-sided exact McNemar p:",
+        "",
+        "| policy | seeds | "
+        + " | ".join(f"{p}: k/n [95% CI]" for p in parts)
+        + f" | {parts[-1]} vs Fast-WAM, paired |",
+        "|---|---|" + "---|" * len(parts) + "---|",
+        *rows,
+    ]
 
 
 def load_outcomes(con: sqlite3.Connection) -> dict:
@@ -237,23 +247,27 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     parts = ("seen", "withheld") if novel else ("seen",)
     name = "teacher_ladder" if cfg["name"] == "quickstart" else f"teacher_ladder-{cfg['name']}"
     where = (f"{cfg['benchmark']} {cfg['regime']} regime" + (f", {cfg['split']} split" if novel else ""))
-    trials = max((n for s in stats.values() for (_, n) in s.values()), default=0)
-    lines = [f"# Teacher ladder ({where}, tiny models, CPU)", "",
-             f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'v2w_cli/quickstart.yaml'))}` "
-             "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
-             + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
-             "",
-             f"Tasks: {', '.join(map(str, cfg['seen_tasks']))}" + (f"; withheld: {', '.join(map(str, cfg['withheld_tasks']))}" if novel else "")
-             + f"; evaluation init states {cfg['eval_trial_start']}-{cfg['eval_trial_start'] + cfg['eval_trials'] - 1}. "
-             "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
-             "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
-             "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
-             "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
-             "student overrides.",
-             "",
-             "| policy | teacher MSE | IDM L1 | " + " | ".join(f"{p}: success [95% CI] (n)" for p in parts)
-             + f" | {parts[-1]} vs Fast-WAM, paired: Δ pts (only policy/only Fast-WAM of matched), McNemar p |",
-             "|---|---:|---:|" + "---|" * len(parts) + "---|"]
+    lines = [
+        f"# Teacher ladder ({where}, tiny models, CPU)",
+        "",
+        f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'v2w_cli/quickstart.yaml'))}` "
+        "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
+        + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
+        "",
+        f"Tasks: {', '.join(map(str, cfg['seen_tasks']))}"
+        + (f"; withheld: {', '.join(map(str, cfg['withheld_tasks']))}" if novel else "")
+        + f"; evaluation init states {cfg['eval_trial_start']}-{cfg['eval_trial_start'] + cfg['eval_trials'] - 1}. "
+        "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
+        "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
+        "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
+        "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
+        "student overrides.",
+        "",
+        "| policy | teacher MSE | IDM L1 | "
+        + " | ".join(f"{p}: success [95% CI] (n)" for p in parts)
+        + f" | {parts[-1]} vs Fast-WAM, paired: Δ pts (only policy/only Fast-WAM of matched), McNemar p |",
+        "|---|---:|---:|" + "---|" * len(parts) + "---|",
+    ]
     references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
     # runs that differ only in the training seed are pooled into one point
     points: dict[tuple[str, str], dict[str, list]] = {}
@@ -281,7 +295,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                                           outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"
         lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} | {pcell} |")
     lines += seed_table(stats, parts, outcome_maps)
-    any_q = next((teacher_quality(base, parse_label(l)[1]) for l in stats if parse_label(l)[1]), None)
+    any_q = next((teacher_quality(base, parse_label(label)[1]) for label in stats if parse_label(label)[1]), None)
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "
                       f"mean training future {any_q['mean_future_mse']:.4f}; task-and-step average action L1 "

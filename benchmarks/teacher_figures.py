@@ -100,13 +100,18 @@ def main() -> int:
     print(gate.report(str(out), "learned"))
     (out / "quality.json").rename(out / "teacher_quality.json")
     s = gate.summary()
-    rows = ["# Teacher quality: generated futures vs the expert's from the same initial state", "",
-            f"Run: `python benchmarks/teacher_figures.py --run {run} --rollouts {args.rollouts} --frames {args.frames}`; "
-            f"machine: {machine}. Moving-pixel MSE over pixels that move in the expert's future (pixels in [0, 1]); "
-            "IDM L1 against the expert's actions. Baselines: copy-first-frame, leave-one-out mean of the task's "
-            "real futures (of all tasks for withheld ones), task-and-step average action.", "",
-            "| tasks | rollouts | teacher MSE | copy-first MSE | mean-future MSE | IDM L1 (generated frames) | task-step-average L1 |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
+    rows = [
+        "# Teacher quality: generated futures vs the expert's from the same initial state",
+        "",
+        f"Run: `python benchmarks/teacher_figures.py --run {run} --rollouts {args.rollouts} --frames {args.frames}`; "
+        f"machine: {machine}. Moving-pixel MSE over pixels that move in the expert's future (pixels in [0, 1]); "
+        "IDM L1 against the expert's actions. Baselines: copy-first-frame, leave-one-out mean of the task's "
+        "real futures (of all tasks for withheld ones), task-and-step average action.",
+        "",
+        "| tasks | rollouts | teacher MSE | copy-first MSE | mean-future MSE | IDM L1 (generated frames) "
+        "| task-step-average L1 |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     f = lambda v: f"{v:.4f}" if v is not None else "–"  # noqa: E731
     for part in ("seen", "withheld", "all"):
         p = s[part]

@@ -319,7 +319,7 @@ def _paired(episodes: list[dict]) -> Table:
     counted = [e for e in episodes if _counted(e)]
     for suite, eps in sorted(_group(counted, lambda e: e["suite"]).items()):
         by_label = _group(eps, lambda e: e["policy"])
-        refs = sorted(l for l, g in by_label.items() if g[0]["policy_name"] == paired.REFERENCE_POLICY)
+        refs = sorted(label for label, g in by_label.items() if g[0]["policy_name"] == paired.REFERENCE_POLICY)
         parts = [("all", lambda e: True)]
         if any(e["is_novel"] for e in eps) and not all(e["is_novel"] for e in eps):
             parts += [("seen", lambda e: not e["is_novel"]), ("withheld", lambda e: bool(e["is_novel"]))]
@@ -356,7 +356,10 @@ def _paired(episodes: list[dict]) -> Table:
                 continue
             name = (f"{variant}@{teacher}" if teacher else variant) + (f"[{base_tag}]" if base_tag else "")
             for part, _ in parts:
-                maps_part = {l: outcome_map(l, part) for l in (*labels.values(), *ref_by_seed.get(base_tag, {}).values())}
+                maps_part = {
+                    label: outcome_map(label, part)
+                    for label in (*labels.values(), *ref_by_seed.get(base_tag, {}).values())
+                }
                 c = paired.pooled_over_seeds(labels, ref_by_seed.get(base_tag, {}), maps_part)
                 if c is None:
                     continue
@@ -432,7 +435,11 @@ def _latency(ref: dict, latency: dict | None, episodes: list[dict]) -> Table:
         calls = sum(e["act_calls"] for e in g)
         per_ep = [1000.0 * e["act_time_s"] / e["act_calls"] for e in g]
         mean = 1000.0 * sum(e["act_time_s"] for e in g) / calls
-        sd = (sum((x - sum(per_ep) / len(per_ep)) ** 2 for x in per_ep) / (len(per_ep) - 1)) ** 0.5 if len(per_ep) > 1 else 0.0
+        sd = (
+            (sum((x - sum(per_ep) / len(per_ep)) ** 2 for x in per_ep) / (len(per_ep) - 1)) ** 0.5
+            if len(per_ep) > 1
+            else 0.0
+        )
         t.rows.append(Row([_model_label(policy, ckpt), "eval episodes"], {
             "params": "", "mean": f"{mean:.2f}", "std": f"{sd:.2f}", "min": f"{min(per_ep):.2f}",
             "max": f"{max(per_ep):.2f}", "n": str(calls), "device": "eval workers"}))
@@ -516,7 +523,9 @@ def to_markdown(t: Table) -> str:
              "|" + "|".join(["---"] * len(t.label_headers) + ["---:"] * len(t.columns)) + "|"]
     for r in t.rows:
         labels = [f"*{_md_escape(x)}*" if r.reference else _md_escape(x) for x in r.labels]
-        lines.append("| " + " | ".join(labels + [_md_escape(cell_text(r.cells.get(k), "md")) for k, _ in t.columns]) + " |")
+        lines.append(
+            "| " + " | ".join(labels + [_md_escape(cell_text(r.cells.get(k), "md")) for k, _ in t.columns]) + " |"
+        )
     if not t.rows:
         lines.append("| " + " | ".join(["(no rows)"] + [""] * (len(t.headers()) - 1)) + " |")
     lines += ["", _legend(t), ""]
@@ -566,6 +575,10 @@ def csv_rows(t: Table) -> list[dict]:
     return out
 
 
+def _html_cell(cell) -> str:
+    return cell_text(cell, "html") if isinstance(cell, Rate) else html.escape(cell_text(cell, "md"))
+
+
 def to_html(tables: list[Table], figures: dict[str, str], meta: dict) -> str:
     css = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;"
            "margin:.5em 0 1em}td,th{border:1px solid #ccc;padding:3px 7px;font-size:13px}td.n{text-align:right;"
@@ -584,10 +597,12 @@ def to_html(tables: list[Table], figures: dict[str, str], meta: dict) -> str:
                      + (f" <small>(paper: {html.escape(t.source)})</small>" if t.source else "") + "</p><table><tr>"
                      + "".join(f"<th>{html.escape(h)}</th>" for h in t.headers()) + "</tr>")
         for r in t.rows:
-            parts.append(f"<tr{' class=ref' if r.reference else ''}>"
-                         + "".join(f"<td>{html.escape(x)}</td>" for x in r.labels)
-                         + "".join(f"<td class=n>{cell_text(r.cells.get(k), 'html') if isinstance(r.cells.get(k), Rate) else html.escape(cell_text(r.cells.get(k), 'md'))}</td>"
-                                   for k, _ in t.columns) + "</tr>")
+            parts.append(
+                f"<tr{' class=ref' if r.reference else ''}>"
+                + "".join(f"<td>{html.escape(x)}</td>" for x in r.labels)
+                + "".join(f"<td class=n>{_html_cell(r.cells.get(k))}</td>" for k, _ in t.columns)
+                + "</tr>"
+            )
         parts.append("</table>")
         if t.id in figures:
             parts.append(f"<img src='{html.escape(figures[t.id])}' alt='{html.escape(t.title)}'>")
@@ -684,8 +699,10 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
         w = csv.writer(f)
         w.writerow(["suite", "policy", "checkpoint_hash", "task_key", "task_name", "factor", "successes", "episodes",
                     "rate", "ci_low", "ci_high"])
-        groups = _group([e for e in episodes if _counted(e)],
-                        lambda e: (e["suite"], e["policy"], e["checkpoint_hash"], e["task_key"], e["task_name"], e["factor"]))
+        groups = _group(
+            [e for e in episodes if _counted(e)],
+            lambda e: (e["suite"], e["policy"], e["checkpoint_hash"], e["task_key"], e["task_name"], e["factor"]),
+        )
         for key, g in sorted(groups.items()):
             k, n = sum(int(e["success"]) for e in g), len(g)
             lo, hi = wilson_interval(k, n)

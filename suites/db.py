@@ -162,10 +162,13 @@ def _create(conn: sqlite3.Connection) -> None:
         conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
         conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
         conn.execute(
-            "CREATE TABLE IF NOT EXISTS checkpoint_hashes (path TEXT PRIMARY KEY, size INTEGER, mtime REAL, sha256 TEXT)"
+            "CREATE TABLE IF NOT EXISTS checkpoint_hashes "
+            "(path TEXT PRIMARY KEY, size INTEGER, mtime REAL, sha256 TEXT)"
         )
         # Concurrent runs of the same policy share the work: each claims an episode before running it.
-        conn.execute("CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, host TEXT, pid INTEGER, heartbeat REAL)")
+        conn.execute(
+            "CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, host TEXT, pid INTEGER, heartbeat REAL)"
+        )
         conn.execute(f"CREATE TABLE IF NOT EXISTS claims ({', '.join(KEY_COLUMNS)}, run_id TEXT NOT NULL, "
                      f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
 
@@ -359,7 +362,9 @@ def checkpoint_hash(checkpoint: str | os.PathLike | None, conn: sqlite3.Connecti
     digest = _hash_path(path)
     if conn is not None:
         with conn:
-            conn.execute("INSERT OR REPLACE INTO checkpoint_hashes VALUES (?, ?, ?, ?)", (resolved, size, mtime, digest))
+            conn.execute(
+                "INSERT OR REPLACE INTO checkpoint_hashes VALUES (?, ?, ?, ?)", (resolved, size, mtime, digest)
+            )
     return digest
 
 
@@ -391,7 +396,9 @@ def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
             ).fetchone()[0]
             total = target.execute(f"SELECT COUNT(*) FROM {alias}.episodes").fetchone()[0]
             with target:
-                cur = target.execute(f"INSERT OR IGNORE INTO main.episodes ({cols}) SELECT {cols} FROM {alias}.episodes ORDER BY id")
+                cur = target.execute(
+                    f"INSERT OR IGNORE INTO main.episodes ({cols}) SELECT {cols} FROM {alias}.episodes ORDER BY id"
+                )
             stats["inserted"] += cur.rowcount
             stats["duplicates"] += total - cur.rowcount - conflicts
             stats["conflicts"] += conflicts

@@ -268,7 +268,9 @@ def load_suite(name_or_path: str | os.PathLike) -> Suite:
             valid = available_suites()
             hint = difflib.get_close_matches(name_or_path, valid, n=1)
             did = f" Did you mean {hint[0]!r}?" if hint else ""
-            raise ValueError(f"Unknown suite {name_or_path!r}. Valid suites: {', '.join(valid)} (or a path to a .yaml file).{did}")
+            raise ValueError(
+                f"Unknown suite {name_or_path!r}. Valid suites: {', '.join(valid)} (or a path to a .yaml file).{did}"
+            )
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
@@ -302,7 +304,9 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
         if v is None and allow_none:
             return None
         if isinstance(v, bool) or not isinstance(v, int) or v < (0 if key == "trial_start" else 1):
-            raise ValueError(f"{where}: {key} must be a {'non-negative' if key == 'trial_start' else 'positive'} integer, got {v!r}")
+            raise ValueError(
+                f"{where}: {key} must be a {'non-negative' if key == 'trial_start' else 'positive'} integer, got {v!r}"
+            )
         return v
 
     trials = pos_int("trials", bm.default_trials)
@@ -313,7 +317,11 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
     seeds = data.get("seeds", list(DEFAULT_SEEDS))
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         seeds = [seeds]
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+    if (
+        not isinstance(seeds, list)
+        or not seeds
+        or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)
+    ):
         raise ValueError(f"{where}: seeds must be a non-empty list of integers, got {seeds!r}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"{where}: seeds has duplicates: {seeds}")

@@ -176,7 +176,9 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
                     on_event(msg + ({w: q.pid for w, q in procs.items()},) if msg[0] == "start" else msg)
                 kind = msg[0]
                 if kind == "fatal":
-                    raise EvalError(f"worker could not start (policy {cfg.policy.name!r}): {first_line(msg[2])}", msg[2])
+                    raise EvalError(
+                        f"worker could not start (policy {cfg.policy.name!r}): {first_line(msg[2])}", msg[2]
+                    )
                 if kind == "ready":
                     dispatch(wid)
                 elif kind == "done":

@@ -53,7 +53,9 @@ class _EpisodeError(Exception):
 
 
 def format_error(err: BaseException) -> str:
-    text = f"{type(err).__name__}: {err}\n" + "".join(traceback.format_exception(type(err), err, err.__traceback__)[-6:])
+    text = f"{type(err).__name__}: {err}\n" + "".join(
+        traceback.format_exception(type(err), err, err.__traceback__)[-6:]
+    )
     return text[:ERROR_TEXT_LIMIT]
 
 
@@ -102,7 +104,7 @@ class EpisodeRunner:
         if self._env is not None:
             try:
                 self._env.close()
-            except Exception:  # a crashed simulator may fail to close; it is dropped either way
+            except Exception:  # noqa: BLE001 - a crashed simulator may fail to close; it is dropped either way
                 pass
         self._env, self._env_key = None, None
 
@@ -177,7 +179,7 @@ class EpisodeRunner:
                 try:
                     write_video(path, frames)
                     video_file = str(path)
-                except Exception as err:  # a missing codec must not lose the episode
+                except Exception as err:  # noqa: BLE001 - a missing codec must not lose the episode
                     warnings.warn(f"could not write video {path}: {err}")
         is_novel = bool(getattr(task, "is_novel", spec.expected_novel)) if task is not None else spec.expected_novel
         return {

@@ -173,8 +173,10 @@ def run_suite(
             summary.first_errors.setdefault(error_type, error or "")
         if bar is not None:
             bar.update(1)
-            bar.set_postfix_str(f"success {summary.successes}/{summary.ran} ({100.0 * summary.successes / summary.ran:.0f}%)"
-                                + (f", errors {sum(summary.errors.values())}" if summary.errors else ""))
+            bar.set_postfix_str(
+                f"success {summary.successes}/{summary.ran} ({100.0 * summary.successes / summary.ran:.0f}%)"
+                + (f", errors {sum(summary.errors.values())}" if summary.errors else "")
+            )
         if fail_fast and error_type:
             raise EvalError(f"episode failed with a {error_type} error (--fail-fast): {first_line(error)}", error or "")
 
@@ -257,5 +259,7 @@ def _check_fingerprint(conn, suite: Suite) -> None:
     fp = replace(suite, trials=0).fingerprint()  # --trials may legitimately change
     recorded = results_db.remember_meta(conn, f"suite:{suite.name}", fp)
     if recorded != fp:
-        warnings.warn(f"suite {suite.name!r} was recorded in this database with a different protocol "
-                      f"(fingerprint {recorded} vs {fp}); its rows will mix protocols. Rename the suite or use another --db.")
+        warnings.warn(
+            f"suite {suite.name!r} was recorded in this database with a different protocol "
+            f"(fingerprint {recorded} vs {fp}); its rows will mix protocols. Rename the suite or use another --db."
+        )

@@ -5,13 +5,12 @@ the bad file), and the CLI rows also that the error is one line without a
 traceback and that nothing was written. The rows cover env kwargs, reset
 options, actions and call order (LIBERO, LIBERO-Plus and Meta-World through
 ``gym.make``), CLI flags, suite YAML, demo files, results databases and
-checkpoints. Rows come from shared/notes/reliability-probe.md.
+checkpoints. Each row is one bad input of a user probe of every entry point.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 from pathlib import Path
 
 import gymnasium as gym
@@ -164,7 +163,9 @@ def bad(tmp_path_factory):
     for name in ("ck_badjson", "ck_trunc", "ck_trunc100"):
         (d / name / "model").mkdir(parents=True)
         (d / name / "wam_config.json").write_text('{"variant": "fastwam"}')
-        save_file({"w": np.zeros((64, 64), np.float32)}, str(d / name / "model" / "diffusion_pytorch_model.safetensors"))
+        save_file(
+            {"w": np.zeros((64, 64), np.float32)}, str(d / name / "model" / "diffusion_pytorch_model.safetensors")
+        )
     (d / "ck_badjson" / "wam_config.json").write_text("{not json")
     for name, size in (("ck_trunc", None), ("ck_trunc100", 100)):
         f = d / name / "model" / "diffusion_pytorch_model.safetensors"
@@ -179,8 +180,11 @@ def bad(tmp_path_factory):
                      ("libsteps", "trials: 1\nenv_kwargs: {max_steps: -5}\n")]:
         text = base.format(n=n) + extra
         if n == "libsteps":
-            text = text.replace("metaworld", "libero").replace("Vid2WAM/MetaWorldLowData-v0", "Vid2WAM/LiberoLowData-v0") \
+            text = (
+                text.replace("metaworld", "libero")
+                .replace("Vid2WAM/MetaWorldLowData-v0", "Vid2WAM/LiberoLowData-v0")
                 .replace("tasks: [reach-v3]", "task_suites: [goal]\ntasks: {goal: [9]}")
+            )
         (d / f"{n}.yaml").write_text(text)
     (d / "bench.yaml").write_text("name: bench\nbenchmark: calvin\nregime: low-data\nenv_id: X\n")
     return d
@@ -242,7 +246,9 @@ CLI_ROWS = [
 ]
 
 
-@pytest.mark.parametrize("argv, rc, named", CLI_ROWS, ids=[r[0].split(" --db")[0].replace("{d}/", "") for r in CLI_ROWS])
+@pytest.mark.parametrize(
+    "argv, rc, named", CLI_ROWS, ids=[r[0].split(" --db")[0].replace("{d}/", "") for r in CLI_ROWS]
+)
 def test_bad_cli_inputs(bad, argv, rc, named, capsys, monkeypatch):
     from v2w_cli.main import main
 

@@ -30,7 +30,8 @@ class _ModelsExtraBlocker(importlib.abc.MetaPathFinder):
 
     def find_spec(self, name, path=None, target=None):
         if name.partition(".")[0] in self.blocked:
-            raise ModuleNotFoundError(f"No module named {{name!r}} (blocked: the test runs the core without the models extra)", name=name)
+            raise ModuleNotFoundError(f"No module named {{name!r}} (blocked: the test runs the core without "
+                                      "the models extra)", name=name)
         return None
 
 sys.meta_path.insert(0, _ModelsExtraBlocker())

@@ -57,7 +57,9 @@ def test_low_data_budget_is_exact(suite_dir):
 
 def test_low_data_too_few_names_task_and_count(tmp_path):
     for t in (0, 1):
-        hdf5.write_episodes(hdf5.demo_path(str(tmp_path), "libero", SUITE, t), [tiny(t, k) for k in range(7 if t else 10)])
+        hdf5.write_episodes(
+            hdf5.demo_path(str(tmp_path), "libero", SUITE, t), [tiny(t, k) for k in range(7 if t else 10)]
+        )
     ds = RegimeDataset([str(tmp_path)], "libero", SUITE, "low-data", tasks=[0, 1])
     with pytest.raises(ValueError, match=r"task 1 \('open the top drawer and put the bowl inside'\) has 7 successful"
                                          r" demos, the low-data regime needs 10"):

@@ -122,7 +122,9 @@ def test_real_libero_recording_cli_and_first_frames(tmp_path, capsys):
     assert info.render_settings == {"render_quality": "libero", "image_size": 32,
                                     "equal_to": "LIBERO OffScreenRenderEnv"}
     assert main(["data", "info", out, "--verify"]) == 0
-    assert "rendered render_quality=libero, image_size=32, equal_to=LIBERO OffScreenRenderEnv" in capsys.readouterr().out
+    assert (
+        "rendered render_quality=libero, image_size=32, equal_to=LIBERO OffScreenRenderEnv" in capsys.readouterr().out
+    )
     assert main(args) == 1 and hdf5.inspect(path).demos == info.demos  # resume: trial 0 is not re-run
 
     ds = RegimeDataset([out], "libero", "goal", "novel", split="8/9", tasks=[9])

@@ -293,7 +293,9 @@ def test_render_settings_are_recorded_and_never_mixed(tmp_path):
         hdf5.DemoWriter(path, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove",
                         render_settings=fast)
     old = str(tmp_path / "old.hdf5")  # a file from before settings were recorded
-    hdf5.DemoWriter(old, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove").append(make_episode())
+    hdf5.DemoWriter(old, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove").append(
+        make_episode()
+    )
     assert hdf5.inspect(old).render_settings is None
     with pytest.raises(hdf5.DemoFileError, match="unrecorded settings"):
         hdf5.DemoWriter(old, benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove",

@@ -323,12 +323,16 @@ def test_smoke_suite_on_libero_with_a_plugin_policy_then_leaderboard(tmp_path):
     rows = _rows(db)
     assert sorted(r["task_key"] for r in rows) == ["goal/9", "spatial/0"]
     assert all(r["error"] is None and r["steps"] == 40 and r["act_calls"] == 4 for r in rows)
-    assert {r["instruction"] for r in rows} == {"turn on the stove",
-                                                "pick up the black bowl between the plate and the ramekin and place it on the plate"}
+    assert {r["instruction"] for r in rows} == {
+        "turn on the stove",
+        "pick up the black bowl between the plate and the ramekin and place it on the plate",
+    }
     assert len(list((tmp_path / "vids").glob("*.mp4"))) == 2
     out = subprocess.run(V2W + ["leaderboard", "--db", str(db), "--out", "lb", "--no-figures"], capture_output=True,
                          text=True, env=_env(), cwd=tmp_path, timeout=200)
     assert out.returncode == 0, out.stderr
     md = (tmp_path / "lb" / "libero.md").read_text()
-    assert "| low-data | mine | smoke | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 65.8] n=2† |" in md
+    assert (
+        "| low-data | mine | smoke | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 65.8] n=2† |" in md
+    )
     assert "*Vid2WAM (paper)*" in md

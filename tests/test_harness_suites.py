@@ -66,24 +66,54 @@ def test_metaworld_suite():
     assert smoke[0].kwargs()["task"] == "reach-v3" and "split" not in smoke[0].kwargs()
 
 
-@pytest.mark.parametrize("data,match", [
-    ({"benchmark": "libero", "regime": "low-data", "trails": 5}, r"unknown keys 'trails' \(did you mean 'trials'\?\).*Valid keys:"),
-    ({"benchmark": "robotwin", "regime": "low-data"}, r"Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld"),
-    ({"benchmark": "libero", "regime": "novle"}, r"Unknown regime 'novle'.*Did you mean 'novel'"),
-    ({"benchmark": "libero", "regime": "novel", "split": "2/3"}, r"Unknown split '2/3'. Valid splits: 0/1, 3/6, 8/9"),
-    ({"benchmark": "libero", "regime": "low-data", "split": "8/9"}, r"low-data regime has no withheld tasks"),
-    ({"benchmark": "libero", "regime": "low-data", "trials": 51}, r"exceed the benchmark's 50 fixed initial states"),
-    ({"benchmark": "libero", "regime": "low-data", "task_suites": ["spacial"]}, r"Unknown suite 'spacial'.*Did you mean 'spatial'"),
-    ({"benchmark": "libero", "regime": "low-data", "tasks": [12]}, r"Unknown task_id 12"),
-    ({"benchmark": "libero", "regime": "low-data", "tasks": "novel"}, r"needs a novel split"),
-    ({"benchmark": "libero", "regime": "low-data", "step_protocol": "openpi"}, r"Valid step_protocols: openvla, lerobot"),
-    ({"benchmark": "metaworld", "regime": "novel", "split": "8/9"}, r"Valid splits: ml45, ml10, siblings, very-hard"),
-    ({"benchmark": "metaworld", "regime": "low-data", "tasks": ["reech-v3"]}, r"Unknown Meta-World task 'reech-v3'.*Did you mean 'reach-v3'"),
-    ({"benchmark": "libero-plus", "regime": "novel", "variants": {"factors": ["lighting"]}}, r"Unknown factor 'lighting'.*Did you mean 'light'"),
-    ({"benchmark": "libero-plus", "regime": "novel", "variants": {"count": 3}}, r"variants: unknown keys 'count'"),
-    ({"benchmark": "libero", "regime": "low-data", "seeds": [7, 7]}, r"seeds has duplicates"),
-    ({"regime": "low-data"}, r"missing required key 'benchmark'"),
-])
+@pytest.mark.parametrize(
+    "data,match",
+    [
+        (
+            {"benchmark": "libero", "regime": "low-data", "trails": 5},
+            r"unknown keys 'trails' \(did you mean 'trials'\?\).*Valid keys:",
+        ),
+        (
+            {"benchmark": "robotwin", "regime": "low-data"},
+            r"Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld",
+        ),
+        ({"benchmark": "libero", "regime": "novle"}, r"Unknown regime 'novle'.*Did you mean 'novel'"),
+        (
+            {"benchmark": "libero", "regime": "novel", "split": "2/3"},
+            r"Unknown split '2/3'. Valid splits: 0/1, 3/6, 8/9",
+        ),
+        ({"benchmark": "libero", "regime": "low-data", "split": "8/9"}, r"low-data regime has no withheld tasks"),
+        (
+            {"benchmark": "libero", "regime": "low-data", "trials": 51},
+            r"exceed the benchmark's 50 fixed initial states",
+        ),
+        (
+            {"benchmark": "libero", "regime": "low-data", "task_suites": ["spacial"]},
+            r"Unknown suite 'spacial'.*Did you mean 'spatial'",
+        ),
+        ({"benchmark": "libero", "regime": "low-data", "tasks": [12]}, r"Unknown task_id 12"),
+        ({"benchmark": "libero", "regime": "low-data", "tasks": "novel"}, r"needs a novel split"),
+        (
+            {"benchmark": "libero", "regime": "low-data", "step_protocol": "openpi"},
+            r"Valid step_protocols: openvla, lerobot",
+        ),
+        (
+            {"benchmark": "metaworld", "regime": "novel", "split": "8/9"},
+            r"Valid splits: ml45, ml10, siblings, very-hard",
+        ),
+        (
+            {"benchmark": "metaworld", "regime": "low-data", "tasks": ["reech-v3"]},
+            r"Unknown Meta-World task 'reech-v3'.*Did you mean 'reach-v3'",
+        ),
+        (
+            {"benchmark": "libero-plus", "regime": "novel", "variants": {"factors": ["lighting"]}},
+            r"Unknown factor 'lighting'.*Did you mean 'light'",
+        ),
+        ({"benchmark": "libero-plus", "regime": "novel", "variants": {"count": 3}}, r"variants: unknown keys 'count'"),
+        ({"benchmark": "libero", "regime": "low-data", "seeds": [7, 7]}, r"seeds has duplicates"),
+        ({"regime": "low-data"}, r"missing required key 'benchmark'"),
+    ],
+)
 def test_suite_validation_names_the_problem_and_the_valid_choices(data, match):
     with pytest.raises(ValueError, match=match):
         parse_suite(data)
@@ -123,7 +153,9 @@ def test_expert_dispatches_on_the_benchmark():
         p.reset(TASK)
     p.bind(object())
     bad = protocol.TaskSpec("robotwin", "x", 0, 0, "y", False, 14)
-    with pytest.raises(ValueError, match="no scripted expert for benchmark 'robotwin'; experts exist for: libero, metaworld"):
+    with pytest.raises(
+        ValueError, match="no scripted expert for benchmark 'robotwin'; experts exist for: libero, metaworld"
+    ):
         p.reset(bad)
     with pytest.raises(RuntimeError, match="reset"):
         v2w_policies.make("expert").act({}, "")

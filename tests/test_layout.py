@@ -39,8 +39,14 @@ def test_imports_only_run_down_the_layers():
             for line, names in _imported_modules(path):
                 upward += [f"{path.relative_to(ROOT)}:{line} imports {n}" for n in names if n.split(".")[0] in above]
             text = path.read_text()  # lazy "module:attr" entry points count too
-            upward += [f"{path.relative_to(ROOT)}: names {m}" for m in re.findall(r"[\"']((?:%s)\.[\w.]+:\w+)" %
-                                                                                   "|".join(above), text)] if above else []
+            upward += (
+                [
+                    f"{path.relative_to(ROOT)}: names {m}"
+                    for m in re.findall(r"[\"']((?:%s)\.[\w.]+:\w+)" % "|".join(above), text)
+                ]
+                if above
+                else []
+            )
     assert upward == [], "\n".join(upward)
     assert sum(1 for p in LAYERS for _ in _sources(p)) > 50  # the walk saw the code
 
@@ -58,7 +64,9 @@ def test_no_branch_on_a_benchmark_name_outside_the_descriptors():
     names = "|".join(re.escape(n) for n in benchmark_names())
     literal = rf"[\"'](?:{names})[\"']"
     # `benchmark == "libero"`, `task.benchmark != "metaworld"`, `"libero" if cfg["benchmark"] == ...`, `in ("a", "b")`
-    branch = re.compile(rf"benchmark\W*\s*(?:==|!=|\bin\b|\bnot in\b)\s*[(\[{{]?\s*{literal}|{literal}\s*(?:==|!=)\s*\w*benchmark")
+    branch = re.compile(
+        rf"benchmark\W*\s*(?:==|!=|\bin\b|\bnot in\b)\s*[(\[{{]?\s*{literal}|{literal}\s*(?:==|!=)\s*\w*benchmark"
+    )
     hits = []
     for package in LAYERS:
         for path in _sources(package):
@@ -88,7 +96,9 @@ def test_every_descriptor_registers_its_env_ids_and_serves_both_regimes():
     assert get_benchmark("libero").env_id("novel") == "Vid2WAM/LiberoNovel-v0"
     assert get_benchmark("libero-plus").env_id("novel") == "Vid2WAM/LiberoPlus-v0"
     assert get_benchmark("metaworld").env_id("low-data") == "Vid2WAM/MetaWorldLowData-v0"
-    with pytest.raises(ValueError, match="Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld"):
+    with pytest.raises(
+        ValueError, match="Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld"
+    ):
         get_benchmark("robotwin")
     assert "libero" in BENCHMARKS and "robotwin" not in BENCHMARKS
 

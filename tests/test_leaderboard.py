@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from leaderboards import build as lb
 from suites import db as results_db
@@ -271,8 +270,8 @@ def test_every_latex_table_is_well_formed(board):
         body = re.search(r"\\begin\{tabular\}\{([^}]*)\}(.*?)\\end\{tabular\}", text, re.S)
         assert body, path
         ncols = len(re.findall(r"[lcr]", body.group(1)))
-        rows = [l for l in body.group(2).splitlines() if l.strip() and not l.strip().startswith("\\") or "&" in l]
-        rows = [l for l in rows if l.strip() not in ("\\toprule", "\\midrule", "\\bottomrule")]
+        rows = [ln for ln in body.group(2).splitlines() if ln.strip() and not ln.strip().startswith("\\") or "&" in ln]
+        rows = [ln for ln in rows if ln.strip() not in ("\\toprule", "\\midrule", "\\bottomrule")]
         assert len(rows) >= 2, path
         for line in rows:
             assert _tex_cells(line) == ncols, f"{path.name}: {line}"
@@ -288,10 +287,10 @@ def test_markdown_rows_have_as_many_cells_as_the_header(board):
     mds = sorted(p for p in board["out"].glob("*.md") if p.name != "LEADERBOARD.md")
     assert len(mds) == len(board["tables"])  # one per table: the loop below checks something
     for path in mds:
-        lines = [l for l in path.read_text().splitlines() if l.startswith("|")]
+        lines = [ln for ln in path.read_text().splitlines() if ln.startswith("|")]
         n = len(re.split(r"(?<!\\)\|", lines[0])) - 2
-        for l in lines:
-            assert len(re.split(r"(?<!\\)\|", l)) - 2 == n, f"{path.name}: {l}"
+        for ln in lines:
+            assert len(re.split(r"(?<!\\)\|", ln)) - 2 == n, f"{path.name}: {ln}"
 
 
 def test_latency_table_reads_the_benchmark_json_and_eval_timings(board):

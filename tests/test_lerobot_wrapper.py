@@ -48,8 +48,9 @@ def test_rotate_180_gives_robosuite_orientation(libero):
 
 
 def test_vector_env_as_lerobot_calls_it():
-    make = lambda: LeRobotObservation(gym.make("Vid2WAM/MetaWorldNovel-v0", task="reach-v3", split="siblings",
-                                               image_size=32), cameras={"agentview": "top"})
+    def make():
+        return LeRobotObservation(gym.make("Vid2WAM/MetaWorldNovel-v0", task="reach-v3", split="siblings",
+                                           image_size=32), cameras={"agentview": "top"})
     envs = gym.vector.SyncVectorEnv([make, make])
     try:
         obs, info = envs.reset(seed=0, options={"trial": 0})

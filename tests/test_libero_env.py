@@ -5,7 +5,6 @@ import mujoco
 import numpy as np
 import pytest
 
-import v2w_envs
 from v2w_envs import protocol
 from v2w_envs.libero import tasks as libero_tasks
 

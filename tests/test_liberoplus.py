@@ -19,7 +19,6 @@ import v2w_envs  # noqa: F401  (registers the ids)
 from v2w_envs import protocol
 from v2w_envs.libero.env import LiberoEnv
 from v2w_envs.liberoplus import catalog, language, layout, noise
-from v2w_envs.liberoplus.env import LiberoPlusEnv
 
 SIZE = 64
 SUITE, TASK, TRIAL = "goal", 3, 0

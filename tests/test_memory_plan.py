@@ -55,8 +55,12 @@ def test_paper_config_fits_eight_80gb_gpus_and_says_what_one_needs():
 
 
 def test_v2w_plan_command_prints_every_stage():
-    out = subprocess.run([sys.executable, "-m", "v2w_cli", "plan", "--config", "paper", "--gpus", "8", "--gpu-mem", "80"],
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-m", "v2w_cli", "plan", "--config", "paper", "--gpus", "8", "--gpu-mem", "80"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     for stage in ("IDM training", "teacher training", "teacher rollouts", "student training", "evaluation"):
         assert stage in out.stdout

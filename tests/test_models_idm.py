@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 import torch
 
-from v2w_policies.models.idm import IDMResNet, ResNetTrunk, spatial_softmax_keypoints, val_accuracy, val_split_size, window_indices
+from v2w_policies.models.idm import (
+    IDMResNet,
+    ResNetTrunk,
+    spatial_softmax_keypoints,
+    val_accuracy,
+    val_split_size,
+    window_indices,
+)
 from v2w_policies.models.frames import episode_frames
 from v2w_policies.training.pipeline import train_idm
 from v2w_policies.training.synthetic import make_episodes, micro_config
@@ -35,7 +42,9 @@ def test_first_conv_expanded_from_pretrained():
     src = ResNetTrunk("basic", [1, 1], 8)
     torch.nn.init.normal_(src.conv1.weight)
     sd = {**src.state_dict(), "fc.weight": torch.zeros(10, 16), "fc.bias": torch.zeros(10)}
-    idm = IDMResNet(out_dim=7, block="basic", layers=[1, 1], width=8, num_keypoints=4, hidden_dim=16, image_size=[16, 32])
+    idm = IDMResNet(
+        out_dim=7, block="basic", layers=[1, 1], width=8, num_keypoints=4, hidden_dim=16, image_size=[16, 32]
+    )
     info = idm.load_torchvision_weights(sd)
     assert info["missing"] == [] and info["unexpected"] == []
     w = idm.backbone.conv1.weight

@@ -227,7 +227,9 @@ def test_action_init_from_video_interpolates_width():
     # q projection: (inner 16, video 32) -> (inner 16, action 24), input dim shrunk -> alpha sqrt(32/24)
     src, dst = sd["blocks.0.attn1.to_q.weight"], sd["action_streams.0.blocks.0.attn1.to_q.weight"]
     assert dst.shape == (16, 24)
-    assert torch.allclose(dst[:, 0], src[:, 0] * (32 / 24) ** 0.5) and torch.allclose(dst[:, -1], src[:, -1] * (32 / 24) ** 0.5)
+    assert torch.allclose(dst[:, 0], src[:, 0] * (32 / 24) ** 0.5) and torch.allclose(
+        dst[:, -1], src[:, -1] * (32 / 24) ** 0.5
+    )
     # output projection: only the output dim shrinks -> no alpha; corner rows are the video's corner rows
     src, dst = sd["blocks.1.attn1.to_out.0.weight"], sd["action_streams.0.blocks.1.attn1.to_out.0.weight"]
     assert torch.allclose(dst[0], src[0]) and torch.allclose(dst[-1], src[-1])

@@ -102,7 +102,9 @@ def test_text_encoders(tmp_path):
     # Per-token features keep the one word that differs (position 8 of [CLS] turn the fa ##uce ##t handle
     # to open ...); the 14 word pieces are zero-padded to 16, or truncated.
     tm = TextEncoder("minilm", tokens=16)
-    open_, close = tm.encode(["turn the faucet handle to open the faucet", "turn the faucet handle to close the faucet"])
+    open_, close = tm.encode(
+        ["turn the faucet handle to open the faucet", "turn the faucet handle to close the faucet"]
+    )
     assert open_.shape == (16, 384) and tm.null(2).shape == (2, 16, 384)
     assert int((open_ - close).abs().sum(-1).argmax()) == 8
     assert torch.equal(open_[14:], torch.zeros(2, 384)) and open_[13].abs().sum() > 0

@@ -66,7 +66,9 @@ def test_seed_pooling_adds_tables_of_same_seed_pairs():
     assert (c.both, c.only_policy, c.only_reference, c.neither) == (0, 5, 1, 14)
     assert c.p_value == pytest.approx(paired.mcnemar_exact(5, 1))
     assert paired.pooled_over_seeds({0: "v", 2: "x"}, {0: "f"}, maps) is None  # seed 2 has no reference
-    assert paired.reference_label("vid2wam@oracle[tt,seed 1]", ["fastwam", "fastwam[tt,seed 1]"]) == "fastwam[tt,seed 1]"
+    assert (
+        paired.reference_label("vid2wam@oracle[tt,seed 1]", ["fastwam", "fastwam[tt,seed 1]"]) == "fastwam[tt,seed 1]"
+    )
     assert paired.reference_label("expert", ["fastwam"]) == "fastwam"
     assert paired.reference_label("expert", ["fastwam[a]", "fastwam[b]"]) is None
 

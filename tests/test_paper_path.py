@@ -5,7 +5,13 @@ import pytest
 import torch
 
 from v2w_policies.configs import load_config
-from v2w_policies.training.paper_path import NARROW, narrow_paper_config, point_at_weights, run_paper_path, write_local_weights
+from v2w_policies.training.paper_path import (
+    NARROW,
+    narrow_paper_config,
+    point_at_weights,
+    run_paper_path,
+    write_local_weights,
+)
 from v2w_policies.training.synthetic import make_episodes
 
 torch.set_num_threads(1)
@@ -28,10 +34,22 @@ def test_narrowing_changes_sizes_only():
     changed = {k for k in paper if paper[k] != narrow[k]} - {"name"}
     assert changed <= allowed, changed - allowed
     # the structural choices the check is about
-    for key in ("student.vae.wan_config.z_dim", "student.vae.wan_config.is_residual", "student.vae.wan_config.patch_size",
-                "teacher.vae.wan_config.z_dim", "teacher.transformer.in_channels", "student.model.chunk_size",
-                "student.model.patch_size", "text_encoder.kind", "text_encoder.tokens", "idm.model.block",
-                "student.train.dtype", "teacher.train.dtype", "teacher.cfg_language", "student.lambda_pseudo"):
+    for key in (
+        "student.vae.wan_config.z_dim",
+        "student.vae.wan_config.is_residual",
+        "student.vae.wan_config.patch_size",
+        "teacher.vae.wan_config.z_dim",
+        "teacher.transformer.in_channels",
+        "student.model.chunk_size",
+        "student.model.patch_size",
+        "text_encoder.kind",
+        "text_encoder.tokens",
+        "idm.model.block",
+        "student.train.dtype",
+        "teacher.train.dtype",
+        "teacher.cfg_language",
+        "student.lambda_pseudo",
+    ):
         assert narrow[key] == paper[key], key
     with pytest.raises(ValueError, match="not keys of the paper config"):
         narrow_paper_config(**{"student.model": {"hidden": 3}})
@@ -80,7 +98,11 @@ def test_cli_weights_root_fills_the_paper_paths(tmp_path):
                               seed=None, device="cpu", data=None)
     cfg, _ = _setup(args)
     assert cfg["teacher"]["transformer_path"] == str(tmp_path / "Wan2.1-I2V-14B-Diffusers")
-    assert cfg["student"]["video_expert_path"] == cfg["student"]["vae"]["wan_path"] == str(tmp_path / "Wan2.2-TI2V-5B-Diffusers")
+    assert (
+        cfg["student"]["video_expert_path"]
+        == cfg["student"]["vae"]["wan_path"]
+        == str(tmp_path / "Wan2.2-TI2V-5B-Diffusers")
+    )
     assert cfg["text_encoder"]["path"] == cfg["teacher"]["image_encoder_path"] and cfg["student"]["train"]["steps"] == 3
     # the IDM starts from ImageNet at paper scale, BF16 on GPU (paper App. A, tab:idm_hparams)
     assert cfg["idm"]["pretrained"] == str(tmp_path / "resnet50-0676ba61.pth")

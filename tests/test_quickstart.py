@@ -16,7 +16,9 @@ def test_plan_covers_the_pipeline_and_all_five_policies(tmp_path):
     assert {f"eval-{p}" for p in ("expert", "fastwam", "vid2wam", "vid2wam-oracle", "teacher-idm")} <= set(stages)
     # the oracle rung: simulator frames labelled by the same IDM (never true actions), named as the upper bound
     oracle = stages["distill-oracle"]
-    assert oracle[oracle.index("--teacher") + 1] == "oracle" and oracle[oracle.index("--idm") + 1] == str(tmp_path / "idm")
+    assert oracle[oracle.index("--teacher") + 1] == "oracle" and oracle[oracle.index("--idm") + 1] == str(
+        tmp_path / "idm"
+    )
     ev = stages["eval-vid2wam-oracle"]
     assert ev[ev.index("--policy") + 1] == "vid2wam" and ev[ev.index("--label") + 1] == "vid2wam@oracle-upper-bound"
     assert ev[ev.index("--checkpoint") + 1] == str(tmp_path / "vid2wam-oracle")

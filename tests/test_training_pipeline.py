@@ -188,8 +188,11 @@ def test_pluggable_teachers_feed_the_buffer(tmp_path):
     cfg = micro_config(**{"distill.num_frames": 8})
     idm = {t: IDMResNet(out_dim=d, target=t, block="basic", layers=[1], width=8, num_keypoints=4, hidden_dim=8,
                         image_size=[16, 32]).eval() for t, d in (("action", 7), ("state", 8))}
-    register_teacher("replay-test", lambda **kw: _FakeTeacher(eps, **{k: v for k, v in kw.items() if k == "true_actions"}),
-                     overwrite=True)
+    register_teacher(
+        "replay-test",
+        lambda **kw: _FakeTeacher(eps, **{k: v for k, v in kw.items() if k == "true_actions"}),
+        overwrite=True,
+    )
     assert {"learned", "oracle", "degraded", "oracle-idm", "replay-test"} <= set(available_teachers())
     firsts = [first_frame(e) for e in eps]
     P.distill(firsts, make_teacher("replay-test", config=cfg), idm["action"], idm["state"], cfg, str(tmp_path / "idm"),

@@ -76,10 +76,21 @@ def _collect(args) -> int:
     protocol.choose("benchmark", args.benchmark, benchmark_names(records_demos=True))
     suite = args.suite or get_benchmark(args.benchmark).default_suite
     reports = collect.collect(
-        args.benchmark, suite, args.tasks, args.demos_per_task, args.out, image_size=args.image_size,
-        policy=functools.partial(make_policy, args.policy), policy_name=args.policy, workers=args.workers, max_steps=args.max_steps, max_trials=args.max_trials,
-        keep_failed=args.keep_failed, image_orientation=hdf5.ROBOSUITE_RAW if args.raw_images else hdf5.UPRIGHT,
-        progress=not args.no_progress)
+        args.benchmark,
+        suite,
+        args.tasks,
+        args.demos_per_task,
+        args.out,
+        image_size=args.image_size,
+        policy=functools.partial(make_policy, args.policy),
+        policy_name=args.policy,
+        workers=args.workers,
+        max_steps=args.max_steps,
+        max_trials=args.max_trials,
+        keep_failed=args.keep_failed,
+        image_orientation=hdf5.ROBOSUITE_RAW if args.raw_images else hdf5.UPRIGHT,
+        progress=not args.no_progress,
+    )
     short = []
     for r in reports:
         state = "ok" if r.complete else f"SHORT ({r.stored}/{r.wanted})"
@@ -146,12 +157,14 @@ def _info(args) -> int:
                 print(f"ERROR {r['error']}")
                 continue
             steps = "min/mean/max steps {}/{}/{}".format(*r["steps"]) if r["steps"] else "no demos"
-            print(f"{r['path']}\n  {r['benchmark']}/{r['suite']} task {r['task_id']}: {r['instruction']!r}"
-                  f"{' (official LIBERO file)' if r['official'] else ''}\n"
-                  f"  {r['successful']} successful of {r['demos']} demos, trials {r['trials']}, "
-                  f"failed trials {r['failed_trials'] or '-'}\n"
-                  f"  images {r['image_shape']} stored {r['image_orientation']}, action dim {r['action_dim']}, {steps}\n"
-                  f"  rendered {_render_line(r)}")
+            print(
+                f"{r['path']}\n  {r['benchmark']}/{r['suite']} task {r['task_id']}: {r['instruction']!r}"
+                f"{' (official LIBERO file)' if r['official'] else ''}\n"
+                f"  {r['successful']} successful of {r['demos']} demos, trials {r['trials']}, "
+                f"failed trials {r['failed_trials'] or '-'}\n"
+                f"  images {r['image_shape']} stored {r['image_orientation']}, action dim {r['action_dim']}, {steps}\n"
+                f"  rendered {_render_line(r)}"
+            )
     return 1 if bad else 0
 
 

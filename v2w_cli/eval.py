@@ -44,8 +44,11 @@ def add_commands(subparsers) -> None:
                    help="local processes, or a Ray cluster (RAY_ADDRESS, else a local Ray instance)")
     p.add_argument("--shard", metavar="I/N", help="run only shard I of N (0-based); merge the shard databases after")
     p.add_argument("--video-dir", help="write mp4 rollout videos here")
-    p.add_argument("--video-episodes", metavar="WHICH",
-                   help="which episodes get a video: all | failures | successes | first:N (default first:1) | trials:A,B")
+    p.add_argument(
+        "--video-episodes",
+        metavar="WHICH",
+        help="which episodes get a video: all | failures | successes | first:N (default first:1) | trials:A,B",
+    )
     p.add_argument("--retry-errors", action="store_true", help="re-run episodes recorded with an error")
     p.add_argument("--fail-fast", action="store_true", help="stop at the first episode that raises")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -111,7 +114,9 @@ def _cmd_list(args) -> int:
     if not rows:
         print(f"no episodes in {args.db}" + (" matching the filter" if where else ""))
         return 0
-    print(f"{'suite':24s} {'policy':20s} {'checkpoint':12s} {'episodes':>8s} {'success':>8s} {'rate':>6s} {'errors':>6s}")
+    print(
+        f"{'suite':24s} {'policy':20s} {'checkpoint':12s} {'episodes':>8s} {'success':>8s} {'rate':>6s} {'errors':>6s}"
+    )
     for r in rows:
         print(f"{r['suite']:24s} {r['policy']:20s} {r['checkpoint_hash'][:12]:12s} {r['n']:8d} {r['k']:8d} "
               f"{100.0 * r['k'] / r['n']:5.1f}% {r['e']:6d}")

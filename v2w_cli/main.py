@@ -26,7 +26,9 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards.")
+    parser = argparse.ArgumentParser(
+        prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards."
+    )
     parser.add_argument("--debug", action="store_true",
                         help="show the full traceback of an error (errors are otherwise one line naming the problem)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -69,7 +69,9 @@ def cmd_catalog(args) -> int:
     fresh = [r for s in protocol.LIBERO_TASKS for r in catalog.generate(s)]
     stored = catalog.variants()
     if args.check and fresh != stored:
-        print(f"{catalog.CATALOG_PATH} differs from a fresh generation; run `v2w plus catalog --write`", file=sys.stderr)
+        print(
+            f"{catalog.CATALOG_PATH} differs from a fresh generation; run `v2w plus catalog --write`", file=sys.stderr
+        )
         return 1
     print(f"{catalog.CATALOG_PATH}: {len(stored)} variants, "
           f"{'identical to' if fresh == stored else 'DIFFERENT from'} a fresh generation")

@@ -111,8 +111,22 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     for name in cfg["policies"]:
         if name not in checkpoints:
             raise ValueError(f"quickstart policy {name!r} unknown; valid: {', '.join(checkpoints)}")
-        stages.append((f"eval-{name}", ["eval", str(suite_file), "--policy", POLICY_OF.get(name, name), *checkpoints[name],
-                                        "--db", db, "--workers", str(cfg["eval_workers"])]))
+        stages.append(
+            (
+                f"eval-{name}",
+                [
+                    "eval",
+                    str(suite_file),
+                    "--policy",
+                    POLICY_OF.get(name, name),
+                    *checkpoints[name],
+                    "--db",
+                    db,
+                    "--workers",
+                    str(cfg["eval_workers"]),
+                ],
+            )
+        )
     stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print",
                                    get_benchmark(cfg["benchmark"]).leaderboard_table + ",paired"]))
     return stages

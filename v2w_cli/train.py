@@ -28,7 +28,9 @@ from v2w_envs.benchmark import benchmark_names
 def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
     p.add_argument("--data", required=data_required, nargs="+", help="HDF5 demonstration file(s) or folder")
     p.add_argument("--benchmark", default="libero", choices=benchmark_names(records_demos=True))
-    p.add_argument("--suite", default="spatial", help="benchmark suite: spatial, object, goal or long (LIBERO); mt50 (Meta-World)")
+    p.add_argument(
+        "--suite", default="spatial", help="benchmark suite: spatial, object, goal or long (LIBERO); mt50 (Meta-World)"
+    )
     p.add_argument("--regime", default="low-data", choices=["low-data", "novel"])
     p.add_argument("--split", default=None,
                    help="novel-task split: 0/1, 3/6 or 8/9 (LIBERO); ml45, ml10, siblings or very-hard (Meta-World)")
@@ -218,8 +220,11 @@ def add_commands(subparsers) -> None:
 
     p = tsub.add_parser("student", help="the student WAM (Vid2WAM, Fast-WAM and the ablations)")
     _common(p)
-    p.add_argument("--variant", default="vid2wam",
-                   choices=["vid2wam", "no-adapter", "dual-action-dit", "pseudo-action-only", "future-latent-only", "fastwam"])
+    p.add_argument(
+        "--variant",
+        default="vid2wam",
+        choices=["vid2wam", "no-adapter", "dual-action-dit", "pseudo-action-only", "future-latent-only", "fastwam"],
+    )
     p.add_argument("--pseudo", default=None, help="distillation buffer folder (from `v2w distill`)")
     p.set_defaults(func=cmd_train_student)
 

@@ -93,7 +93,9 @@ def check_action(action: Any, space, hint: str = "") -> np.ndarray:
     shape = tuple(space.shape)
     arr = np.asarray(action) if not isinstance(action, np.ndarray) else action
     if arr.dtype.kind not in "iuf":
-        what = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}.get(arr.dtype.kind, str(arr.dtype))
+        what = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}.get(
+            arr.dtype.kind, str(arr.dtype)
+        )
         raise ValueError(f"action must be a real numeric array of shape {shape}{hint}, got a {what} array: {action!r}")
     arr = arr.astype(np.float64)
     if arr.shape != shape:

@@ -16,7 +16,9 @@ from v2w_envs.registry import load_target
 # benchmark -> "module:Class" (the descriptors' experts); each class has bind(env), reset(task), act(obs, instruction).
 # LIBERO-Plus envs run LIBERO tasks and report task.benchmark "libero", so the benchmarks with their own
 # tasks (records_demos) are the keys.
-EXPERTS = {name: get_benchmark(name).expert for name in benchmark_names(records_demos=True) if get_benchmark(name).expert}
+EXPERTS = {
+    name: get_benchmark(name).expert for name in benchmark_names(records_demos=True) if get_benchmark(name).expert
+}
 
 
 class ExpertPolicy:

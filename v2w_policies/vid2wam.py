@@ -76,7 +76,9 @@ class WAMPolicy:
         m = self.model
         state = torch.as_tensor(np.asarray(obs["state"], np.float32), device=self.device)[None]
         if state.shape[-1] != m.config.state_dim:
-            raise ValueError(f"observation state has {state.shape[-1]} dims; this checkpoint expects {m.config.state_dim}")
+            raise ValueError(
+                f"observation state has {state.shape[-1]} dims; this checkpoint expects {m.config.state_dim}"
+            )
         state = (state - m.state_mean) / m.state_std
         text = self.text.encode([instruction]).to(self.device)
         noise_g = torch.Generator().manual_seed(int(torch.randint(2**31, (1,), generator=self.generator)))

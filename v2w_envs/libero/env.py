@@ -56,7 +56,7 @@ the same checks as Meta-World's).
 | ``image_size`` | ``224`` | square camera resolution |
 | ``render_quality`` | ``"libero"`` | ``libero`` (LIBERO's frames) or ``fast`` (opt-in, changes pixels) |
 | ``step_protocol`` | ``"openvla"`` | step-limit protocol |
-| ``max_steps`` | ``None`` | positive int: overrides the protocol's limit (gym.make's own ``max_episode_steps`` would add a TimeLimit instead) |
+| ``max_steps`` | ``None`` | positive int: overrides the protocol's limit (``max_episode_steps`` adds a TimeLimit) |
 """
 
 from __future__ import annotations

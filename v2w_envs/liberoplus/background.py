@@ -3,10 +3,11 @@
 The arena's surfaces are the visual geoms of the world body (floor, walls) and
 of the table bodies. Each surface group (floor, walls, table) gets its own
 seeded pattern (checker, stripes, smooth noise, wood grain, a flat colour, or one
-of LIBERO's own texture images: floors, plasters, woods) in seeded colours, alpha-blended over the original texture with weight
-``0.4 + 0.6 s`` for unit strength ``s`` (0, 1]; untextured surfaces get their
-colour (material or geom) blended the same way. Textures are edited in the MjModel before the
-renderer uploads them.
+of LIBERO's own texture images: floors, plasters, woods) in seeded colours,
+alpha-blended over the original texture with weight ``0.4 + 0.6 s`` for unit
+strength ``s`` (0, 1]; untextured surfaces get their colour (material or geom)
+blended the same way. Textures are edited in the MjModel before the renderer
+uploads them.
 """
 
 from __future__ import annotations

@@ -81,8 +81,13 @@ def write(path: Path = CATALOG_PATH) -> Path:
     ]
     for suite in protocol.LIBERO_TASKS:
         for r in generate(suite):
-            lines.append("  - {" + ", ".join(f"{k}: {r[k]}" for k in
-                                             ("suite", "factor", "variant", "task_id", "trial", "seed", "strength")) + "}")
+            lines.append(
+                "  - {"
+                + ", ".join(
+                    f"{k}: {r[k]}" for k in ("suite", "factor", "variant", "task_id", "trial", "seed", "strength")
+                )
+                + "}"
+            )
     path.write_text("\n".join(lines) + "\n")
     load.cache_clear()
     return path

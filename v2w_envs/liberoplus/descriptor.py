@@ -34,7 +34,7 @@ class LiberoPlusBenchmark(LiberoBenchmark):
             raise ValueError(f"{where}: variants.per_suite must be 'all' or a positive integer, got {ps!r}")
 
     def task_units(self, task_suites, tasks, split: str | None, variants=None) -> list[TaskUnit]:
-        """One unit per catalog variant; ``variants``: ``{"records": [...], "factors": [...], "per_suite": N|"all"}``."""
+        """One unit per catalog variant; ``variants``: ``{"records": [...], "factors": [...], "per_suite": N|all}``."""
         variants = variants or {}
         records = variants.get("records", [])
         factors = variants.get("factors", list(self.factors))

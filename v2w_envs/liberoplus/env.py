@@ -136,7 +136,9 @@ class LiberoPlusEnv(LiberoEnv):
         if self.factor == "layout":
             state = libero_tasks.init_states(self.suite, self.task_id)[trial]
             self._env.set_init_state(self._state_map.expand(state, self.data.qpos))
-            self.perturbation = layout.arrange(self.raw_env.env, self._distractors, self.variant_seed, self.strength, trial)
+            self.perturbation = layout.arrange(
+                self.raw_env.env, self._distractors, self.variant_seed, self.strength, trial
+            )
             self._regenerate_obs()
         elif self.factor == "robot":
             super()._apply_init_state(trial)

@@ -49,7 +49,7 @@ MAX_DRAWS = 60
 SPOT_TRIES = 150
 TARGET_TRIES = 24  # candidate target displacements per draw
 TARGET_RADIUS_FACTOR = 0.6
-PREFER_DISPLACED_DRAWS = 20  # after this many draws, a layout that leaves the target in place is accepted  # candidate spots per distractor and draw
+PREFER_DISPLACED_DRAWS = 20  # after this many draws, a layout that leaves the target in place is accepted
 AREA_MARGIN = 0.25  # m: distractors go within the objects' own spread widened by this (and on the table)
 
 
@@ -196,8 +196,13 @@ class _Scene:
                 continue
             low = _lowest_z(m, self.data, self.geoms[name])
             _, body = self.ray_down(self.data.xpos[self.root[name]][:2], self.root[name], z_from=low + 0.01)
-            if body >= 0 and body not in object_bodies and not (
-                    mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or "").startswith(("robot0_", "gripper0_", "mount0_")):
+            if (
+                body >= 0
+                and body not in object_bodies
+                and not (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or "").startswith(
+                    ("robot0_", "gripper0_", "mount0_")
+                )
+            ):
                 self.support_bodies.add(body)
 
     def free_joint(self, name):
@@ -503,7 +508,10 @@ def set_goal_state(env) -> list[str]:
             if kind == "in":
                 probes = [xy]
             else:
-                probes = [xy + offset + 0.8 * np.asarray(p) for p in ((0, 0), (radius, 0), (-radius, 0), (0, radius), (0, -radius))]
+                probes = [
+                    xy + offset + 0.8 * np.asarray(p)
+                    for p in ((0, 0), (radius, 0), (-radius, 0), (0, radius), (0, -radius))
+                ]
             heights = [scene.ray_down(p, exclude_body=scene.root[a], z_from=z_from)[0] for p in probes]
             heights = [h for h in heights if h is not None]
             if not heights:
@@ -513,6 +521,9 @@ def set_goal_state(env) -> list[str]:
             env.sim.data.set_joint_qvel(scene.free_joint(a), np.zeros(6))
             done.append(f"{kind} {a} {b}")
         else:
-            raise ValueError(f"goal predicate {pred[0]!r} is not supported by set_goal_state; supported: on, in, open, close, turnon, turnoff")
+            raise ValueError(
+                f"goal predicate {pred[0]!r} is not supported by set_goal_state; "
+                "supported: on, in, open, close, turnon, turnoff"
+            )
     env.sim.forward()
     return done

@@ -18,7 +18,9 @@ BUNDLED = ("tiny", "paper")
 def load_config(name_or_path: str) -> dict:
     path = os.path.join(HERE, f"{name_or_path}.yaml") if name_or_path in BUNDLED else name_or_path
     if not os.path.exists(path):
-        raise ValueError(f"unknown config {name_or_path!r}: bundled configs are {', '.join(BUNDLED)}, or give a YAML path")
+        raise ValueError(
+            f"unknown config {name_or_path!r}: bundled configs are {', '.join(BUNDLED)}, or give a YAML path"
+        )
     with open(path) as f:
         cfg = yaml.safe_load(f)
     base = cfg.pop("base", None)

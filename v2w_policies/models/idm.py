@@ -88,7 +88,8 @@ class ResNetTrunk(nn.Module):
         down = None
         if stride != 1 or self.inplanes != planes * blk.expansion:
             down = nn.Sequential(
-                nn.Conv2d(self.inplanes, planes * blk.expansion, 1, stride, bias=False), nn.BatchNorm2d(planes * blk.expansion)
+                nn.Conv2d(self.inplanes, planes * blk.expansion, 1, stride, bias=False),
+                nn.BatchNorm2d(planes * blk.expansion),
             )
         mods = [blk(self.inplanes, planes, stride, down)]
         self.inplanes = planes * blk.expansion
@@ -249,7 +250,9 @@ def torchvision_layout_from_transformers(state_dict: dict) -> dict:
         if m:
             out[("conv1." if m.group(1) == "convolution" else "bn1.") + m.group(2)] = value
             continue
-        m = re.fullmatch(r"encoder\.stages\.(\d+)\.layers\.(\d+)\.(?:layer\.(\d+)|shortcut)\.(convolution|normalization)\.(\w+)", k)
+        m = re.fullmatch(
+            r"encoder\.stages\.(\d+)\.layers\.(\d+)\.(?:layer\.(\d+)|shortcut)\.(convolution|normalization)\.(\w+)", k
+        )
         if not m:
             raise ValueError(f"unexpected key {key!r} in a transformers ResNet state dict")
         stage, block, conv, kind, param = m.groups()

@@ -282,7 +282,9 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         p = tuple(patch_size)
         self.patch_embedding = nn.Conv3d(latent_channels, video_hidden_dim, kernel_size=p, stride=p)
         self.condition_embedder = Embedder(video_hidden_dim, text_dim, freq_dim)
-        self.blocks = nn.ModuleList([ExpertBlock(video_hidden_dim, video_ffn_dim, inner, eps) for _ in range(num_layers)])
+        self.blocks = nn.ModuleList(
+            [ExpertBlock(video_hidden_dim, video_ffn_dim, inner, eps) for _ in range(num_layers)]
+        )
         self.norm_out = nn.LayerNorm(video_hidden_dim, elementwise_affine=False)
         self.scale_shift_table = nn.Parameter(torch.randn(1, 2, video_hidden_dim) / video_hidden_dim**0.5)
         self.proj_out = nn.Linear(video_hidden_dim, latent_channels * p[0] * p[1] * p[2])
@@ -342,7 +344,6 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         f, h, w = grid
         per_frame = h * w
         n_first = per_frame  # first latent frame (patch_size[0] == 1)
-        b = x.shape[0]
         emb = self.condition_embedder
         ts = torch.stack([torch.zeros_like(video_t), video_t], dim=1)  # clean first frame, noisy future
         temb, tproj = emb.time(ts)
@@ -560,10 +561,18 @@ class WAMTransformer(ModelMixin, ConfigMixin):
         # Without a video loss the future tokens cannot influence the actions (mask), so skip them.
         video_in = torch.cat([z0, zt], 2) if video_loss else z0
         vpred, apred = self.forward(
-            video_in, tv, at if use_a else None, ta if use_a else None, batch.get("state"),
-            batch["text"], batch.get("text_mask"),
-            batch.get("latent_mask") if video_loss or batch.get("latent_mask") is None else batch["latent_mask"][:, :pt],
-            source, predict_video=video_loss,
+            video_in,
+            tv,
+            at if use_a else None,
+            ta if use_a else None,
+            batch.get("state"),
+            batch["text"],
+            batch.get("text_mask"),
+            batch.get("latent_mask")
+            if video_loss or batch.get("latent_mask") is None
+            else batch["latent_mask"][:, :pt],
+            source,
+            predict_video=video_loss,
         )
         def weight(t, shift):
             return fastwam_timestep_weight(t, shift) if loss_weighting == "fastwam" else torch.ones_like(t)

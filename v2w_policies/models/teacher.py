@@ -158,8 +158,10 @@ def load_lvp_transformer(transformer_cfg: dict, latent_channels: int, text_dim: 
     sd = convert_lvp_checkpoint(checkpoint)
     missing, unexpected = model.load_state_dict(sd, strict=False)
     if missing or unexpected:
-        raise ValueError(f"LVP checkpoint {checkpoint} does not fit teacher.transformer: missing {sorted(missing)[:8]}, "
-                         f"unexpected {sorted(unexpected)[:8]}")
+        raise ValueError(
+            f"LVP checkpoint {checkpoint} does not fit teacher.transformer: missing {sorted(missing)[:8]}, "
+            f"unexpected {sorted(unexpected)[:8]}"
+        )
     return model
 
 
@@ -245,7 +247,9 @@ class VideoTeacher(nn.Module):
         kw = {}
         if self.uses_image:
             if image is None:
-                raise ValueError("this teacher conditions on CLIP image tokens: pass image=teacher.image_tokens(frames)")
+                raise ValueError(
+                    "this teacher conditions on CLIP image tokens: pass image=teacher.image_tokens(frames)"
+                )
             text = torch.nn.functional.pad(text, (0, 0, 0, WAN_TEXT_LEN - text.shape[1]))
             kw["encoder_hidden_states_image"] = image.to(dt)
         out = self.transformer(inp.to(dt), tt.to(dt), text.to(dt), return_dict=False, **kw)[0]
@@ -292,8 +296,15 @@ class VideoTeacher(nn.Module):
 
     # ------------------------------------------------------------------ sampling
     @torch.no_grad()
-    def sample_chunk(self, history: torch.Tensor, num_latent_frames: int, text: torch.Tensor, steps=None, generator=None,
-                     image: torch.Tensor | None = None):
+    def sample_chunk(
+        self,
+        history: torch.Tensor,
+        num_latent_frames: int,
+        text: torch.Tensor,
+        steps=None,
+        generator=None,
+        image: torch.Tensor | None = None,
+    ):
         """Generate a chunk whose first ``k`` latent frames are the given clean history ``(B,C,k,h,w)``."""
         o = self.options
         steps = steps or o["sample_steps"]

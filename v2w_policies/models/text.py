@@ -99,7 +99,9 @@ class TextEncoder:
                     self._cache[t] = torch.zeros(self.tokens, self.dim) if self.tokens else torch.zeros(self.dim)
                 missing = [t for t, n in zip(missing, lengths) if n > 0]
             if missing and self.kind != "hash":
-                enc = self._tok(missing, padding=True, truncation=True, max_length=128, return_tensors="pt").to(self.device)
+                enc = self._tok(missing, padding=True, truncation=True, max_length=128, return_tensors="pt").to(
+                    self.device
+                )
                 hid = self._model(**enc).last_hidden_state
                 m = enc["attention_mask"].unsqueeze(-1).to(hid.dtype)
                 if self.tokens:

@@ -21,7 +21,9 @@ VAE_KINDS = ("patch", "wan")
 
 
 class VideoVAE(nn.Module):
-    def __init__(self, kind: str = "patch", patch: int = 4, wan_config: dict | None = None, wan_path: str | None = None):
+    def __init__(
+        self, kind: str = "patch", patch: int = 4, wan_config: dict | None = None, wan_path: str | None = None
+    ):
         super().__init__()
         if kind not in VAE_KINDS:
             raise ValueError(f"unknown VAE kind {kind!r}; valid kinds: {', '.join(VAE_KINDS)}")

@@ -206,7 +206,9 @@ def plan_batch(tcfg: dict, world_size: int, max_micro: int | None = None, desc: 
         cap, source = (max_micro, "memory plan") if max_micro else (per_rank, "per-rank share")
     cap = int(cap)
     if cap < 1:
-        raise ValueError(f"{desc}.train.micro_batch must be a positive integer or auto, got {tcfg.get('micro_batch')!r}")
+        raise ValueError(
+            f"{desc}.train.micro_batch must be a positive integer or auto, got {tcfg.get('micro_batch')!r}"
+        )
     micro = max(d for d in range(1, min(cap, per_rank) + 1) if per_rank % d == 0)  # even accumulation steps
     return BatchPlan(global_batch, world_size, micro, per_rank // micro, source)
 
@@ -274,7 +276,9 @@ def shard_model(model: torch.nn.Module, env: DistEnv, bf16: bool, cpu_offload: b
         dist.init_process_group("nccl" if device_type == "cuda" else "gloo", store=dist.HashStore(), rank=0,
                                 world_size=1)
     mesh = init_device_mesh(device_type, (env.world_size,))
-    mp = MixedPrecisionPolicy(param_dtype=torch.bfloat16, reduce_dtype=torch.float32) if bf16 else MixedPrecisionPolicy()
+    mp = (
+        MixedPrecisionPolicy(param_dtype=torch.bfloat16, reduce_dtype=torch.float32) if bf16 else MixedPrecisionPolicy()
+    )
     kw = {"mesh": mesh, "mp_policy": mp}
     if cpu_offload:  # sharded weights, gradients and AdamW state in host RAM; the step runs on the CPU
         kw["offload_policy"] = CPUOffloadPolicy()

@@ -179,7 +179,9 @@ def sample_real_batch(cache: FramesCache, batch_size, n_future, stride, chunk, g
         f, ep = cache.frames[i], cache.episodes[i]
         t0 = int(torch.randint(len(f), (1,), generator=g))
         fr, fm, a, am, s = real_window(f, ep, t0, n_future, stride, chunk)
-        for k, v in zip(("frames", "latent_mask", "actions", "action_mask", "state", "instr"), (fr, fm, a, am, s, ep.instruction)):
+        for k, v in zip(
+            ("frames", "latent_mask", "actions", "action_mask", "state", "instr"), (fr, fm, a, am, s, ep.instruction)
+        ):
             out[k].append(v)
     return out
 

@@ -130,8 +130,11 @@ def frozen_params(cfg: dict) -> dict:
     else:
         out["image_encoder"] = 0
     h, w = cfg["view_size"]
-    out["idm"] = _meta_count(lambda: IDMResNet(out_dim=7, image_size=(h, 2 * w), frame_offset=cfg["idm"]["frame_offset"],
-                                               **cfg["idm"]["model"]))
+    out["idm"] = _meta_count(
+        lambda: IDMResNet(
+            out_dim=7, image_size=(h, 2 * w), frame_offset=cfg["idm"]["frame_offset"], **cfg["idm"]["model"]
+        )
+    )
     return out
 
 
@@ -140,7 +143,9 @@ def _tokens(cfg: dict) -> dict:
     h, w = (int(x) for x in cfg["view_size"])
     w2 = 2 * w
     sv = cfg["student"]["vae"]
-    s_spatial = int(sv["wan_config"].get("scale_factor_spatial", 8)) if sv.get("kind") == "wan" else int(sv.get("patch", 4))
+    s_spatial = (
+        int(sv["wan_config"].get("scale_factor_spatial", 8)) if sv.get("kind") == "wan" else int(sv.get("patch", 4))
+    )
     sp = cfg["student"]["model"]["patch_size"]
     per_frame = (h // s_spatial // int(sp[1])) * (w2 // s_spatial // int(sp[2]))
     student_video = per_frame * (1 + int(cfg["student"]["video_frames"]))
@@ -151,7 +156,11 @@ def _tokens(cfg: dict) -> dict:
     teacher_video = (h // t_spatial // int(tp[1])) * (w2 // t_spatial // int(tp[2])) * t_frames
     chunk_frames = int(cfg["teacher"].get("chunk_latent_frames", t_frames))
     text = int(cfg["text_encoder"].get("tokens") or 1)
-    image = (CLIP_VIT_H["image_size"] // CLIP_VIT_H["patch_size"]) ** 2 + 1 if cfg["teacher"]["transformer"].get("image_dim") else 0
+    image = (
+        (CLIP_VIT_H["image_size"] // CLIP_VIT_H["patch_size"]) ** 2 + 1
+        if cfg["teacher"]["transformer"].get("image_dim")
+        else 0
+    )
     return {"student_video": student_video, "student_action": int(cfg["student"]["model"]["chunk_size"]) + 1,
             "teacher_video": teacher_video, "teacher_chunk": teacher_video // t_frames * chunk_frames,
             "text": text, "image": image}

@@ -34,7 +34,9 @@ from v2w_policies.configs import config_node, load_config
 
 # Folder names a user gets from the model hubs; write_local_weights mirrors their layouts.
 STUDENT_FOLDER = "Wan2.2-TI2V-5B-Diffusers"  # vae/ (48-channel TI2V VAE), transformer/ (the video expert)
-TEACHER_FOLDER = "Wan2.1-I2V-14B-Diffusers"  # vae/, transformer/, image_encoder/ (CLIP), text_encoder/ + tokenizer/ (UMT5)
+TEACHER_FOLDER = (
+    "Wan2.1-I2V-14B-Diffusers"  # vae/, transformer/, image_encoder/ (CLIP), text_encoder/ + tokenizer/ (UMT5)
+)
 
 # What narrowing may change: sizes only. Everything else in the paper config must survive (checked by the tests).
 NARROW = {
@@ -195,8 +197,16 @@ def run_paper_path(cfg: dict, workdir: str, episodes, device: str = "cpu", log=p
 
     def distill():
         firsts = [first_frame(e) for e in episodes[:1]]
-        P.distill(firsts, learned["teacher"], P.load_idm(idm_dir, "action", device), P.load_idm(idm_dir, "state", device), cfg,
-                  os.path.join(workdir, "buffer"), env=env, progress=False)
+        P.distill(
+            firsts,
+            learned["teacher"],
+            P.load_idm(idm_dir, "action", device),
+            P.load_idm(idm_dir, "state", device),
+            cfg,
+            os.path.join(workdir, "buffer"),
+            env=env,
+            progress=False,
+        )
         learned.clear()  # the teacher (and its text encoder) leave the GPU before the student stage
         gc.collect()
         if torch.cuda.is_available():

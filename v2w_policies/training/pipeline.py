@@ -30,7 +30,7 @@ from v2w_policies.models.idm import IDMResNet, load_idm, val_accuracy  # noqa: F
 from v2w_policies.models.student import WAMTransformer, init_action_experts_from_video, load_wan_video_expert
 from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
-from v2w_policies.models.vae import VideoVAE, build_model, load_diffusers_model
+from v2w_policies.models.vae import VideoVAE, build_model
 from v2w_policies.training.buffer import PseudoBuffer
 from v2w_policies.training.common import DistEnv, agree, save_model, seed_everything, train_loop
 from v2w_policies.training.data import (
@@ -49,9 +49,15 @@ from v2w_policies.training.text_cache import cache_text_features
 VARIANTS = {
     "vid2wam": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
     "no-adapter": dict(use_adapters=False, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
-    "dual-action-dit": dict(use_adapters=False, num_action_experts=2, pseudo=True, pseudo_action=True, pseudo_video=True),
-    "pseudo-action-only": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=False),
-    "future-latent-only": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=False, pseudo_video=True),
+    "dual-action-dit": dict(
+        use_adapters=False, num_action_experts=2, pseudo=True, pseudo_action=True, pseudo_video=True
+    ),
+    "pseudo-action-only": dict(
+        use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=False
+    ),
+    "future-latent-only": dict(
+        use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=False, pseudo_video=True
+    ),
     "fastwam": dict(use_adapters=False, num_action_experts=1, pseudo=False, pseudo_action=False, pseudo_video=False),
 }
 
@@ -282,7 +288,8 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
         if video.ndim != 4 or video.dtype != np.uint8:
             raise ValueError(f"teacher {getattr(teacher, 'name', teacher)} returned {video.shape} {video.dtype}; "
                              "expected uint8 (T, H, W, 3)")
-        # Teacher frames -> RGB at the student's size -> student VAE (the paper re-encodes, never reuses teacher latents).
+        # Teacher frames -> RGB at the student's size -> student VAE (the paper re-encodes, never reuses
+        # teacher latents).
         vs = resize_uint8(video, size)
         vi = resize_uint8(video, idm_size)
         T = len(video)
@@ -410,8 +417,9 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
     # Real windows: F latents every `video_stride` steps (or contiguous 1 + ts*F frames for a temporal VAE).
     r_frames, r_stride = (n_future, int(sc["video_stride"])) if ts == 1 else (n_future * ts, 1)
     chunk = int(model.config.chunk_size)
-    cache_text_features(text, {e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])},
-                        out, env)
+    cache_text_features(
+        text, {e.instruction for e in real_episodes} | {r["instruction"] for r in (pseudo_records or [])}, out, env
+    )
     beta, lr_, lp_ = float(sc["beta"]), float(sc["lambda_real"]), float(sc["lambda_pseudo"])
     shifts = dict(shift_video=float(sc["time_shift_video"]), shift_action=float(sc["time_shift_action"]),
                   loss_weighting=sc.get("loss_weighting", "fastwam"))
@@ -432,7 +440,11 @@ def train_student(real_episodes, pseudo_records, cfg: dict, out: str, variant: s
         lr_losses = model.flow_matching_losses(_student_batch(model, vae, text, raw, env.device, True), "real",
                                                generator=g, **shifts)
         loss = lr_ * (lr_losses["action"] + beta * lr_losses["video"])
-        logs = {"loss": loss.detach(), "real_action": lr_losses["action"].detach(), "real_video": lr_losses["video"].detach()}
+        logs = {
+            "loss": loss.detach(),
+            "real_action": lr_losses["action"].detach(),
+            "real_video": lr_losses["video"].detach(),
+        }
         if v["pseudo"]:
             pl = model.flow_matching_losses(_student_batch(model, vae, text, rawp, env.device, not per_frame),
                                             "pseudo",

@@ -42,7 +42,9 @@ def parse_degradations(spec: str) -> dict[str, float]:
     """``"degraded:blur=0.5,stop=0.2"`` (or without the prefix) -> ``{"blur": 0.5, "stop": 0.2}``."""
     body = spec.split(":", 1)[1] if spec.startswith("degraded") else spec
     if not body:
-        raise ValueError(f"degraded teacher needs degradations, e.g. degraded:blur=0.5; valid: {', '.join(DEGRADATIONS)}")
+        raise ValueError(
+            f"degraded teacher needs degradations, e.g. degraded:blur=0.5; valid: {', '.join(DEGRADATIONS)}"
+        )
     out: dict[str, float] = {}
     for part in body.split(","):
         name, eq, value = part.partition("=")
@@ -153,7 +155,9 @@ class OracleTeacher:
         frames, actions, states = [compose(obs["agentview"], obs["wrist"], self.view_size)], [], [obs["state"]]
         done = False
         while len(frames) < num_frames and not done:
-            chunk = np.asarray(expert.act(obs, env.unwrapped.instruction), dtype=np.float32).reshape(-1, env.action_space.shape[0])
+            chunk = np.asarray(expert.act(obs, env.unwrapped.instruction), dtype=np.float32).reshape(
+                -1, env.action_space.shape[0]
+            )
             for action in chunk:
                 obs, _, terminated, truncated, info = env.step(np.clip(action, -1, 1))
                 actions.append(action)
@@ -200,8 +204,10 @@ def make_oracle_idm(spec: str = "oracle-idm", **kwargs) -> OracleTeacher:
         degradations = parse_degradations(body)
         timing = sorted(set(degradations) - set(TRUE_ACTION_DEGRADATIONS))
         if timing:
-            raise ValueError(f"oracle-idm:{body}: {', '.join(timing)} move frames in time, so the true actions no longer "
-                             f"label them; with true actions use {', '.join(TRUE_ACTION_DEGRADATIONS)}")
+            raise ValueError(
+                f"oracle-idm:{body}: {', '.join(timing)} move frames in time, so the true actions no longer "
+                f"label them; with true actions use {', '.join(TRUE_ACTION_DEGRADATIONS)}"
+            )
         teacher = DegradedTeacher(spec="degraded:" + body, with_actions=True, **kwargs)
     else:
         teacher = OracleTeacher(with_actions=True, **kwargs)

@@ -54,7 +54,9 @@ class LearnedTeacher:
 
     def generate(self, first_frame, num_frames: int, generator: torch.Generator | None = None) -> np.ndarray:
         frame = compose(first_frame.agentview[0], first_frame.wrist[0], self.view_size)
-        g = generator or torch.Generator().manual_seed(self.seed + 1000 * max(first_frame.trial, 0) + first_frame.task_id)
+        g = generator or torch.Generator().manual_seed(
+            self.seed + 1000 * max(first_frame.trial, 0) + first_frame.task_id
+        )
         return self.model.generate_from_frame(frame, first_frame.instruction, num_frames, generator=g)
 
 

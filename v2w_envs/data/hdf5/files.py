@@ -227,7 +227,9 @@ def _inspect(path: str, suite_hint: str | None) -> FileInfo:
             task_id, instruction = int(read_attr(data, "task_id")), read_attr(data, "instruction")
             orientation = read_attr(data, "image_orientation", UPRIGHT)
             if orientation not in ORIENTATIONS:
-                raise DemoFileError(f"{path}: unknown image_orientation {orientation!r}; valid: {', '.join(ORIENTATIONS)}")
+                raise DemoFileError(
+                    f"{path}: unknown image_orientation {orientation!r}; valid: {', '.join(ORIENTATIONS)}"
+                )
             layout = tuple((str(k), int(d)) for k, d in (json_attr(data, "state_layout", None) or LIBERO_STATE_LAYOUT))
             failed = [int(t) for t in json_attr(data, "failed_trials", [])]
             render = json_attr(data, "render_settings", None)
@@ -240,7 +242,9 @@ def _inspect(path: str, suite_hint: str | None) -> FileInfo:
                 raise DemoFileError(f"{path}: {key}: images {image_shape} / action dim {action_dim} differ from "
                                     f"the file's other demos ({info.image_shape} / {info.action_dim})")
             info.image_shape, info.action_dim = image_shape, action_dim
-            info.demos.append(DemoInfo(key, length, int(read_attr(demo, "trial", -1)), bool(read_attr(demo, "success", True))))
+            info.demos.append(
+                DemoInfo(key, length, int(read_attr(demo, "trial", -1)), bool(read_attr(demo, "success", True)))
+            )
     return info
 
 

@@ -7,7 +7,6 @@ and ``benchmarks/expert_success.py``.
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import time
 
 
@@ -59,7 +58,7 @@ def _run_task(job) -> list[dict]:
     for trial in trials:
         try:
             out.append(run_episode(suite, task_id, trial, env))
-        except Exception as err:  # a crash is a failed episode, with its reason kept
+        except Exception as err:  # noqa: BLE001 - a crash is a failed episode, with its reason kept
             out.append({"suite": suite, "task_id": task_id, "trial": trial, "success": False, "steps": -1,
                         "error": repr(err)})
     env.close()

@@ -14,9 +14,7 @@ from v2w_envs.experts.libero.skills import (
     OPEN,
     Expert,
     Skill,
-    hold,
     move,
-    rot_z,
     set_gripper,
     top_down,
     travel,
@@ -117,7 +115,6 @@ def turn_on_stove(ex: Expert, stove: str, twist: float = 1.1) -> Skill:
     span = pts.max(0) - pts.min(0)
     bar = np.array([1.0, 0.0, 0.0]) if span[0] >= span[1] else np.array([0.0, 1.0, 0.0])
     center = (pts.max(0) + pts.min(0)) / 2
-    top = max(d.geom_xpos[g][2] + m.geom_rbound[g] * 0.5 for g in gids)
     axis = d.xaxis[jid]
     sign = 1.0 if axis[2] > 0 else -1.0
     # Fingers close across the bar (perpendicular to it).
@@ -183,7 +180,9 @@ def push_object(ex: Expert, obj: str, goal_xy, max_steps: int = 160) -> Skill:
     because the BDDL region can be as small as 2 cm.
     """
     scene = ex.scene
-    goal = lambda: np.asarray(goal_xy() if callable(goal_xy) else goal_xy, dtype=np.float64)[:2]
+    def goal():
+        return np.asarray(goal_xy() if callable(goal_xy) else goal_xy, dtype=np.float64)[:2]
+
     lo, hi = scene.aabb(obj)
     r = float(max(hi[:2] - lo[:2]) / 2)
     z = lo[2] + 0.012

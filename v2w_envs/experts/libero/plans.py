@@ -33,7 +33,9 @@ def target_of(ex: Expert, obj: str, pred: str, ref: str):
         lo, hi = scene.aabb(ref)
         return xy, float(hi[2]) if not ref.startswith("plate") else float(lo[2] + 0.015)
     center, _ = scene.region_box(ref)
-    xy = lambda: scene.region_box(ref)[0][:2]
+    def xy():
+        return scene.region_box(ref)[0][:2]
+
     carried = scene.raw.env.obj_body_id[obj]
     z = surface_z(scene, center[:2], center[2] + 0.4, exclude_body=carried)
     return xy, z
@@ -45,7 +47,9 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     scene = ex.scene
     base = table_z(ex)
     xy0, z_surf = target_of(ex, obj, pred, ref)
-    xy = lambda: np.asarray(xy0()) + np.asarray(offset)
+    def xy():
+        return np.asarray(xy0()) + np.asarray(offset)
+
     # Safe travel height: everything near the path, plus the held object's height.
     lo, hi = scene.aabb(obj)
     height = hi[2] - lo[2]
@@ -103,7 +107,6 @@ def long_two_moka_pots(ex: Expert) -> Skill:
 
 def goal_push_plate(ex: Expert) -> Skill:
     """goal 2: push the plate along the table into the stove-front region."""
-    scene = ex.scene
     region = "main_table_stove_front_region"
     # Pushing from behind puts the hand against the cabinet handles in many
     # layouts; a rim pinch (the plate's rim is 2 cm tall) and a short carry is safe.
