@@ -1,11 +1,12 @@
 """The sharded engine (FSDP2, torchrun, gloo on CPU) against one process at the same global batch.
 
-One torchrun launch (2 ranks) trains the Vid2WAM student (real + pseudo forwards per update), an
-IDM (BatchNorm, dropout) and the video teacher (sharded per Wan block), each with a global batch of
-8 = 2 ranks x micro-batch 4; it also trains a student that is killed after 3 updates (checkpoint at
-step 2) and resumed on 2 ranks. The test process then trains the same runs unsharded on 1 rank (micro-batch 4 x 2 accumulation steps) and resumes a
-2-rank checkpoint on 1 rank. Loss curves must agree to 1e-4 relative (only the order of float sums
-differs: reduce-scatter averaging vs accumulation), final weights to 1e-4 absolute.
+One torchrun launch (2 ranks) trains the Vid2WAM student (real + pseudo forwards per update), an IDM
+(BatchNorm, dropout) and the video teacher (sharded per Wan block), each with a global batch of 8 =
+2 ranks x micro-batch 4; it also trains a student that is killed after 3 updates (checkpoint at step
+2) and resumed on 2 ranks. The test process then trains the same runs unsharded on 1 rank (micro-
+batch 4 x 2 accumulation steps) and resumes a 2-rank checkpoint on 1 rank. Loss curves must agree to
+1e-4 relative (only the order of float sums differs: reduce-scatter averaging vs accumulation),
+final weights to 1e-4 absolute.
 """
 
 import json
