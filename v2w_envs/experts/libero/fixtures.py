@@ -52,6 +52,35 @@ def _drawer(ex: Expert, region: str):
     raise ValueError(f"{region!r} is not a drawer region")
 
 
+DRAWER_TRAVEL = 0.16  # slide range of LIBERO's cabinet drawers (q from 0.0 to -0.16)
+
+
+def drawer_open_box(ex: Expert, region: str) -> tuple[np.ndarray, np.ndarray]:
+    """World AABB the drawer of ``region`` will occupy once pulled fully open.
+
+    Used to plan around it before opening: an open drawer overhangs whatever
+    stands in front of its cabinet.
+    """
+    scene = ex.scene
+    m, d = scene.env.model, scene.env.data
+    _, _, joint, _, pull = _drawer(ex, region)
+    body = m.jnt_bodyid[m.joint(joint).id]
+    gids = []
+    for g in range(m.ngeom):
+        if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0:
+            continue
+        b = m.geom_bodyid[g]
+        while b not in (0, body):
+            b = m.body_parentid[b]
+        if b == body:
+            gids.append(g)
+    R = d.geom_xmat[gids].reshape(-1, 3, 3)
+    c = d.geom_xpos[gids] + np.einsum("nij,nj->ni", R, m.geom_aabb[gids, :3])
+    h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[gids, 3:])
+    shift = pull * max(0.0, DRAWER_TRAVEL + scene.qpos(joint))
+    return (c - h).min(axis=0) + shift, (c + h).max(axis=0) + shift
+
+
 def open_drawer(ex: Expert, region: str, travel_z: float | None = None) -> Skill:
     """Grasp the handle bar with a horizontal gripper and pull until the drawer is open."""
     scene = ex.scene

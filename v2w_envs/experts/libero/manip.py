@@ -74,26 +74,9 @@ def grasp_for(ex: Expert, obj: str, prefer=None) -> Grasp:
     cur_yaw = yaw_of(scene.eef_mat())
     kind = _kind(obj)
     if kind == "rim":
-        c = cup_center(scene, obj)
-        r = min(ext[0], ext[1]) / 2
-        z = max(hi[2] - 0.028, lo[2] + 0.012)  # deep, but fingertips off the table
-
-        def at(u):
-            # Pads straddle the wall slightly off-centre (outward): the inner pad drags
-            # the wall onto the outer one, which tolerates cm-level position error.
-            return np.r_[c[:2] + (r + 0.005) * u[:2], z]
-
         if prefer is not None:
-            u = np.asarray(prefer, dtype=np.float64)
-            u = u / np.linalg.norm(u)
-        else:
-            # The side with most room for the outer finger and hand; the near side
-            # (-x, toward the robot) wins ties: far grasps strain the wrist.
-            cands = [np.array(v, dtype=np.float64) for v in ((-1, 0, 0), (0, 1, 0), (0, -1, 0), (1, 0, 0))]
-            u = max(cands, key=lambda v: min(clearance(scene, obj, at(v)), 0.06) + (0.01 if v[0] < 0 else 0.0)
-                    - (0.02 if v[0] > 0 else 0.0))
-        pos = at(u)
-        return Grasp(pos, closing_yaw(u, cur_yaw))
+            return rim_grasp(scene, obj, prefer, cur_yaw)
+        return best_rim_grasp(scene, obj, cur_yaw)[0]
     if kind == "moka":
         # Pinch the handle bar across it. The handle is the far end of the pot's
         # long horizontal axis, on the side away from the body origin (pot axis).
@@ -118,6 +101,76 @@ def grasp_for(ex: Expert, obj: str, prefer=None) -> Grasp:
     c = (lo + hi) / 2
     depth = min(0.03, ext[2] / 2)
     return Grasp(np.r_[c[:2], hi[2] - depth], closing_yaw(direction, cur_yaw))
+
+
+# Panda hand collision volume in the top-down grasp frame, relative to the grip site
+# (measured from the model's hand and finger geoms): (along the closing axis, across
+# it, z range above the site). The hand box is the wide part; the open fingers are narrow.
+HAND_BOXES = ((0.106, 0.036, 0.020, 0.126), (0.070, 0.014, -0.012, 0.052))
+
+
+def hand_clearance(scene, obj: str, pos, yaw: float, ignore_below: float | None = None,
+                   extra=(), sweep: float = 0.25) -> float:
+    """Signed gap (m) between the open hand descending onto a top-down grasp ``(pos, yaw)``
+    and the nearest collision geom other than ``obj``'s and the robot's (negative: overlap).
+
+    The hand's volume is swept ``sweep`` m upward: it comes down from above, so whatever
+    hangs over the grasp (an open drawer) is hit on the way. ``extra``: more (lo, hi)
+    boxes, e.g. where a fixture will be. Geoms whose top lies below ``ignore_below``
+    (default: 1.5 cm under the grip site) are supports and do not count.
+    """
+    lo_o, hi_o = scene.obstacle_boxes(exclude=obj)
+    if len(extra):
+        lo_o = np.vstack([lo_o] + [np.asarray(b[0], dtype=np.float64)[None] for b in extra])
+        hi_o = np.vstack([hi_o] + [np.asarray(b[1], dtype=np.float64)[None] for b in extra])
+    floor = (pos[2] - 0.015) if ignore_below is None else ignore_below
+    keep = hi_o[:, 2] > floor
+    lo_o, hi_o = lo_o[keep], hi_o[keep]
+    if not len(lo_o):
+        return 1.0
+    c, s = abs(np.cos(yaw)), abs(np.sin(yaw))
+    best = 1.0
+    for along, across, z0, z1 in HAND_BOXES:
+        # top_down(yaw) closes the fingers along (sin yaw, -cos yaw): world half extents.
+        half = np.array([along * s + across * c, along * c + across * s])
+        lo = np.r_[pos[:2] - half, pos[2] + z0]
+        hi = np.r_[pos[:2] + half, pos[2] + z1 + sweep]
+        gap = np.maximum(lo_o - hi, lo - hi_o).max(axis=1)
+        best = min(best, float(gap.min()))
+    return best
+
+
+def rim_grasp(scene, obj: str, u, cur_yaw: float = 0.0, center=None) -> "Grasp":
+    """Rim pinch of a bowl or mug on side ``u`` (unit, horizontal) of its cup."""
+    lo, hi = scene.aabb(obj)
+    ext = hi - lo
+    c = cup_center(scene, obj) if center is None else np.asarray(center, dtype=np.float64)
+    r = min(ext[0], ext[1]) / 2
+    z = max(hi[2] - 0.028, lo[2] + 0.012)  # deep, but fingertips off the table
+    u = np.asarray(u, dtype=np.float64)
+    u = u / np.linalg.norm(u[:2])
+    # Pads straddle the wall slightly off-centre (outward): the inner pad drags
+    # the wall onto the outer one, which tolerates cm-level position error.
+    return Grasp(np.r_[c[:2] + (r + 0.005) * u[:2], z], closing_yaw(u, cur_yaw))
+
+
+RIM_SIDES = ((-1, 0, 0), (0, 1, 0), (0, -1, 0), (1, 0, 0))
+
+
+def best_rim_grasp(scene, obj: str, cur_yaw: float = 0.0, extra=(), center=None) -> tuple["Grasp", float]:
+    """The rim grasp with most room for the outer finger and the hand, and its hand gap.
+
+    The near side (-x, toward the robot) wins ties: far grasps strain the wrist.
+    """
+    best, best_score, best_gap = None, -np.inf, None
+    for v in RIM_SIDES:
+        g = rim_grasp(scene, obj, v, cur_yaw, center)
+        room = min(clearance(scene, obj, g.pos), 0.06)
+        gap = hand_clearance(scene, obj, g.pos, g.yaw, extra=extra)
+        score = room + 2.0 * min(gap, 0.02) + (0.01 if v[0] < 0 else 0.0) - (0.02 if v[0] > 0 else 0.0)
+        if score > best_score:
+            best, best_score, best_gap = g, score, gap
+    return best, best_gap
 
 
 def clearance(scene, obj: str, p) -> float:

@@ -106,6 +106,30 @@ class Scene:
         h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[ids, 3:])
         return (c - h).min(axis=0), (c + h).max(axis=0)
 
+    def obstacle_boxes(self, exclude: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World (lo, hi) AABBs of every collision geom except the robot's and ``exclude``'s.
+
+        Fixtures count (drawer walls, cabinet tops, racks): what the hand can hit.
+        """
+        m, d = self.env.model, self.env.data
+        key = ("obstacles", exclude)
+        if key not in self._aabb_cache:
+            skip = set(self._geoms(exclude).tolist()) if exclude is not None else set()
+            ids = []
+            for g in range(m.ngeom):
+                if (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0) or g in skip:
+                    continue
+                root = m.body_rootid[m.geom_bodyid[g]]
+                if m.body(root).name.startswith(("robot", "gripper", "mount")) or m.geom_bodyid[g] == 0:
+                    continue  # the arm itself and the floor
+                ids.append(g)
+            self._aabb_cache[key] = np.asarray(ids, dtype=int)
+        ids = self._aabb_cache[key]
+        R = d.geom_xmat[ids].reshape(-1, 3, 3)
+        c = d.geom_xpos[ids] + np.einsum("nij,nj->ni", R, m.geom_aabb[ids, :3])
+        h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[ids, 3:])
+        return c - h, c + h
+
     def contacts(self, a: str, b: str) -> bool:
         """Whether objects ``a`` and ``b`` touch (LIBERO's own contact test)."""
         env = self.raw.env
