@@ -15,6 +15,7 @@ from v2w_envs.experts.libero.skills import (
     Expert,
     Skill,
     move,
+    rot_axis,
     set_gripper,
     top_down,
     travel,
@@ -122,6 +123,38 @@ def close_drawer(ex: Expert, region: str, tilt: float = 0.0) -> Skill:
         yield from move(ex, target, R, tol=0.001, max_steps=1, kp=1.5, max_speed=0.8)
     p = scene.eef_pos()
     yield from move(ex, p + 0.08 * pull, R, tol=0.02, max_steps=15)
+    return scene.qpos(joint) > DRAWER_CLOSED_Q
+
+
+def close_low_drawer(ex: Expert, region: str, tilt: float = 0.6, max_steps: int = 90) -> Skill:
+    """Close a drawer that has another drawer right above it.
+
+    A gripper pointing into the cabinet would put the 21 cm hand (fingers closing
+    vertically) into the table. Instead the fingertips, pointing down and tilted
+    ``tilt`` rad toward the push, press the handle bar's front, hand long along the
+    front: the hand then stays just in front of the drawer above when the front is flush.
+    """
+    scene = ex.scene
+    cab, level, joint, handle, pull = _drawer(ex, region)
+    push = -pull
+    yaw = closing_yaw(np.cross([0.0, 0.0, 1.0], push), yaw_of(scene.eef_mat()))  # fingers close along the bar
+    R = rot_axis(np.cross(push, [0.0, 0.0, 1.0]), tilt) @ top_down(yaw)
+    h = scene.geom_pos(handle)
+
+    def at(depth):
+        # grip site ``depth`` past the handle's front face (finger and bar ~2 cm thick together)
+        p = scene.geom_pos(handle) + (depth - 0.02) * push
+        p[2] = h[2]
+        return p
+
+    ex.grip = CLOSE
+    yield from travel(ex, at(-0.04), R, safe_z=h[2] + 0.12, tol=0.012)
+    for _ in range(max_steps):
+        if scene.qpos(joint) > DRAWER_CLOSED_Q + 0.004:
+            break
+        yield from move(ex, at(0.03), R, tol=0.0, rtol=0.0, max_steps=1, kp=1.5, max_speed=0.8)
+    p = scene.eef_pos()
+    yield from move(ex, p - 0.05 * push + [0, 0, 0.04], R, tol=0.02, max_steps=15)
     return scene.qpos(joint) > DRAWER_CLOSED_Q
 
 

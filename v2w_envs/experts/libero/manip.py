@@ -167,7 +167,8 @@ def best_rim_grasp(scene, obj: str, cur_yaw: float = 0.0, extra=(), center=None)
         g = rim_grasp(scene, obj, v, cur_yaw, center)
         room = min(clearance(scene, obj, g.pos), 0.06)
         gap = hand_clearance(scene, obj, g.pos, g.yaw, extra=extra)
-        score = room + 2.0 * min(gap, 0.02) + (0.01 if v[0] < 0 else 0.0) - (0.02 if v[0] > 0 else 0.0)
+        # Only an actual overlap counts against a side (a descent into a fixture fails).
+        score = room + 3.0 * min(gap, 0.0) + (0.01 if v[0] < 0 else 0.0) - (0.02 if v[0] > 0 else 0.0)
         if score > best_score:
             best, best_score, best_gap = g, score, gap
     return best, best_gap

@@ -42,11 +42,15 @@ def target_of(ex: Expert, obj: str, pred: str, ref: str):
 
 
 def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: float = 0.015,
-               clearance: float = 0.06, offset=(0.0, 0.0)) -> Skill:
-    """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the target)."""
+               clearance: float = 0.06, offset=(0.0, 0.0), target=None) -> Skill:
+    """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the
+    target; ``target``: a callable giving the target xy instead of the reference's centre)."""
     scene = ex.scene
     base = table_z(ex)
     xy0, z_surf = target_of(ex, obj, pred, ref)
+    if target is not None:
+        xy0 = target
+
     def xy():
         return np.asarray(xy0()) + np.asarray(offset)
 
@@ -55,7 +59,8 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     height = hi[2] - lo[2]
     obstacles = max(z_surf, base + 0.12)
     for attempt in range(3):
-        ok = yield from pick(ex, obj, safe_z=max(hi[2] + 0.05, base + 0.2), lift_z=obstacles + height + clearance)
+        ok = yield from pick(ex, obj, safe_z=max(hi[2] + 0.05, base + 0.2), lift_z=obstacles + height + clearance,
+                             prefer=prefer)
         if ok:
             break
         lo, hi = scene.aabb(obj)
@@ -63,6 +68,25 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     safe = obstacles + clearance + gap
     yield from place(ex, obj, xy, bottom_z=z_surf + drop, safe_z=safe)
     return True
+
+
+def long_bowl_in_bottom_drawer(ex: Expert) -> Skill:
+    """long 1: the bottom drawer starts open under the closed middle one. The bowl goes
+    into the drawer's exposed front part, held from the side across the pull (the 21 cm
+    hand then stays clear of the middle drawer's front), then a flat hand pushes it shut."""
+    scene = ex.scene
+    bowl, region = "akita_black_bowl_1", "white_cabinet_1_bottom_region"
+    pull = fixtures._drawer(ex, region)[4]
+    center, half = scene.region_box(region)
+    along = float(abs(half[:2] @ np.abs(pull[:2])))
+    # Centre of the exposed part: 6.5 cm in from the drawer's front wall (it opens ~14 cm,
+    # the middle drawer's face covers the rest); the bowl is 10.7 cm across.
+    xy = lambda: scene.region_box(region)[0][:2] + pull[:2] * (along - 0.065)
+    side = np.array([-pull[1], pull[0], 0.0])
+    if side[0] > 0:
+        side = -side  # the near side (toward the robot) where it is a choice
+    yield from pick_place(ex, bowl, "in", region, prefer=side, drop=0.03, clearance=0.06, target=xy)
+    yield from fixtures.close_low_drawer(ex, region)
 
 
 def generic_plan(ex: Expert) -> Skill:
@@ -163,5 +187,6 @@ def goal_push_plate(ex: Expert) -> Skill:
 TASK_PLANS: dict = {
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
+    ("long", 1): long_bowl_in_bottom_drawer,
     ("long", 3): long_two_moka_pots,
 }
