@@ -106,6 +106,7 @@ def grasp_for(ex: Expert, obj: str, prefer=None) -> Grasp:
 # Panda hand collision volume in the top-down grasp frame, relative to the grip site
 # (measured from the model's hand and finger geoms): (along the closing axis, across
 # it, z range above the site). The hand box is the wide part; the open fingers are narrow.
+HAND_MARGIN = 0.01  # geom AABBs and drawer travel are estimates: keep the hand this far off
 HAND_BOXES = ((0.106, 0.036, 0.020, 0.126), (0.070, 0.014, -0.012, 0.052))
 
 
@@ -167,8 +168,8 @@ def best_rim_grasp(scene, obj: str, cur_yaw: float = 0.0, extra=(), center=None)
         g = rim_grasp(scene, obj, v, cur_yaw, center)
         room = min(clearance(scene, obj, g.pos), 0.06)
         gap = hand_clearance(scene, obj, g.pos, g.yaw, extra=extra)
-        # Only an actual overlap counts against a side (a descent into a fixture fails).
-        score = room + 3.0 * min(gap, 0.0) + (0.01 if v[0] < 0 else 0.0) - (0.02 if v[0] > 0 else 0.0)
+        # A hand descending within HAND_MARGIN of a fixture or object counts heavily against a side.
+        score = room + 10.0 * min(gap - HAND_MARGIN, 0.0) + (0.01 if v[0] < 0 else 0.0) - (0.02 if v[0] > 0 else 0.0)
         if score > best_score:
             best, best_score, best_gap = g, score, gap
     return best, best_gap
@@ -234,7 +235,7 @@ def holding(ex: Expert, obj: str) -> bool:
 
 
 def place(ex: Expert, obj: str, target_xy, *, bottom_z: float, safe_z: float, rot=None,
-          release_steps: int = 6, retreat: float = 0.08, xy_tol: float = 0.01) -> Skill:
+          release_steps: int = 6, retreat: float = 0.08, xy_tol: float = 0.01, lower_steps: int = 40) -> Skill:
     """Carry the held ``obj`` so its body origin lands over ``target_xy`` and its
     bottom at ``bottom_z``; open and retreat upward.
 
@@ -263,7 +264,7 @@ def place(ex: Expert, obj: str, target_xy, *, bottom_z: float, safe_z: float, ro
     yield from move(ex, lambda: np.r_[hi_goal()[:2], max(safe_z, hi_goal()[2])], R, tol=0.03, rtol=0.3,
                     max_steps=60)
     yield from move(ex, hi_goal, R, tol=xy_tol + 0.01, max_steps=40)
-    yield from move(ex, eef_goal(bottom_z), R, tol=xy_tol, max_steps=40, kp=1.2, max_speed=0.6)
+    yield from move(ex, eef_goal(bottom_z), R, tol=xy_tol, max_steps=lower_steps, kp=1.2, max_speed=0.6)
     yield from set_gripper(ex, False, steps=release_steps, rot=R)
     p = scene.eef_pos()
     yield from move(ex, p + np.array([0, 0, retreat]), R, tol=0.02, max_steps=20)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from v2w_envs.experts.libero import fixtures
-from v2w_envs.experts.libero.manip import best_rim_grasp, cup_center, pick, place
+from v2w_envs.experts.libero.manip import HAND_MARGIN, best_rim_grasp, cup_center, pick, place
 from v2w_envs.experts.libero.scene import surface_z
 from v2w_envs.experts.libero.skills import Expert, Skill, hold, yaw_of
 
@@ -116,7 +116,7 @@ def plan_for(ex: Expert, task) -> Skill:
         yield from hold(ex, 10)
 
 
-def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.012, max_shift: float = 0.16):
+def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: float = 0.2):
     """Nearest table spot for ``obj`` (a bowl) from which it can still be rim-grasped
     with the ``avoid`` boxes in place, its footprint clear of the other objects.
 
@@ -125,7 +125,10 @@ def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.012, max_shift: 
     scene = ex.scene
     lo, hi = scene.aabb(obj)
     c = cup_center(scene, obj)
-    others = [scene.aabb(o) for o in scene.raw.env.objects_dict if o != obj]
+    # Everything standing on the table near the bowl's height, fixtures included (a stove's rim).
+    olo, ohi = scene.obstacle_boxes(exclude=obj)
+    keep = (ohi[:, 2] > lo[2] + 0.005) & (olo[:, 2] < hi[2] + 0.02)
+    olo, ohi = olo[keep], ohi[keep]
     for dist in np.arange(0.04, max_shift + 1e-9, 0.02):
         best = None
         for ang in np.linspace(0, 2 * np.pi, 16, endpoint=False):
@@ -133,11 +136,10 @@ def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.012, max_shift: 
             lo2, hi2 = lo + d, hi + d
             if not (-0.3 < c[0] + d[0] < 0.2 and abs(c[1] + d[1]) < 0.3):
                 continue  # stay in the arm's comfortable reach
-            if any(np.all(lo2[:2] < ohi[:2] + margin) and np.all(olo[:2] < hi2[:2] + margin)
-                   for olo, ohi in others if ohi[2] > lo[2] + 0.005):
+            if np.any(np.all((lo2[:2] < ohi[:, :2] + margin) & (olo[:, :2] < hi2[:2] + margin), axis=1)):
                 continue
             g, gap = best_rim_grasp(scene, obj, yaw_of(scene.eef_mat()), extra=avoid, center=c + d)
-            if gap > 0.008 and (best is None or gap > best[1]):
+            if gap > HAND_MARGIN and (best is None or gap > best[1]):
                 best = (d, gap)
         if best is not None:
             return best[0]
@@ -151,14 +153,17 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     scene = ex.scene
     open_box = fixtures.drawer_open_box(ex, region)
     _, gap = best_rim_grasp(scene, obj, yaw_of(scene.eef_mat()), extra=[open_box])
-    if gap < 0.008:
+    if gap < HAND_MARGIN:
         shift = free_spot(ex, obj, avoid=[open_box])
         if shift is not None:
             base = table_z(ex)
             target = scene.obj_pos(obj)[:2] + shift[:2]
             ok = yield from pick(ex, obj, safe_z=base + 0.16, lift_z=base + 0.1)
             if ok:
-                yield from place(ex, obj, target, bottom_z=base + 0.008, safe_z=base + 0.1, retreat=0.04)
+                # Set down from 2 cm: a rim-held bowl hangs tilted, and lowering it onto the
+                # table edge-first stalls the descent.
+                yield from place(ex, obj, target, bottom_z=base + 0.02, safe_z=base + 0.1, retreat=0.04,
+                                 lower_steps=15)
     yield from fixtures.open_drawer(ex, region)
     # Released a little high: the hand (below the rim-held bowl's top) must clear the drawer walls.
     yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08)
