@@ -85,7 +85,10 @@ def _run(suite: str, task_id: int, trial: int):
 # grasp-and-insert into the caddy; each solves in ~60-110 steps at physics speed.
 @pytest.mark.parametrize(
     "suite,task_id,trial",
-    [("spatial", 7, 0), ("object", 4, 1), ("goal", 9, 2), ("long", 9, 0)],
+    [("spatial", 7, 0), ("object", 4, 1), ("goal", 9, 2), ("long", 9, 0),
+     # the drawer skills: goal 1 sets the bowl clear of the open drawer's footprint first
+     # (~270 steps), long 1 fills the bottom drawer and pushes it shut (~160 steps)
+     ("goal", 1, 1), ("long", 1, 1)],
 )
 def test_expert_solves_a_task_of_each_suite(suite, task_id, trial):
     success, steps, renders, limit = _run(suite, task_id, trial)
@@ -99,3 +102,32 @@ def test_expert_needs_bind_before_reset():
 
     with pytest.raises(RuntimeError, match="bind"):
         LiberoExpert().reset(None)
+
+
+class _BoxScene:
+    """Just what ``hand_clearance`` reads: obstacle AABBs."""
+
+    def __init__(self, boxes):
+        self.boxes = boxes
+
+    def obstacle_boxes(self, exclude=None):
+        return (np.array([b[0] for b in self.boxes], dtype=float), np.array([b[1] for b in self.boxes], dtype=float))
+
+
+def test_hand_clearance_sees_what_hangs_over_the_grasp_and_the_hand_width():
+    from v2w_envs.experts.libero.manip import HAND_BOXES, hand_clearance
+
+    grasp = np.array([0.0, 0.0, 0.92])
+    # A drawer 14 cm above the grip site: the hand is below it at the grasp, but hits it on the way down.
+    drawer = ([-0.05, -0.05, 1.06], [0.05, 0.05, 1.12])
+    assert hand_clearance(_BoxScene([drawer]), "bowl", grasp, 0.0) < -0.05
+    assert hand_clearance(_BoxScene([drawer]), "bowl", grasp, 0.0, sweep=0.0) == pytest.approx(1.06 - (0.92 + 0.126))
+    # A post 12 cm to the side along the closing axis (yaw 0 closes along world y): the
+    # 21 cm hand clears it by 1.4 cm; turned a quarter, the hand is 7 cm wide and clears it by 8.4 cm.
+    post = ([-0.01, 0.12, 0.90], [0.01, 0.14, 1.0])
+    along, across = HAND_BOXES[0][:2]
+    assert hand_clearance(_BoxScene([post]), "bowl", grasp, 0.0) == pytest.approx(0.12 - along)
+    assert hand_clearance(_BoxScene([post]), "bowl", grasp, np.pi / 2) == pytest.approx(0.12 - across)
+    # Supports under the grasp do not count.
+    table = ([-1, -1, 0.8], [1, 1, 0.90])
+    assert hand_clearance(_BoxScene([table]), "bowl", grasp, 0.0) == 1.0

@@ -1,0 +1,38 @@
+"""The LIBERO expert table's database path: subsets share the full suite's result keys."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("expert_success", ROOT / "benchmarks/expert_success.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _key(e):
+    return (e.suite, e.task_key, e.trial, e.seed, e.env_kwargs)
+
+
+def test_a_subset_run_records_the_full_suites_episodes():
+    from suites.loader import load_suite
+
+    mod = _module()
+    full = load_suite(mod.EXPERT_SUITE).episodes()
+    assert len(full) == 40 * 50
+    sub = mod.libero_subset_suite(["goal:1", "long:1", "goal:1"], first_trial=10, trials=5).episodes()
+    assert sorted((e.task_key, e.trial) for e in sub) == sorted(
+        (k, t) for k in ("goal/1", "long/1") for t in range(10, 15))
+    full_keys = {_key(e) for e in full}
+    assert all(_key(e) in full_keys for e in sub)
+
+
+def test_init_state_ranges_are_written_compactly():
+    mod = _module()
+    assert mod._ranges([5, 0, 1, 2, 7, 8]) == "0-2, 5, 7-8"
+    assert mod._ranges([]) == "-"
