@@ -81,7 +81,9 @@ def long_bowl_in_bottom_drawer(ex: Expert) -> Skill:
     along = float(abs(half[:2] @ np.abs(pull[:2])))
     # Centre of the exposed part: 6.5 cm in from the drawer's front wall (it opens ~14 cm,
     # the middle drawer's face covers the rest); the bowl is 10.7 cm across.
-    xy = lambda: scene.region_box(region)[0][:2] + pull[:2] * (along - 0.065)
+    def xy():
+        return scene.region_box(region)[0][:2] + pull[:2] * (along - 0.065)
+
     side = np.array([-pull[1], pull[0], 0.0])
     if side[0] > 0:
         side = -side  # the near side (toward the robot) where it is a choice
