@@ -51,6 +51,18 @@ def test_imports_only_run_down_the_layers():
     assert sum(1 for p in LAYERS for _ in _sources(p)) > 50  # the walk saw the code
 
 
+def test_only_the_top_floor_parses_command_lines():
+    """Libraries take values: argparse and ``__main__`` blocks live in v2w_cli only."""
+    found = []
+    for package in LAYERS[:-1]:
+        for path in _sources(package):
+            text = path.read_text()
+            if "__main__" in text or any("argparse" in names for _, names in _imported_modules(path)):
+                found.append(str(path.relative_to(ROOT)))
+    assert found == []
+    assert any("argparse" in names for _, names in _imported_modules(ROOT / "v2w_cli" / "main.py"))
+
+
 def test_deployed_policies_need_nothing_from_training():
     """A policy loads its models from v2w_policies.models; training/ is only for making them."""
     policies = [p for p in (ROOT / "v2w_policies").glob("*.py")]
