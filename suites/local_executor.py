@@ -91,6 +91,7 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
     current: dict[int, tuple | None] = {}  # worker -> (idx, spec) in flight
     last_group: dict[int, tuple | None] = {}
     attempts = collections.Counter()
+    started: set[int] = set()  # workers that reported "ready"
     remaining = len(pending)
     next_wid = 0
     restarts = 0
@@ -142,6 +143,14 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
         pipes.pop(wid).close()
         p.join(timeout=5)
         item = current.pop(wid, None)
+        if wid not in started:
+            # Died before its first "ready" (a crash at import, or a __main__ without the
+            # `if __name__ == "__main__":` guard, which spawn re-runs): replacing it forever would hang.
+            restarts += 1
+            if restarts >= 3 * max(workers, 1):
+                raise EvalError(f"worker processes exit before they start (exit code {p.exitcode}, {restarts} times); "
+                                "run with --workers 0 to see the error in this process")
+            return
         if item is None:
             return  # exited after its last episode
         idx, e = item
@@ -180,6 +189,7 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
                         f"worker could not start (policy {cfg.policy.name!r}): {first_line(msg[2])}", msg[2]
                     )
                 if kind == "ready":
+                    started.add(wid)
                     dispatch(wid)
                 elif kind == "done":
                     _, _, idx, success, etype, err, _inserted = msg

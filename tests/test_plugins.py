@@ -106,3 +106,16 @@ def test_plugin_file_runs_in_ray_actors(tmp_path):
                       "--workers", "1", cwd=work)
     assert [(tid, ok, steps) for tid, ok, steps, *_ in rows] == [(0, 1, 5), (1, 1, 6)] or \
         sorted((tid, ok, steps) for tid, ok, steps, *_ in rows) == [(0, 1, 5), (1, 1, 6)]
+
+
+def test_workers_that_die_before_starting_stop_the_run(tmp_path):
+    # A launcher without the `if __name__ == "__main__":` guard: spawn re-runs it in every
+    # worker, which dies at once. The run must stop with a named error, not respawn forever.
+    launcher = tmp_path / "unguarded.py"
+    launcher.write_text("import sys\nfrom v2w_cli.main import main\nsys.exit(main())\n")
+    suite = fake_suite_yaml(tmp_path, trials=1)
+    out = subprocess.run([sys.executable, "-P", str(launcher), "eval", str(suite), "--no-progress", "--plugin",
+                          "test_harness_fakes", "--policy", "fake-push", "--workers", "2", "--db", str(tmp_path / "r.db")],
+                         capture_output=True, text=True, env=_env(), cwd=tmp_path, timeout=240)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "worker processes exit before they start" in out.stderr
