@@ -283,7 +283,9 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         "(`info['is_success']`, the episode terminates). Built from every expert episode in the results "
         "database; the *init states* column says exactly which official init states each row covers.",
         "",
-        f"- Command: `{command}`",
+        f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_success.py --benchmark libero "
+        "--db leaderboards/experts_libero.db --tasks SUITE:ID --trials 50` (or `v2w eval experts-libero --policy "
+        "expert --db leaderboards/experts_libero.db` for all of them).",
         f"- Machine: {_machine()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
         f"steps, {wall:.0f} s of episode wall time ({60 * len(episodes) / max(wall, 1e-9):.1f} episodes/min, "
         f"{steps / max(wall, 1e-9):.0f} steps/s in one process).",
