@@ -271,3 +271,17 @@ def test_bad_cli_inputs(bad, argv, rc, named, capsys, monkeypatch):
 def test_table_size():
     n = len(KWARG_ROWS) + 2 * len(RESET_ROWS) + 2 * 10 + 2 * 3 + len(CLI_ROWS)
     assert n >= 60, n
+
+
+@pytest.mark.parametrize("family", ENV_FACTORIES)
+def test_a_first_reset_that_raises_does_not_break_later_steps(family):
+    # gymnasium 1.4's passive env checker broke every step after this; the ids register without it.
+    env = ENV_FACTORIES[family]()
+    with pytest.raises(ValueError, match="50"):
+        env.reset(options={"trial": 50})
+    if family == "libero":  # the options are checked before LIBERO builds its simulator: stop here
+        env.close()
+        return
+    env.reset(options={"trial": 0})
+    assert env.step(np.zeros(env.action_space.shape, np.float32))[3] is False
+    env.close()

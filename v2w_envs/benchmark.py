@@ -182,9 +182,14 @@ def register_envs(descriptor: Benchmark) -> None:
     """Register the descriptor's gym ids (lazy entry points: no simulator is imported)."""
     import gymnasium as gym
 
+    # Gymnasium's PassiveEnvChecker is off: in gymnasium 1.4 a first reset() that raises
+    # (e.g. trial 50) leaves the checker without its reset data, and every later step()
+    # then fails inside the checker with a TypeError, even after a valid reset. The envs
+    # check their own arguments, options and actions (v2w_envs/validation.py), and
+    # tests/test_metaworld.py runs gymnasium's check_env.
     for env_id, (entry_point, kwargs) in descriptor.envs.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=False)
+            gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=True)
 
 
 def register_benchmark(descriptor: Benchmark, *, overwrite: bool = False) -> Benchmark:
