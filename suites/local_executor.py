@@ -144,8 +144,8 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
         p.join(timeout=5)
         item = current.pop(wid, None)
         if wid not in started:
-            # Died before its first "ready" (a crash at import, or a __main__ without the
-            # `if __name__ == "__main__":` guard, which spawn re-runs): replacing it forever would hang.
+            # Died before its first "ready" (a crash at import, or a launcher script without the
+            # main-module guard, which spawn re-runs in the child): replacing it forever would hang.
             restarts += 1
             if restarts >= 3 * max(workers, 1):
                 raise EvalError(f"worker processes exit before they start (exit code {p.exitcode}, {restarts} times); "
