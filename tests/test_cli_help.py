@@ -19,7 +19,8 @@ def test_every_option_with_fixed_values_lists_them():
     for parser in _all_parsers(build_parser()):
         text = _help(parser)
         for action in parser._actions:
-            if action.choices and not isinstance(action, argparse._SubParsersAction) and action.help != argparse.SUPPRESS:
+            listed = action.help != argparse.SUPPRESS
+            if action.choices and not isinstance(action, argparse._SubParsersAction) and listed:
                 for choice in action.choices:
                     assert str(choice) in text, (parser.prog, action.dest, choice)
                 checked += 1

@@ -115,7 +115,8 @@ def test_workers_that_die_before_starting_stop_the_run(tmp_path):
     launcher.write_text("import sys\nfrom v2w_cli.main import main\nsys.exit(main())\n")
     suite = fake_suite_yaml(tmp_path, trials=1)
     out = subprocess.run([sys.executable, "-P", str(launcher), "eval", str(suite), "--no-progress", "--plugin",
-                          "test_harness_fakes", "--policy", "fake-push", "--workers", "2", "--db", str(tmp_path / "r.db")],
+                          "test_harness_fakes", "--policy", "fake-push", "--workers", "2",
+                          "--db", str(tmp_path / "r.db")],
                          capture_output=True, text=True, env=_env(), cwd=tmp_path, timeout=240)
     assert out.returncode == 1, out.stdout + out.stderr
     assert "worker processes exit before they start" in out.stderr

@@ -28,7 +28,6 @@ import os
 import re
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -51,7 +50,8 @@ SMALL = [
      "v2w train student $D --set student.train.steps=4 --set student.train.save_every=4 --variant fastwam"),
     ("v2w train student $D --variant vid2wam",
      "v2w train student $D --set student.train.steps=4 --set student.train.save_every=4 --variant vid2wam"),
-    ("v2w eval smoke --plugin my_policy.py --policy mine", "v2w eval smoke --plugin my_policy.py --policy mine --workers 2"),
+    ("v2w eval smoke --plugin my_policy.py --policy mine",
+     "v2w eval smoke --plugin my_policy.py --policy mine --workers 2"),
 ]
 
 
@@ -147,7 +147,8 @@ def test_readme_runs_as_written(tmp_path_factory):
 
     def run(cmd, line, code):
         out = subprocess.run(cmd, cwd=scratch, env=env, capture_output=True, text=True, timeout=1500)
-        assert out.returncode == 0, f"README block at line {line} failed:\n{code}\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
+        assert out.returncode == 0, (
+            f"README block at line {line} failed:\n{code}\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}")
 
     # The python blocks build on each other (a session the reader keeps open): one interpreter.
     script = "".join(f"print('README block at line {line}', flush=True)\n" + literal_checks(code)
