@@ -306,7 +306,7 @@ def _paired_cells(c: paired.PairedCounts) -> dict:
         return {"n": "0", "policy": "–", "reference": "–", "discordant": "–", "diff": "–", "p": "–"}
     return {"n": str(c.n), "policy": f"{c.policy_successes}/{c.n}", "reference": f"{c.reference_successes}/{c.n}",
             "discordant": f"{c.only_policy} / {c.only_reference}", "diff": f"{100 * c.difference:+.1f}",
-            "p": f"{c.p_value:.4f}"}
+            "p": f"{c.p_value:.4f}" if c.p_value >= 1e-4 else f"{c.p_value:.1e}"}  # 16 vs 0 is 3.1e-05, not 0
 
 
 def _paired(episodes: list[dict]) -> Table:
