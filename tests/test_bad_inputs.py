@@ -53,9 +53,9 @@ KWARG_ROWS = [
     (LIBERO, dict(suite="goal", image_size=True), "got True"),
     (LIBERO, dict(suite="goal", step_protocol="fast"), "'fast'"),
     (LIBERO, dict(suite="goal", render_mode="depth_array"), "'depth_array'"),
-    (PLUS, dict(suite="goal", task_id=3, factor="wind", variant=0), "'wind'"),
-    (PLUS, dict(suite="goal", task_id=3, factor="light", variant=10**6), "1000000"),
-    (PLUS, dict(suite="goal", task_id=3, factor="light", variant=0, max_steps=-5), "got -5"),
+    (PLUS, dict(suite="goal", task_id=3, catalog="procedural", factor="wind", variant=0), "'wind'"),
+    (PLUS, dict(suite="goal", task_id=3, catalog="procedural", factor="light", variant=10**6), "1000000"),
+    (PLUS, dict(suite="goal", task_id=3, catalog="procedural", factor="light", variant=0, max_steps=-5), "got -5"),
 ]
 
 

@@ -35,8 +35,8 @@ def weakest(factor: str, suite: str = SUITE) -> int:
 
 
 def make(factor, variant, suite=SUITE, task_id=TASK):
-    return gym.make("Vid2WAM/LiberoPlus-v0", suite=suite, task_id=task_id, factor=factor, variant=variant,
-                    image_size=SIZE)
+    return gym.make("Vid2WAM/LiberoPlus-v0", suite=suite, task_id=task_id, catalog="procedural", factor=factor,
+                    variant=variant, image_size=SIZE)
 
 
 def mad(a, b) -> float:
@@ -85,7 +85,7 @@ def test_unknown_factor_or_variant_raises_listing_valid_values():
     with pytest.raises(ValueError, match=r"Valid variants: 0-71"):
         make("camera", -1)
     with pytest.raises(ValueError, match="factor is required"):
-        gym.make("Vid2WAM/LiberoPlus-v0", suite=SUITE, task_id=TASK, variant=0)
+        gym.make("Vid2WAM/LiberoPlus-v0", suite=SUITE, task_id=TASK, catalog="procedural", variant=0)
     with pytest.raises(ValueError, match="Valid suites"):
         make("light", 0, suite="kitchen")
 
@@ -265,8 +265,10 @@ def test_sampled_variants_remain_solvable(factor, suite, task_id):
 
 
 def test_low_data_regime_accepts_the_suites_split():
-    env = gym.make("Vid2WAM/LiberoPlus-v0", suite="spatial", task_id=8, factor="noise", variant=0,
+    env = gym.make("Vid2WAM/LiberoPlus-v0", suite="spatial", task_id=8, catalog="procedural", factor="noise",
+                   variant=0,
                    regime="low-data", split="8/9", image_size=SIZE)
     assert env.unwrapped.regime.name == "low-data" and not env.unwrapped.task.is_novel
-    novel = gym.make("Vid2WAM/LiberoPlus-v0", suite="spatial", task_id=8, factor="noise", variant=0, image_size=SIZE)
+    novel = gym.make("Vid2WAM/LiberoPlus-v0", suite="spatial", task_id=8, catalog="procedural", factor="noise",
+                   variant=0, image_size=SIZE)
     assert novel.unwrapped.task.is_novel and novel.unwrapped.regime.split == "8/9"

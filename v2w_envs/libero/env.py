@@ -162,14 +162,19 @@ class LiberoEnv(gym.Env):
         self.raw_obs: dict | None = None  # robosuite's (privileged) observation, for scripted experts
 
     # ------------------------------------------------------------------ simulator
-    def _make_sim(self):
+    def _control_env_class(self):
+        """The wrapper that builds the scene from the BDDL file (LIBERO's; LIBERO-Plus's for its official variants)."""
         from libero.libero.envs.env_wrapper import ControlEnv
+
+        return ControlEnv
+
+    def _make_sim(self):
         from robosuite.utils.observables import Observable, sensor
 
         # Cameras are rendered by our own renderer on demand, not by robosuite each step.
         # hard_reset=False keeps one MjModel for the env's life: init states set the full
         # physics state, and the renderer and any model edits (perturbations) stay valid.
-        self._env = ControlEnv(
+        self._env = self._control_env_class()(
             bddl_file_name=self.libero_task.bddl_file,
             has_offscreen_renderer=False,
             use_camera_obs=False,
@@ -303,7 +308,11 @@ class LiberoEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def _apply_init_state(self, trial: int) -> None:
         """Put the simulator in the trial's start state (subclasses perturb it)."""
-        self.raw_obs = self._env.set_init_state(libero_tasks.init_states(self.suite, self.task_id)[trial])
+        self.raw_obs = self._env.set_init_state(self._init_states()[trial])
+
+    def _init_states(self) -> np.ndarray:
+        """The official init states this env's trials index (LIBERO's 50 of the task)."""
+        return libero_tasks.init_states(self.suite, self.task_id)
 
     def _trial_seed(self, trial: int) -> int:
         return int(zlib.crc32(f"libero/{self.suite}/{self.task_id}/{trial}".encode()))

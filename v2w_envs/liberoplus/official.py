@@ -257,6 +257,14 @@ def variants(suite: str) -> tuple[dict, ...]:
     return tuple(out)
 
 
+def wrapper_bddl(record: dict) -> str:
+    """The path LIBERO-Plus's ``ControlEnv`` is given: it reads camera, robot init and noise from a
+    ``_view_`` name and loads the base BDDL; every other category has a BDDL file of its own."""
+    if "_view_" in record["name"]:
+        return os.path.join(os.path.dirname(record["bddl"]), record["name"] + ".bddl")
+    return record["bddl"]
+
+
 def lookup(suite: str, variant) -> dict:
     recs = variants(suite)
     if isinstance(variant, bool) or not isinstance(variant, int) or not 0 <= variant < len(recs):

@@ -44,7 +44,8 @@ def render_sheet(out: str, variant: int = 0, task_id: int | None = None, trial: 
             if factor == "none":
                 env = LiberoEnv(suite=suite, task_id=tid, image_size=size)
             else:
-                env = LiberoPlusEnv(suite=suite, task_id=tid, factor=factor, variant=variant, image_size=size)
+                env = LiberoPlusEnv(suite=suite, task_id=tid, catalog="procedural", factor=factor, variant=variant,
+                                   image_size=size)
             try:
                 obs, _ = env.reset(options={"trial": trial})
                 tile = Image.fromarray(obs["agentview"])
