@@ -154,3 +154,78 @@ def test_config_stays_private_and_libero_keeps_its_paths():
     assert get_libero_path("bddl_files") == libero_bddl
     assert os.path.dirname(lp.config_file) == str(package.config_dir())
     assert lp.get_libero_path("bddl_files") == str(official.package_root() / "bddl_files")
+
+
+# ---------------------------------------------------------------------------- parity with LIBERO-Plus
+PARITY_STEPS = 4
+PARITY_RECORD = [0, 2, 4]
+MAE_MAX = 0.5  # of 255, as for LIBERO
+# One runnable variant of each category, the categories spread over the four suites (the only
+# runnable backgrounds are object's floor and wall textures). Noise
+# variants use the corruptions LIBERO-Plus defines at any size (motion, Gaussian, zoom blur).
+PARITY_CASES = [("spatial", "camera"), ("object", "robot"), ("goal", "language"), ("long", "layout"),
+                ("object", "background"), ("spatial", "noise:motion_blur"), ("goal", "noise:gaussian_blur"),
+                ("long", "noise:zoom_blur")]
+
+
+def _parity_variant(suite: str, case: str) -> int:
+    category, _, kind = case.partition(":")
+    ids = official.runnable(suite, category=category)  # background: object's floor scenes only
+    if kind:
+        ids = [i for i in ids if official.lookup(suite, i)["params"]["kind"] == kind]
+    return ids[len(ids) // 3]
+
+
+@pytest.fixture(scope="module")
+def parity():
+    from v2w_envs.libero import reference
+
+    ours, requests = [], []
+    for k, (suite, case) in enumerate(PARITY_CASES):
+        vid = _parity_variant(suite, case)
+        rng = np.random.default_rng(k)
+        actions = rng.uniform(-0.6, 0.6, size=(PARITY_STEPS, 7))
+        env = make(suite, vid)
+        u = env.unwrapped
+        obs, _ = env.reset(options={"trial": 0})
+        frames = {0: {c: obs[c] for c in ("agentview", "wrist")}}
+        body = u.model.body_pos.copy(), u.model.body_quat.copy()
+        for i, a in enumerate(actions):
+            obs, *_ = env.step(a)
+            if i + 1 in PARITY_RECORD:
+                frames[i + 1] = {c: obs[c] for c in ("agentview", "wrist")}
+        env.close()
+        ours.append((suite, case, vid, frames))
+        requests.append(reference.Episode(suite, u.task_id, 0, actions, SIZE, body[0], body[1], record=PARITY_RECORD,
+                                          extra={"liberoplus_variant": vid}))
+    return ours, reference.run_in_subprocess(requests)
+
+
+def test_frames_equal_libero_plus_per_category(parity):
+    ours, theirs = parity
+    report, bad = [], []
+    for (suite, case, vid, frames), ref in zip(ours, theirs):
+        for step in PARITY_RECORD:
+            for cam in ("agentview", "wrist"):
+                mine, lp = frames[step][cam], ref[cam][step]
+                assert mine.shape == lp.shape == (SIZE, SIZE, 3)
+                mae = float(np.abs(mine.astype(np.int16) - lp.astype(np.int16)).mean())
+                report.append((suite, case, vid, step, cam, round(mae, 3)))
+                if mae > MAE_MAX:
+                    bad.append(report[-1])
+    print("\n".join(map(str, report)))
+    assert not bad, f"frames differ from LIBERO-Plus's own (suite, case, id, step, camera, MAE): {bad}"
+    categories = {c.partition(":")[0] for _, c, _, _ in ours}
+    assert categories == {c for c, (n, _) in EXPECTED.items() if n}
+
+
+def test_noise_is_really_applied(parity):
+    """Parity on noise variants proves something only if the noise changes the frame."""
+    from v2w_envs.liberoplus import package
+
+    ours, _ = parity
+    for suite, case, vid, frames in ours:
+        if case.startswith("noise"):
+            clean = frames[0]["agentview"]
+            noisy = package.apply_noise(clean, official.lookup(suite, vid)["params"]["noise"], 1)
+            assert np.abs(noisy.astype(int) - clean.astype(int)).mean() > 0.5, case

@@ -82,7 +82,11 @@ def run_episode(ep: Episode) -> dict:
         def step_env(action, step):
             return env.step(action)
     try:
-        env.reset()
+        if variant is None:
+            env.reset()
+        else:
+            with package.numpy1_names():  # its reset() corrupts the first frame too (discarded here)
+                env.reset()
         model = env.sim.model._model
         if ep.body_pos is not None:
             if ep.body_pos.shape != model.body_pos.shape:
