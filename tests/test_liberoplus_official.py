@@ -66,7 +66,8 @@ def test_names_parse_as_lib_plus_reads_them():
     r = official.lookup("spatial", 679)
     assert r["name"].endswith("_view_41_15_100_0_0_initstate_0") and r["category"] == "camera"
     assert r["params"] == {"orbit_deg": 41, "elevation_deg": 15, "distance_scale": 1.0, "roll_deg": 0, "pitch_deg": 0}
-    assert r["instruction"] == "pick up the black bowl from table center and place it on the plate" and r["task_id"] == 1
+    assert r["instruction"] == "pick up the black bowl from table center and place it on the plate"
+    assert r["task_id"] == 1
     noise = official.parse_name("x_view_0_0_100_0_0_initstate_0_noise_36")
     assert noise["category"] == "noise" and noise["params"] == {"noise": 36, "kind": "fog", "severity": 6}
     assert official.parse_name("x_view_0_0_100_0_0_initstate_455")["params"]["robot"] == "Panda455"

@@ -46,10 +46,10 @@ Those of :class:`~v2w_envs.libero.env.LiberoEnv`, plus
 | arg | default | |
 |---|---|---|
 | ``catalog`` | ``"official"`` | ``official`` or ``procedural`` |
-| ``variant`` | required | official: the LIBERO-Plus id in the suite; procedural: index into the factor's catalog (0-71 or 0-70) |
-| ``factor`` | procedural: required | ``camera|robot|language|light|background|noise|layout``; official: optional, must be the id's category |
+| ``variant`` | required | official: the LIBERO-Plus id in the suite; procedural: index into the factor's catalog |
+| ``factor`` | procedural: required | ``camera|robot|language|light|background|noise|layout`` (official: the id's) |
 | ``task_id`` | official: the id's task | procedural: default 0 |
-| ``assets`` | ``None`` | official: LIBERO-Plus assets folder (default ``$V2W_LIBERO_PLUS_ASSETS``, else LIBERO's assets) |
+| ``assets`` | ``None`` | official: assets folder (default ``$V2W_LIBERO_PLUS_ASSETS``, else LIBERO's assets) |
 | ``regime`` | ``"novel"`` | ``low-data`` or ``novel`` |
 | ``split`` | ``"8/9"`` | the novel split; accepted and ignored in the low-data regime |
 
@@ -102,7 +102,8 @@ class LiberoPlusEnv(LiberoEnv):
                                  "(or catalog='procedural' with a factor).")
             record = official.lookup(suite, variant)
             if factor is not None and factor != record["category"]:
-                raise ValueError(f"Official LIBERO-Plus variant {variant} of suite {suite!r} is a {record['category']!r} "
+                raise ValueError(f"Official LIBERO-Plus variant {variant} of suite {suite!r} is a "
+                                 f"{record['category']!r} "
                                  f"variant, not {factor!r}; leave factor out, or pass catalog='procedural' to index "
                                  f"our procedural {factor!r} catalog.")
             if task_id is not None and task_id != record["task_id"]:

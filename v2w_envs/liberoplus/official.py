@@ -7,13 +7,14 @@ parameters follow from that name, the same way LIBERO-Plus's own env reads them:
 
 | category | name pattern | parameters |
 |---|---|---|
-| ``camera`` | ``_view_H_V_S_R_P_initstate_0`` (not all zero) | orbit H, elevation V (degrees), distance S/100, roll R, pitch P |
+| ``camera`` | ``_view_H_V_S_R_P_initstate_0`` (not all 0) | orbit H, elevation V (deg), distance S/100, roll, pitch |
 | ``robot`` | ``_view_0_0_100_0_0_initstate_I``, I > 0 | robot class ``PandaI`` (another initial arm configuration) |
 | ``language`` | ``_language_N_view_...`` | rewrite N (the official instruction is in the variant's BDDL) |
-| ``noise`` | ``_view_..._initstate_0_noise_N`` | N: 1-10 motion, 11-20 Gaussian, 21-30 zoom blur, 31-40 fog, 41-50 glass blur (severity N mod 10) |
+| ``noise`` | ``_view_..._initstate_0_noise_N`` | N: 1-10 motion, 11-20 Gaussian, 21-30 zoom blur, 31-40 fog, |
+| | | 41-50 glass blur (severity N mod 10) |
 | ``background`` | ``_table_N`` / ``_tb_N`` | the scene XML its BDDL problem names (table, floor, wall textures) |
 | ``light`` | ``_light_N`` | the scene XML its BDDL problem names |
-| ``layout`` | ``_levelL_sampleS`` (objects moved) / ``_add_N`` (objects added) | the variant's own BDDL and init state |
+| ``layout`` | ``_levelL_sampleS`` (moved) / ``_add_N`` (added objects) | the variant's own BDDL and init state |
 
 The base task is matched to the paper's task id by instruction text (as
 :mod:`v2w_envs.libero.tasks` does for LIBERO). The instruction shown to a policy is
@@ -244,10 +245,11 @@ def variants(suite: str) -> tuple[dict, ...]:
         rec = {
             "suite": suite, "variant": vid, "name": name, "category": info["category"], "task_id": tid,
             "params": info["params"],
-            "instruction": _instruction_key(instruction) if info["category"] == "language" else protocol.LIBERO_TASKS[suite][tid],
+            "instruction": (_instruction_key(instruction) if info["category"] == "language"
+                            else protocol.LIBERO_TASKS[suite][tid]),
             "bddl": str(bddl_dir / info["bddl"]),
-            "init_states": str(init_dir / info["init"].format(suite=native)) if info["init"].startswith("libero_newobj")
-            else str(init_dir / native / info["init"]),
+            "init_states": str(init_dir / info["init"].format(suite=native) if info["init"].startswith("libero_newobj")
+                               else init_dir / native / info["init"]),
             "problem": problem,
             "assets": tuple(sorted(set(scene_files().get(problem, (f"<unknown scene of {problem}>",)))
                                    | {object_files().get(c, f"<unknown object {c}>") for c in cats
@@ -268,7 +270,8 @@ def wrapper_bddl(record: dict) -> str:
 def lookup(suite: str, variant) -> dict:
     recs = variants(suite)
     if isinstance(variant, bool) or not isinstance(variant, int) or not 0 <= variant < len(recs):
-        raise ValueError(f"Unknown official LIBERO-Plus variant {variant!r} for suite {protocol.canonical_suite(suite)!r}. "
+        raise ValueError(f"Unknown official LIBERO-Plus variant {variant!r} for suite "
+                         f"{protocol.canonical_suite(suite)!r}. "
                          f"Valid variants: 0-{len(recs) - 1} (or catalog='procedural' with a factor).")
     return dict(recs[variant])
 
