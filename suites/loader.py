@@ -26,6 +26,7 @@ Keys (``*`` = required)::
     replan_every    execute at most this many actions of each chunk, then ask again
                     (default: the whole chunk)
     variants        libero-plus: {catalog: NAME|PATH, factors: [...], per_suite: N|all}
+                    (catalog ``liberoplus/official``: the official LIBERO-Plus ids that run offline)
     env_kwargs      extra keyword arguments for gym.make
     min_episodes    cells with fewer episodes are marked in the leaderboard
 """
@@ -59,6 +60,7 @@ KNOWN_KEYS = {
     "replan_every", "variants", "env_kwargs", "min_episodes",
 }
 DEFAULT_CATALOG = "liberoplus/catalog"  # v2w_envs/liberoplus/catalog.yaml
+OFFICIAL_CATALOG = "liberoplus/official"  # the official ids that run offline (v2w_envs/liberoplus/official.py)
 # Named catalogs are looked up here, then in the envs package (where the stored one lives).
 CATALOG_DIRS = (SUITES_DIR, Path(__file__).resolve().parents[1] / "v2w_envs")
 
@@ -194,12 +196,25 @@ def load_catalog(name_or_path: str) -> list[dict]:
     without extension) or a path. A YAML/JSON file may be a list of records or a
     mapping with a ``variants`` list.
     """
+    if name_or_path == OFFICIAL_CATALOG:
+        return official_catalog()
     path = _find_file(name_or_path, (".yaml", ".yml", ".json", ".csv"), CATALOG_DIRS)
     if path is None:
         raise ValueError(f"LIBERO-Plus variant catalog {name_or_path!r} not found (looked in "
                          f"{', '.join(map(str, CATALOG_DIRS))} for .yaml/.json/.csv); the stored one is "
                          f"{DEFAULT_CATALOG!r}, written by `v2w plus catalog --write`")
     return [dict(r) for r in _read_catalog(str(path.resolve()), path.stat().st_mtime)]
+
+
+def official_catalog() -> list[dict]:
+    """The official LIBERO-Plus variants that run with the installed assets (LIBERO's, or
+    ``$V2W_LIBERO_PLUS_ASSETS``), as catalog records; ``factor`` is the id's category."""
+    from v2w_envs.liberoplus import official
+
+    assets = official.resolve_assets()
+    return [{"suite": r["suite"], "task_id": r["task_id"], "factor": r["category"], "variant": r["variant"],
+             "trial": 0, "catalog": "official"}
+            for s in protocol.LIBERO_TASKS for r in official.variants(s) if not official.missing_files(r, assets)]
 
 
 @functools.lru_cache(maxsize=8)

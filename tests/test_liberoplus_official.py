@@ -230,3 +230,21 @@ def test_noise_is_really_applied(parity):
             clean = frames[0]["agentview"]
             noisy = package.apply_noise(clean, official.lookup(suite, vid)["params"]["noise"], 1)
             assert np.abs(noisy.astype(int) - clean.astype(int)).mean() > 0.5, case
+
+
+def test_official_suite_units_are_runnable_official_ids():
+    from suites.loader import load_suite
+
+    units = load_suite("liberoplus-official-smoke").task_units()
+    assert len(units) == 24
+    assert {u.env_kwargs["catalog"] for u in units} == {"official"}
+    by_suite = {}
+    for u in units:
+        rec = official.lookup(u.suite, u.variant)
+        assert rec["category"] == u.factor and rec["task_id"] == u.task_id
+        assert not official.missing_files(rec, official.default_assets())
+        by_suite.setdefault(u.suite, set()).add(u.factor)
+    assert by_suite["object"] == {"camera", "robot", "language", "noise", "layout", "background"}
+    env = gym.make("Vid2WAM/LiberoPlus-v0", **units[0].env_kwargs, image_size=SIZE)
+    assert env.unwrapped.variant == units[0].variant
+    env.close()

@@ -53,8 +53,8 @@ class LiberoPlusBenchmark(LiberoBenchmark):
             for v in pool if per_suite == "all" else _stratified(pool, int(per_suite), factors):
                 tid = v["task_id"]
                 out.append(TaskUnit(s, tid, self.task_name(s, tid),
-                                    {**self.task_env_kwargs(s, tid), "catalog": "procedural", "factor": v["factor"],
-                                     "variant": v["variant"]},
+                                    {**self.task_env_kwargs(s, tid), "catalog": v.get("catalog", "procedural"),
+                                     "factor": v["factor"], "variant": v["variant"]},
                                     tid in novel, factor=v["factor"], variant=v["variant"],
                                     first_trial=v.get("trial", 0)))
         return out
