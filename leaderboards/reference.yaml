@@ -18,7 +18,7 @@ libero:
 
 libero_plus:
   source: tab:libero_plus_results
-  caption: Average task success rates (%) on LIBERO-Plus per suite and perturbation (novel = split 8/9).
+  caption: "Average task success rates (%) on LIBERO-Plus per suite and perturbation (novel = split 8/9). Catalog: paper rows are on the official 10,030 LIBERO-Plus variants; a measured row is on the catalog its Protocol (suite) names: liberoplus-official-* the official ids that run offline, every other liberoplus-* our procedural catalog."
   rows:
     - {regime: low-data, method: Motus, spatial: 34.2, object: 35.4, goal: 29.4, long: 12.4, camera: 2.5, robot: 29.5, language: 53.3, light: 38.1, background: 31.0, noise: 6.0, layout: 38.2, overall: 27.9}
     - {regime: low-data, method: Fast-WAM, spatial: 39.8, object: 54.0, goal: 14.6, long: 25.8, camera: 8.5, robot: 22.5, language: 49.5, light: 57.8, background: 32.1, noise: 23.3, layout: 45.6, overall: 33.6}
