@@ -15,6 +15,9 @@ Two catalogs (``catalog=``):
   ``$V2W_LIBERO_PLUS_ASSETS``) points at a folder with LIBERO-Plus's ``assets.zip``
   unpacked. ``tests/test_liberoplus_official.py`` compares frames with LIBERO-Plus's
   own ``OffScreenRenderEnv`` in a separate process.
+  LIBERO-Plus evaluates one episode per variant, from init state 0 (``trial=0``, the
+  suites' default); ``trial=k`` uses the base task's k-th state (layout variants ship a
+  single state, which every trial uses).
 * ``"procedural"``: our own generated factors, described below (they need no
   LIBERO-Plus files, so they cover light, background and added objects offline).
 

@@ -78,10 +78,14 @@ def link_assets(assets: Path) -> None:
                              f"remove it or pass assets={str(link)!r} instead of {str(assets)!r}")
         return
     tmp = link.with_name(f"assets.{os.getpid()}.tmp")
-    if tmp.is_symlink():
-        tmp.unlink()
-    os.symlink(assets, tmp)
-    os.replace(tmp, link)
+    try:
+        if tmp.is_symlink():
+            tmp.unlink()
+        os.symlink(assets, tmp)
+        os.replace(tmp, link)
+    except OSError as e:
+        raise RuntimeError(f"LIBERO-Plus loads its assets from {link}, which could not be linked to {assets} ({e}); "
+                           f"create that link (or unpack the assets there) yourself") from e
 
 
 def init_states(record: dict) -> np.ndarray:
