@@ -248,3 +248,30 @@ def test_official_suite_units_are_runnable_official_ids():
     env = gym.make("Vid2WAM/LiberoPlus-v0", **units[0].env_kwargs, image_size=SIZE)
     assert env.unwrapped.variant == units[0].variant
     env.close()
+
+
+@pytest.mark.slow
+def test_fog_and_glass_blur_equal_libero_plus_at_256_px():
+    """LIBERO-Plus defines these two corruptions on 256 px frames only (its evaluation size)."""
+    from v2w_envs.libero import reference
+
+    ours, requests = [], []
+    for suite, kind in [("goal", "fog"), ("object", "glass_blur")]:
+        ids = [i for i in official.runnable(suite, category="noise")
+               if official.lookup(suite, i)["params"]["kind"] == kind]
+        vid = ids[len(ids) // 2]
+        env = gym.make("Vid2WAM/LiberoPlus-v0", suite=suite, variant=vid, image_size=256, disable_env_checker=True)
+        u = env.unwrapped
+        obs, _ = env.reset(options={"trial": 0})
+        frames = [obs["agentview"]]
+        actions = np.random.default_rng(0).uniform(-0.5, 0.5, (2, 7))
+        for a in actions:
+            obs, *_ = env.step(a)
+        frames.append(obs["agentview"])
+        ours.append(frames)
+        requests.append(reference.Episode(suite, u.task_id, 0, actions, 256, u.model.body_pos.copy(),
+                                          u.model.body_quat.copy(), record=[0, 2], extra={"liberoplus_variant": vid}))
+        env.close()
+    for frames, ref in zip(ours, reference.run_in_subprocess(requests)):
+        for mine, step in zip(frames, (0, 2)):
+            assert float(np.abs(mine.astype(np.int16) - ref["agentview"][step].astype(np.int16)).mean()) <= MAE_MAX
