@@ -201,6 +201,7 @@ def test_expert_protocol_errors(reach):
 
 def test_truncation_at_step_limit():
     env = make("reach-v3", max_steps=5)
+    assert env.unwrapped.max_steps == env.unwrapped.max_episode_steps == 5  # one name set as LIBERO's
     env.reset(options={"trial": 0})
     for i in range(5):
         _, _, terminated, truncated, info = env.step(np.zeros(4))

@@ -167,7 +167,7 @@ def _step_limit(env) -> int:
     # gym.make(..., max_episode_steps=N) caps through a TimeLimit wrapper (env.spec); the env's own otherwise.
     spec_limit = getattr(getattr(env, "spec", None), "max_episode_steps", None)
     u = env.unwrapped
-    own = getattr(u, "max_episode_steps", None) or getattr(u, "max_steps", None) or 0
+    own = getattr(u, "max_steps", None) or 0  # every Vid2WAM env has it (LIBERO, LIBERO-Plus, Meta-World)
     return int(min(spec_limit, own) if spec_limit and own else spec_limit or own)
 
 

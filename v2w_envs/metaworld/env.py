@@ -292,6 +292,11 @@ class MetaWorldEnv(gym.Env):
             raise RuntimeError("call reset() before render().")
         return self._render(self._snapshot, "agentview")
 
+    @property
+    def max_episode_steps(self) -> int:
+        """Same as ``max_steps``: both env families answer to both names."""
+        return self.max_steps
+
     def _close_renderer(self):
         if self._renderer is not None:
             self._renderer.close()
