@@ -446,11 +446,25 @@ def _latency(ref: dict, latency: dict | None, episodes: list[dict]) -> Table:
     return t
 
 
+# The tables build_tables() returns, in its order (what `v2w leaderboard --print` may name).
+TABLE_IDS = ("summary", "libero", "libero_plus", "libero_split_sensitivity", "libero_withheld",
+             "libero_plus_split_sensitivity", "libero_plus_withheld", "ablation", "latency", "metaworld", "paired")
+
+
+def check_table_ids(names) -> list[str]:
+    """``names`` (ids, or a comma-separated string of them), checked against :data:`TABLE_IDS`."""
+    names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    bad = [n for n in names if n not in TABLE_IDS]
+    if bad or not names:
+        raise ValueError(f"Unknown table {', '.join(map(repr, bad or ['']))}. Valid tables: {', '.join(TABLE_IDS)}.")
+    return names
+
+
 def build_tables(episodes: list[dict], reference: dict | None = None, latency: dict | None = None,
                  min_episodes: int = DEFAULT_MIN_EPISODES) -> list[Table]:
     ref = reference if reference is not None else load_reference()
     m = min_episodes
-    return [
+    tables = [
         _summary(episodes, m),
         _libero_like("libero", "LIBERO (per suite)", ref["libero"], episodes, plus=False, m=m, by="regime"),
         _libero_like("libero_plus", "LIBERO-Plus (suite x perturbation)", ref["libero_plus"], episodes, plus=True,
@@ -468,6 +482,8 @@ def build_tables(episodes: list[dict], reference: dict | None = None, latency: d
         _metaworld(episodes, m),
         _paired(episodes),
     ]
+    assert tuple(t.id for t in tables) == TABLE_IDS, "TABLE_IDS lists the tables built here"
+    return tables
 
 
 # --------------------------------------------------------------------------- rendering

@@ -141,3 +141,27 @@ def test_the_readme_skeleton_adds_a_benchmark():
     assert out.returncode == 0, out.stderr[-2000:]
     expected = re.search(r"# (Toy/Novel-v0 .*)", code).group(1)
     assert out.stdout.strip() == expected
+
+
+def test_a_half_written_benchmark_fails_at_instantiation():
+    """``task_ids`` and ``instruction`` are abstract: leaving one out is a TypeError naming it, not a
+    NotImplementedError deep inside a suite."""
+    from v2w_envs.benchmark import Benchmark
+
+    class NoInstructions(Benchmark):
+        name = "half"
+
+        def task_ids(self, suite):
+            return (0, 1)
+
+    with pytest.raises(TypeError, match="abstract method.*instruction"):
+        NoInstructions()
+    with pytest.raises(TypeError, match="abstract method") as err:
+        type("Bare", (Benchmark,), {})()
+    assert "instruction" in str(err.value) and "task_ids" in str(err.value)
+
+    class Whole(NoInstructions):
+        def instruction(self, suite, task_id):
+            return f"task {task_id}"
+
+    assert Whole().task_name("main", 1) == "task 1"

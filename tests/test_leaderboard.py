@@ -336,3 +336,22 @@ def test_cli_builds_tables_and_reports_a_missing_database(tmp_path):
     assert out.returncode == 2 and "does not exist" in out.stderr
     out = subprocess.run(cmd + ["results", "list", "--db", str(db)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "libero-lowdata" in out.stdout and "gamma" in out.stdout
+
+
+def test_a_bad_print_name_is_refused_before_any_file_is_written(tmp_path, capsys):
+    from v2w_cli.main import main
+
+    db, out = tmp_path / "r.db", tmp_path / "o"
+    _make_db(db)
+    out.mkdir()
+    (out / "mine.txt").write_text("keep")
+    assert main(["leaderboard", "--db", str(db), "--out", str(out), "--no-figures", "--print", "libero,bogus"]) == 2
+    err = capsys.readouterr().err
+    assert "Unknown table 'bogus'" in err and f"Valid tables: {', '.join(lb.TABLE_IDS)}" in err and "'none'" in err
+    assert sorted(p.name for p in out.iterdir()) == ["mine.txt"]  # nothing new
+    assert main(["leaderboard", "--db", str(db), "--out", str(tmp_path / "new"), "--print", ""]) == 2
+    assert not (tmp_path / "new").exists() and "Unknown table ''" in capsys.readouterr().err
+    assert lb.check_table_ids(" libero, paired") == ["libero", "paired"]
+    assert main(["leaderboard", "--db", str(db), "--out", str(out), "--no-figures", "--print", "none"]) == 0
+    assert {p.name for p in out.iterdir()} >= {"mine.txt", "LEADERBOARD.md", *(f"{t}.md" for t in lb.TABLE_IDS)}
+    assert "Unknown" not in capsys.readouterr().err

@@ -25,16 +25,20 @@ def add_commands(subparsers) -> None:
 
 
 def _cmd_leaderboard(args) -> int:
+    # Every argument is checked before anything is written under --out.
+    names = [] if args.print_table.strip() == "none" else _print_names(args.print_table)
     result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
                       figures=not args.no_figures)
     tables = {t.id: t for t in result["tables"]}
-    if args.print_table != "none":
-        names = [n.strip() for n in args.print_table.split(",")]
-        for name in names:
-            if name not in tables:
-                raise ValueError(f"Unknown table {name!r}. Valid tables: {', '.join(tables)}, none.")
-        for name in names:
-            print(lb.to_markdown(tables[name]))
+    for name in names:
+        print(lb.to_markdown(tables[name]))
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
           f"(open {args.out}/index.html)")
     return 0
+
+
+def _print_names(value: str) -> list[str]:
+    try:
+        return lb.check_table_ids(value)
+    except ValueError as err:
+        raise ValueError(f"--print: {err} (or 'none')") from None

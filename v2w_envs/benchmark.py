@@ -19,6 +19,7 @@ Nothing here imports a simulator: descriptors are protocol data.
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 from v2w_envs import protocol
@@ -39,8 +40,12 @@ class TaskUnit:
     first_trial: int | None = None  # a fixed init state (LIBERO-Plus variants); None: the suite's trial_start
 
 
-class Benchmark:
-    """The protocol of one benchmark. Subclasses set the class attributes and override what differs."""
+class Benchmark(abc.ABC):
+    """The protocol of one benchmark. Subclasses set the class attributes and override what differs.
+
+    ``task_ids`` and ``instruction`` have no default: a subclass that leaves either
+    out cannot be instantiated (``TypeError`` naming the missing methods).
+    """
 
     name: str = ""
     title: str = ""
@@ -74,11 +79,13 @@ class Benchmark:
                         list(self.suites) + list(self.suite_aliases))
         return suite
 
+    @abc.abstractmethod
     def task_ids(self, suite: str) -> tuple[int, ...]:
-        raise NotImplementedError
+        """The task ids of ``suite``: ``0..n-1``."""
 
+    @abc.abstractmethod
     def instruction(self, suite: str, task_id: int) -> str:
-        raise NotImplementedError
+        """The language instruction of a task."""
 
     def task_name(self, suite: str, task_id: int) -> str:
         """The label results are recorded under."""

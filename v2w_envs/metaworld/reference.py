@@ -9,14 +9,11 @@ moved to LeRobot's place (rotated upright, as ours) and from ``gripperPOV``.
 
 from __future__ import annotations
 
-import os
-import pickle
-import subprocess
-import sys
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
+
+from v2w_envs import isolated
 
 
 @dataclass
@@ -58,28 +55,5 @@ def run_episode(ep: Episode) -> dict:
 
 
 def run_in_subprocess(episodes: list[Episode], timeout: float = 900) -> list[dict]:
-    """Run the episodes in a fresh Python process."""
-    with tempfile.TemporaryDirectory(prefix="v2w-mw-ref-") as tmp:
-        request, result = os.path.join(tmp, "request.pkl"), os.path.join(tmp, "result.pkl")
-        with open(request, "wb") as f:
-            pickle.dump(episodes, f)
-        env = dict(os.environ)
-        env.setdefault("MUJOCO_GL", "egl")
-        env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
-        code = f"from v2w_envs.metaworld.reference import serve; serve({request!r}, {result!r})"
-        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                              timeout=timeout)
-        if proc.returncode != 0:
-            raise RuntimeError(f"Meta-World reference process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
-        with open(result, "rb") as f:
-            return pickle.load(f)
-
-
-def serve(request: str, result: str) -> None:
-    """Run the pickled episodes in ``request`` and pickle their results to ``result``."""
-    with open(request, "rb") as f:
-        episodes = pickle.load(f)
-    with open(result, "wb") as f:
-        pickle.dump([run_episode(ep) for ep in episodes], f)
+    """Run the episodes in a fresh Python process (see :mod:`v2w_envs.isolated`)."""
+    return isolated.run_in_subprocess(run_episode, episodes, timeout=timeout, what="Meta-World reference")

@@ -1,0 +1,54 @@
+"""Run a function over items in a fresh Python process: the reference simulators' loops.
+
+The parity tests hold our envs to the simulators' own render loops (LIBERO's
+``OffScreenRenderEnv``, Meta-World's ``render_mode="rgb_array"``). Those run in a
+process of their own: robosuite's frames come out corrupted when a second EGL
+context lives in the same process, so a reference loop never shares one with our
+renderer. ``fn`` and the items travel by pickle, so ``fn`` must be a module-level
+function the child can import (it imports this same checkout, whatever its working
+directory).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from typing import Callable, Sequence
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run_in_subprocess(fn: Callable, items: Sequence, *, timeout: float, what: str) -> list:
+    """``[fn(x) for x in items]``, computed in a fresh Python process.
+
+    The child renders headless (``MUJOCO_GL``, default ``egl``, unless the caller's
+    environment chose one). A child that fails raises :class:`RuntimeError` naming
+    ``what`` and ending with the tail of the child's stderr (its traceback).
+    """
+    with tempfile.TemporaryDirectory(prefix="v2w-isolated-") as tmp:
+        request, result = os.path.join(tmp, "request.pkl"), os.path.join(tmp, "result.pkl")
+        with open(request, "wb") as f:
+            pickle.dump((fn, list(items)), f)
+        env = dict(os.environ)
+        env.setdefault("MUJOCO_GL", "egl")
+        env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (ROOT, env.get("PYTHONPATH")) if p)
+        code = f"from v2w_envs.isolated import serve; serve({request!r}, {result!r})"
+        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                              timeout=timeout)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{what} process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
+        with open(result, "rb") as f:
+            return pickle.load(f)
+
+
+def serve(request: str, result: str) -> None:
+    """The child's side: apply the pickled function to the pickled items, pickle the results."""
+    with open(request, "rb") as f:
+        fn, items = pickle.load(f)
+    results = [fn(x) for x in items]
+    with open(result, "wb") as f:
+        pickle.dump(results, f)
