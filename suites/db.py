@@ -130,7 +130,7 @@ def open_readonly(path: str | os.PathLike, *, require_episodes: bool = True) -> 
     if require_episodes and path.stat().st_size == 0:
         raise _problem(path, "is an empty file (0 bytes), not a results database (run `v2w eval` first)")
     try:
-        conn = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
+        conn = sqlite3.connect(readonly_uri(path), uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
     except sqlite3.Error as err:
         raise _problem(path, f"cannot be opened ({err})") from None
     conn.row_factory = sqlite3.Row
@@ -140,6 +140,32 @@ def open_readonly(path: str | os.PathLike, *, require_episodes: bool = True) -> 
         raise _problem(path, "has no 'episodes' table, so it is not a v2w results database"
                              + (f" (tables: {', '.join(sorted(tables))})" if tables else ""))
     return conn
+
+
+def readonly_uri(path: str | os.PathLike) -> str:
+    """The SQLite URI that reads ``path`` without leaving anything beside it.
+
+    A reader of a WAL-mode database creates ``-wal`` and ``-shm`` files next to it and,
+    being read-only, cannot remove them when it closes. Where neither exists, no
+    connection has the database open and every write is in the main file (the last
+    writer to close checkpoints and removes them), so the file is read as immutable:
+    nothing is created. Where they exist (an eval is writing), the reader shares them
+    as any WAL reader does. A rollback-journal database (``journal_mode=delete``, e.g.
+    the committed ones) is read with ordinary locking: a reader creates nothing there.
+    (An immutable read takes no lock: a writer that opens the file, writes and closes,
+    checkpointing, inside that one read could make it fail with "malformed"; rerun.
+    The file itself is never written by a reader.)
+    """
+    path = Path(path).resolve()
+    uri = path.as_uri() + "?mode=ro"
+    try:
+        with open(path, "rb") as f:
+            header = f.read(20)
+    except OSError:
+        return uri  # let sqlite3 say what is wrong
+    wal_mode = len(header) == 20 and header[:16] == b"SQLite format 3\x00" and header[18] == 2
+    side_files = any(Path(f"{path}{s}").exists() for s in ("-wal", "-shm"))
+    return uri + "&immutable=1" if wal_mode and not side_files else uri
 
 
 def _retry(fn, attempts: int = 20):
@@ -388,7 +414,7 @@ def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
     key_match = " AND ".join(f"t.{c} = s.{c}" for c in KEY_COLUMNS)
     for i, src in enumerate(sources):
         alias = f"src{i}"
-        target.execute(f"ATTACH DATABASE ? AS {alias}", (Path(src).resolve().as_uri() + "?mode=ro",))
+        target.execute(f"ATTACH DATABASE ? AS {alias}", (readonly_uri(src),))
         try:
             conflicts = target.execute(
                 f"SELECT COUNT(*) FROM {alias}.episodes s JOIN main.episodes t ON {key_match} "

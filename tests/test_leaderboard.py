@@ -355,3 +355,43 @@ def test_a_bad_print_name_is_refused_before_any_file_is_written(tmp_path, capsys
     assert main(["leaderboard", "--db", str(db), "--out", str(out), "--no-figures", "--print", "none"]) == 0
     assert {p.name for p in out.iterdir()} >= {"mine.txt", "LEADERBOARD.md", *(f"{t}.md" for t in lb.TABLE_IDS)}
     assert "Unknown" not in capsys.readouterr().err
+
+
+def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
+    """leaderboard, results list and results merge only read their --db / sources: no -wal/-shm appears
+    next to a WAL-mode database (as every eval leaves it) or a rollback-journal one (as committed), and its
+    bytes do not change."""
+    import hashlib
+    import shutil
+
+    from v2w_cli.main import main
+
+    made = tmp_path / "made.db"
+    _make_db(made)  # closed: WAL mode, all rows in the main file
+    (tmp_path / "ro").mkdir()
+    wal, committed = tmp_path / "ro" / "wal.db", tmp_path / "ro" / "committed.db"
+    shutil.copy(made, wal)
+    shutil.copy(REPO / "leaderboards" / "experts_libero.db", committed)
+    assert wal.read_bytes()[18] == 2 and committed.read_bytes()[18] == 1  # WAL / rollback journal
+
+    def digest(p):
+        return hashlib.sha256(p.read_bytes()).hexdigest()
+
+    before = {p.name: digest(p) for p in (wal, committed)}
+    for db in (wal, committed):
+        assert main(["leaderboard", "--db", str(db), "--out", str(tmp_path / f"out-{db.stem}"), "--no-figures",
+                     "--print", "none"]) == 0
+        assert main(["results", "list", "--db", str(db)]) == 0
+    assert main(["results", "merge", str(wal), str(committed), "--into", str(tmp_path / "merged.db")]) == 0
+    assert "460 new episode(s)" in capsys.readouterr().out  # 360 + 100: both sources were read
+    assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["committed.db", "wal.db"]
+    assert {p.name: digest(p) for p in (wal, committed)} == before
+    # While a writer has it open (an eval running), a reader sees its committed rows as before.
+    writer = results_db.connect(wal)
+    writer.execute("DELETE FROM episodes WHERE policy = 'mine'")
+    writer.commit()
+    reader = results_db.open_readonly(wal)
+    assert reader.execute("SELECT COUNT(*) FROM episodes WHERE policy = 'mine'").fetchone()[0] == 0
+    reader.close()
+    writer.close()
+    assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["committed.db", "wal.db"]
