@@ -41,6 +41,33 @@ def _sync(device):
         torch.cuda.synchronize()
 
 
+def _timed(device, fn, n: int):
+    """Call ``fn()`` ``n`` times, the device synchronized around each: (the last result, each call's seconds)."""
+    times = []
+    for _ in range(n):
+        _sync(device)
+        t0 = time.perf_counter()
+        out = fn()
+        _sync(device)
+        times.append(time.perf_counter() - t0)
+    return out, times
+
+
+def _timed_train_steps(device, opt, loss_fn, n: int = 2):
+    """``n`` optimizer steps on ``loss_fn()``: (the last loss, the last step's seconds). The last is the one
+    to report: the first allocates the optimizer state."""
+
+    def step():
+        loss = loss_fn()
+        loss.backward()
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+        return loss
+
+    loss, times = _timed(device, step, n)
+    return loss, times[-1]
+
+
 def _peak_reset(device):
     import torch
 
@@ -101,22 +128,17 @@ def train_step_student(cfg, device, batch, bf16):
     shard_model(model, env, bf16)
     opt = make_optimizer(model.parameters(), cfg["student"]["train"])
     g = torch.Generator().manual_seed(0)
-    times = []
-    for _ in range(2):  # the second step is timed (the first allocates the optimizer state)
-        _sync(device)
-        t0 = time.perf_counter()
+
+    def loss_fn():
         with torch.autocast(device.split(":")[0], dtype=torch.bfloat16, enabled=bf16):
             inp = student_inputs(cfg, model, batch, device, g)
             real = model.flow_matching_losses(inp, "real", generator=g)
             pseudo = model.flow_matching_losses(inp, "pseudo", generator=g)
-            loss = real["action"] + real["video"] + 0.25 * (pseudo["action"] + pseudo["video"])
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        _sync(device)
-        times.append(time.perf_counter() - t0)
+            return real["action"] + real["video"] + 0.25 * (pseudo["action"] + pseudo["video"])
+
+    loss, seconds = _timed_train_steps(device, opt, loss_fn)
     assert torch.isfinite(loss).item(), "student loss is not finite"
-    return {"params": n, "loss": float(loss), "step_s": round(times[-1], 3)}
+    return {"params": n, "loss": float(loss), "step_s": round(seconds, 3)}
 
 
 def build_teacher(cfg, device, dtype):
@@ -162,20 +184,15 @@ def train_step_teacher(cfg, device, batch, bf16):
     shard_model(teacher.transformer, env, bf16)
     opt = make_optimizer(teacher.transformer.parameters(), cfg["teacher"]["train"])
     g = torch.Generator().manual_seed(0)
-    times = []
-    for _ in range(2):
-        _sync(device)
-        t0 = time.perf_counter()
+
+    def loss_fn():
         z, text, image = teacher_inputs(cfg, batch, device, g)
         with torch.autocast(device.split(":")[0], dtype=torch.bfloat16, enabled=bf16):
-            loss = teacher.training_loss(z, text, None, g, image=image)
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        _sync(device)
-        times.append(time.perf_counter() - t0)
+            return teacher.training_loss(z, text, None, g, image=image)
+
+    loss, seconds = _timed_train_steps(device, opt, loss_fn)
     assert torch.isfinite(loss).item(), "teacher loss is not finite"
-    return {"params": n, "loss": float(loss), "step_s": round(times[-1], 3)}
+    return {"params": n, "loss": float(loss), "step_s": round(seconds, 3)}
 
 
 def teacher_chunk_latency(cfg, device, bf16, repeats=1):
@@ -195,16 +212,14 @@ def teacher_chunk_latency(cfg, device, bf16, repeats=1):
     g = torch.Generator().manual_seed(0)
     f = int(cfg["teacher"]["chunk_latent_frames"])
     z, text, image = teacher_inputs(cfg, 1, device, g, frames=f)
-    times = []
+
+    def chunk():
+        lat = teacher.sample_chunk(z[:, :, :1], f, text, generator=g, image=image)
+        video = teacher.vae.decode(lat)[0].cpu().numpy()
+        return idm.label_video(np.ascontiguousarray(video))
+
     with torch.no_grad(), torch.autocast(device.split(":")[0], dtype=torch.bfloat16, enabled=bf16):
-        for _ in range(repeats + 1):  # the first is warm-up
-            _sync(device)
-            t0 = time.perf_counter()
-            lat = teacher.sample_chunk(z[:, :, :1], f, text, generator=g, image=image)
-            video = teacher.vae.decode(lat)[0].cpu().numpy()
-            acts = idm.label_video(np.ascontiguousarray(video))
-            _sync(device)
-            times.append(time.perf_counter() - t0)
+        acts, times = _timed(device, chunk, repeats + 1)  # the first is warm-up
     assert np.isfinite(acts).all()
     return min(times[1:]) * 1000.0
 
@@ -226,15 +241,13 @@ def action_chunk_latency(cfg, device, variant, bf16, repeats=3):
     n_text = int(cfg["text_encoder"].get("tokens") or 1)
     text = torch.randn(1, n_text, int(cfg["text_encoder"]["dim"])).to(device, dtype)
     state = torch.zeros(1, 8, device=device, dtype=dtype)
-    times = []
+
+    def chunk():
+        lat = vae.encode(frame.to(device)).to(dtype)
+        return model.sample_actions(lat, state, text, num_steps=int(cfg["student"]["sample_steps"]), use_cache=True)
+
     with torch.no_grad(), torch.autocast(device.split(":")[0], dtype=torch.bfloat16, enabled=bf16):
-        for _ in range(repeats + 1):
-            _sync(device)
-            t0 = time.perf_counter()
-            lat = vae.encode(frame.to(device)).to(dtype)
-            y = model.sample_actions(lat, state, text, num_steps=int(cfg["student"]["sample_steps"]), use_cache=True)
-            _sync(device)
-            times.append(time.perf_counter() - t0)
+        y, times = _timed(device, chunk, repeats + 1)  # the first is warm-up
     assert torch.isfinite(y).all()
     return min(times[1:]) * 1000.0
 

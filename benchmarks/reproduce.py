@@ -158,6 +158,14 @@ def paired_cell(c: PairedCounts | None) -> str:
     return f"{100 * c.difference:+.1f} ({c.only_policy}/{c.only_reference} of {c.n}), p = {c.p_value:.4f}"
 
 
+def table_head(lead: tuple[str, ...], align: str, parts: tuple, part_header: str, paired_header: str) -> list[str]:
+    """A Markdown header: the ``lead`` columns (``align``: their ``|---|`` row), one column a part, and the
+    last part's paired comparison with Fast-WAM."""
+    return ["| " + " | ".join((*lead, *(f"{p}: {part_header}" for p in parts),
+                               f"{parts[-1]} vs Fast-WAM, paired{paired_header}")) + " |",
+            align + "---|" * len(parts) + "---|"]
+
+
 def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
     """Runs that differ only in the training seed, pooled, each paired episode by episode
     with Fast-WAM trained with the same seed and text (exact McNemar test on the pooled
@@ -203,10 +211,7 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
         f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
         "solved, of the matched ones), two-sided exact McNemar p:",
         "",
-        "| policy | seeds | "
-        + " | ".join(f"{p}: k/n [95% CI]" for p in parts)
-        + f" | {parts[-1]} vs Fast-WAM, paired |",
-        "|---|---|" + "---|" * len(parts) + "---|",
+        *table_head(("policy", "seeds"), "|---|---|", parts, "k/n [95% CI]", ""),
         *rows,
     ]
 
@@ -263,10 +268,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
         "student overrides.",
         "",
-        "| policy | teacher MSE | IDM L1 | "
-        + " | ".join(f"{p}: success [95% CI] (n)" for p in parts)
-        + f" | {parts[-1]} vs Fast-WAM, paired: Δ pts (only policy/only Fast-WAM of matched), McNemar p |",
-        "|---|---:|---:|" + "---|" * len(parts) + "---|",
+        *table_head(("policy", "teacher MSE", "IDM L1"), "|---|---:|---:|", parts, "success [95% CI] (n)",
+                    ": Δ pts (only policy/only Fast-WAM of matched), McNemar p"),
     ]
     references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
     # runs that differ only in the training seed are pooled into one point

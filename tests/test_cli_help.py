@@ -49,3 +49,17 @@ def test_eval_help_names_every_registered_policy():
     text = _help(next(p for p in _all_parsers(build_parser()) if p.prog.endswith(" eval")))
     for name in registry.available():
         assert name in text, name
+
+
+def test_every_db_option_is_the_shared_one():
+    """``--db`` of every command: one default, and its help says whether the command writes the database."""
+    dbs = {}
+    for parser in _all_parsers(build_parser()):
+        for action in parser._actions:
+            if "--db" in action.option_strings:
+                dbs[parser.prog] = action
+    assert set(dbs) == {"v2w eval", "v2w results list", "v2w leaderboard"}
+    assert {a.default for a in dbs.values()} == {"results.db"}
+    assert "record every episode" in dbs["v2w eval"].help
+    for prog in ("v2w results list", "v2w leaderboard"):
+        assert "read-only" in dbs[prog].help, prog

@@ -67,7 +67,11 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
     wins = {"fastwam[tt]": 0, "fastwam[tt,seed 1]": 0, "vid2wam@oracle-idm/120f[tt]": 5,
             "vid2wam@oracle-idm/120f[tt,seed 1]": 1, "no-adapter@oracle[tt]": 0}
     maps = {(lab, "withheld"): {k: i < w for i, k in enumerate(keys)} for lab, w in wins.items()}
-    rows = [r for r in reproduce.seed_table(stats, ("seen", "withheld"), maps) if "| 0, 1 |" in r]
+    table = [r for r in reproduce.seed_table(stats, ("seen", "withheld"), maps) if r.startswith("|")]
+    assert table[:2] == ["| policy | seeds | seen: k/n [95% CI] | withheld: k/n [95% CI] | withheld vs Fast-WAM, "
+                         "paired |", "|---|---|---|---|---|"]
+    assert {r.count(" | ") for r in table[2:]} == {table[0].count(" | ")}  # as many cells as the header
+    rows = [r for r in table if "| 0, 1 |" in r]
     assert len(rows) == 2
     v = next(r for r in rows if r.startswith("| vid2wam"))
     # paired: 6 episodes only Vid2WAM solved, none only Fast-WAM, of 40 matched -> exact McNemar 2 / 2^6

@@ -18,6 +18,7 @@ from __future__ import annotations
 import sys
 
 from suites import db as results_db
+from v2w_cli.options import add_db_option
 
 
 def add_commands(subparsers) -> None:
@@ -37,7 +38,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--label", help="name the results are recorded and reported under (default: the policy name)")
     p.add_argument("--trials", type=int, help="trials per task (overrides the suite; a prefix of its trials)")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (0: run in this process)")
-    p.add_argument("--db", default="results.db", help="results database (SQLite; default results.db)")
+    add_db_option(p, writes=True)
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
                    help="import this module (dotted name or .py path) first, e.g. to register a policy (repeatable)")
     p.add_argument("--executor", default="local", choices=("local", "ray"),
@@ -61,7 +62,7 @@ def add_commands(subparsers) -> None:
     m.add_argument("--into", required=True, help="target database (created if missing)")
     m.set_defaults(func=_cmd_merge)
     lst = rsub.add_parser("list", help="success counts per suite, policy and checkpoint")
-    lst.add_argument("--db", default="results.db")
+    add_db_option(lst, writes=False)
     lst.add_argument("--suite")
     lst.add_argument("--policy")
     lst.set_defaults(func=_cmd_list)
@@ -108,8 +109,11 @@ def _cmd_merge(args) -> int:
 
 
 def _cmd_list(args) -> int:
-    conn = results_db.connect(args.db, create=False)
-    rows = results_db.summary_by_policy(conn, suite=args.suite, policy=args.policy)
+    conn = results_db.open_readonly(args.db)
+    try:
+        rows = results_db.summary_by_policy(conn, suite=args.suite, policy=args.policy)
+    finally:
+        conn.close()
     where = args.suite or args.policy
     if not rows:
         print(f"no episodes in {args.db}" + (" matching the filter" if where else ""))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from leaderboards import build as lb
+from v2w_cli.options import add_db_option
 
 
 def add_commands(subparsers) -> None:
@@ -10,7 +11,7 @@ def add_commands(subparsers) -> None:
         "leaderboard", help="rebuild the paper's tables (Markdown, LaTeX, CSV), figures and an HTML page",
         description="Rebuild every table from the recorded episodes: success rates with episode counts and 95% "
                     "Wilson intervals, beside the paper's reference rows.")
-    p.add_argument("--db", default="results.db", help="results database (default results.db)")
+    add_db_option(p, writes=False)
     p.add_argument("--out", default="leaderboards", help="output directory (default leaderboards/)")
     p.add_argument("--min-episodes", type=int, default=lb.DEFAULT_MIN_EPISODES,
                    help=f"mark cells with fewer episodes (default {lb.DEFAULT_MIN_EPISODES})")
