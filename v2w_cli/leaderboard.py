@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from leaderboards import build as lb
 from v2w_cli.options import add_db_option
 
@@ -28,6 +30,8 @@ def add_commands(subparsers) -> None:
 def _cmd_leaderboard(args) -> int:
     # Every argument is checked before anything is written under --out.
     names = [] if args.print_table.strip() == "none" else _print_names(args.print_table)
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise NotADirectoryError(f"--out {args.out!r} is a file; give the folder to write the tables into")
     result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
                       figures=not args.no_figures)
     tables = {t.id: t for t in result["tables"]}
