@@ -42,6 +42,13 @@ def test_a_failing_child_names_what_failed_and_shows_its_traceback(monkeypatch):
         isolated.run_in_subprocess(fail, [3], timeout=120, what="Meta-World reference")
 
 
+def test_a_child_past_its_timeout_is_stopped_with_a_named_error():
+    import time
+
+    with pytest.raises(RuntimeError, match=r"LIBERO reference process did not finish in 3 s"):
+        isolated.run_in_subprocess(time.sleep, [60], timeout=3, what="LIBERO reference")
+
+
 def test_both_references_use_the_shared_helper(monkeypatch):
     calls = []
     monkeypatch.setattr(isolated, "run_in_subprocess", lambda fn, items, **kw: calls.append((fn, items, kw)) or [])

@@ -26,7 +26,8 @@ def run_in_subprocess(fn: Callable, items: Sequence, *, timeout: float, what: st
 
     The child renders headless (``MUJOCO_GL``, default ``egl``, unless the caller's
     environment chose one). A child that fails raises :class:`RuntimeError` naming
-    ``what`` and ending with the tail of the child's stderr (its traceback).
+    ``what`` and ending with the tail of the child's stderr (its traceback); one still
+    running after ``timeout`` seconds is stopped and raises the same way.
     """
     with tempfile.TemporaryDirectory(prefix="v2w-isolated-") as tmp:
         request, result = os.path.join(tmp, "request.pkl"), os.path.join(tmp, "result.pkl")
@@ -37,8 +38,13 @@ def run_in_subprocess(fn: Callable, items: Sequence, *, timeout: float, what: st
         env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
         env["PYTHONPATH"] = os.pathsep.join(p for p in (ROOT, env.get("PYTHONPATH")) if p)
         code = f"from v2w_envs.isolated import serve; serve({request!r}, {result!r})"
-        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                              timeout=timeout)
+        try:
+            proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                  timeout=timeout)
+        except subprocess.TimeoutExpired as err:
+            tail = (err.stderr or b"")[-4000:]
+            tail = tail.decode(errors="replace") if isinstance(tail, bytes) else tail
+            raise RuntimeError(f"{what} process did not finish in {timeout:g} s (stopped):\n{tail}") from None
         if proc.returncode != 0:
             raise RuntimeError(f"{what} process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
         with open(result, "rb") as f:
