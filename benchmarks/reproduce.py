@@ -265,7 +265,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
         "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
         "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
-        "(distill's quality gate); IDM L1: the IDM's action error on those frames. `[...]` marks runs with "
+        "(distill's quality gate); IDM L1: the IDM's action error on those frames (in brackets its ValAcc there: "
+        "the share of steps with every action dimension within 0.05). `[...]` marks runs with "
         "student overrides.",
         "",
         *table_head(("policy", "teacher MSE", "IDM L1"), "|---|---:|---:|", parts, "success [95% CI] (n)",
@@ -292,7 +293,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                 pt[2] += n
                 pt[3].add(seed)
         qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
-                  f"{q['idm_l1']:.3f}" if q and q.get("idm_l1") is not None else "–"]
+                  (f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None
+                                           else "")) if q and q.get("idm_l1") is not None else "–"]
         ref = reference_label(label, references) if variant != REFERENCE_POLICY else None
         pcell = paired_cell(pair_outcomes(outcome_maps.get((label, parts[-1]), {}),
                                           outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"
@@ -302,7 +304,9 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "
                       f"mean training future {any_q['mean_future_mse']:.4f}; task-and-step average action L1 "
-                      f"{any_q['task_step_mean_l1']:.3f}."]
+                      f"{any_q['task_step_mean_l1']:.3f}"
+                      + (f" (ValAcc {100 * any_q['task_step_mean_val_acc']:.1f}%)"
+                         if any_q.get("task_step_mean_val_acc") is not None else "") + "."]
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{name}.md").write_text("\n".join(lines) + "\n")
 

@@ -12,7 +12,8 @@ teacher generated and what the IDM read from it:
   without any, i.e. a withheld task).
 * **IDM L1 on generated frames**: mean absolute error between the IDM's actions
   and the expert's actions at the same step, beside the *task-and-step average*
-  action of the real demos (a labeller that ignores the frames).
+  action of the real demos (a labeller that ignores the frames); and the paper's ValAcc
+  (App. A: the share of steps whose every action dimension is within 0.05) of both.
 
 A teacher is only useful to distil from if it beats the baselines; numbers that
 don't are printed as such rather than hidden.
@@ -29,6 +30,11 @@ import numpy as np
 from v2w_policies.models.frames import compose
 
 MOVING_THRESHOLD = 0.1
+
+
+def _val_acc(pred: np.ndarray, true: np.ndarray, tol: float = 0.05) -> float:
+    """Share of steps whose every action dimension is within ``tol`` of the truth."""
+    return float((np.abs(np.asarray(pred) - np.asarray(true)) < tol).all(-1).mean())
 
 
 def _stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
@@ -85,11 +91,16 @@ class QualityGate:
             "idm_l1": float(np.abs(actions[:k] - expert_actions[:k]).mean()) if k > 0 else None,
             "task_step_mean_l1": (float(np.abs(mean_action[:k] - expert_actions[:k]).mean())
                                   if mean_action is not None and k > 0 else None),
+            # the paper's ValAcc (App. A) on these frames: every action dimension within 0.05
+            "idm_val_acc": _val_acc(actions[:k], expert_actions[:k]) if k > 0 else None,
+            "task_step_mean_val_acc": (_val_acc(mean_action[:k], expert_actions[:k])
+                                       if mean_action is not None and k > 0 else None),
         }
         self.rows.append(row)
 
     def summary(self) -> dict:
-        keys = ("teacher_mse", "copy_first_mse", "mean_future_mse", "idm_l1", "task_step_mean_l1")
+        keys = ("teacher_mse", "copy_first_mse", "mean_future_mse", "idm_l1", "task_step_mean_l1", "idm_val_acc",
+                "task_step_mean_val_acc")
         out = {"rollouts": len(self.rows)}
         for part, rows in (("all", self.rows), ("seen", [r for r in self.rows if not r["withheld"]]),
                            ("withheld", [r for r in self.rows if r["withheld"]])):
