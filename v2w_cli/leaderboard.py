@@ -24,6 +24,14 @@ def add_commands(subparsers) -> None:
     p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
                    help="print these tables' Markdown at the end, comma-separated (default summary; e.g. "
                         "metaworld,paired; 'none' to skip)")
+    p.add_argument("--splice", default=None, metavar="SUITES",
+                   help="keep the board already in --out (its database may be gone) and replace only these "
+                        "suites' rows with --db's, comma-separated (leaderboards/splice.py)")
+    p.add_argument("--drop-suites", default="", metavar="SUITES",
+                   help="with --splice: remove these suites' rows (stale, not re-run)")
+    p.add_argument("--replace-tables", default="", metavar="TABLES",
+                   help="with --splice: tables whose measured rows all come from the spliced (or dropped) "
+                        "suites, replaced whole with their figures")
     p.set_defaults(func=_cmd_leaderboard)
 
 
@@ -32,6 +40,16 @@ def _cmd_leaderboard(args) -> int:
     names = [] if args.print_table.strip() == "none" else _print_names(args.print_table)
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise NotADirectoryError(f"--out {args.out!r} is a file; give the folder to write the tables into")
+    if args.splice:
+        from leaderboards.splice import splice
+
+        def split(text):
+            return [n.strip() for n in text.split(",") if n.strip()]
+
+        res = splice(args.db, args.out, split(args.splice), split(args.replace_tables), split(args.drop_suites),
+                     args.min_episodes, args.latency)
+        print(f"spliced {res['episodes']} episodes into {args.out}/: {', '.join(res['changed']) or 'no table changed'}")
+        return 0
     result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
                       figures=not args.no_figures)
     tables = {t.id: t for t in result["tables"]}
