@@ -105,17 +105,21 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     from v2w_policies.training.pipeline import idm_view_size, load_idm, train_idm
 
     from v2w_cli.quickstart import task_ids
+    from v2w_cli.train import idm_play
 
     cfg = apply_overrides(load_config(cfg_study["model_config"]), overrides)
     sel = selection(cfg_study, base)
     episodes = load_trajectories("idm", **sel)
+    t0 = time.time()
+    play = idm_play(cfg, sel, episodes, log=log)  # seen tasks' envs only (LeakError otherwise)
+    play_seconds = time.time() - t0
     withheld_ids = set(task_ids(cfg_study, cfg_study["withheld_tasks"]))
-    leaked = sorted({int(e.task_id) for e in episodes} & withheld_ids)
-    if leaked:  # the builder guarantees it; the study checks it again before training
+    leaked = sorted({int(e.task_id) for e in episodes + play} & withheld_ids)
+    if leaked:  # the builder and the play path guarantee it; the study checks it again before training
         raise RuntimeError(f"withheld tasks {leaked} reached the IDM's training data")
     out = base / "idm-study" / name
     t0 = time.time()
-    res = train_idm(episodes, cfg, str(out), "action", resume=False)
+    res = train_idm(episodes, cfg, str(out), "action", resume=False, play=play)
     seconds = time.time() - t0
     model = load_idm(str(out), "action")
     d = int(model.config.frame_offset)
@@ -139,6 +143,8 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
         "frame_offset": d, "view_size": list(idm_view_size(cfg)), "steps": int(cfg["idm"]["train"]["steps"]),
         "n_train": best.get("n_train"), "n_val": best.get("n_val"), "train_episodes": len(episodes),
         "train_tasks": sorted({int(e.task_id) for e in episodes}),
+        "play_episodes": len(play), "play_steps": int(sum(e.length for e in play)),
+        "play_tasks": sorted({int(e.task_id) for e in play}), "play_seconds": play_seconds,
         "val_loss": best["val_loss"], "val_acc": best["val_acc"], "val_l1": best["val_l1"], "best_step": best["step"],
         "withheld": score(P, Y, M),
         "withheld_step_mean": score(np.concatenate(ts_base), Y, M),
@@ -159,6 +165,11 @@ def variant_command(row: dict, config_path: str) -> str:
             f'{",".join(row["overrides"])}" --withheld-trials {trials} --num-frames 120')
 
 
+def play_note(row: dict) -> str:
+    """`` (incl. N play)`` when the training samples include play steps."""
+    return f" (incl. {row['play_steps']} play)" if row.get("play_steps") else ""
+
+
 def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str) -> None:
     lines = ["# Action IDM: validation and withheld-task oracle frames", "",
              "Produced by `benchmarks/idm_study.py` (one command per row, listed below the table) on the "
@@ -174,7 +185,12 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
              "*Withheld oracle* = the simulator's frames of the scripted expert on the withheld tasks from their "
              "first frames (what the `oracle` rung of the ladder labels), scored against the expert's actions; "
              "baselines on the same frames: the seen demos' per-step average action, and the training mean. "
-             "Train time is wall clock, so it grows with the shared machine's load.",
+             "Train time is wall clock, so it grows with the shared machine's load."
+             + (" *Play* rows add `idm.play` rollouts (v2w_policies/training/play.py: the scripted expert of a "
+                "seen task with noise on its motion and stretches of random motion, in that seen task's env; never "
+                "a withheld task) as training samples only: their validation split is the demos' own, the same as "
+                "the other rows'. Play generation time is not in the train time." if any(
+                    r.get("play_steps") for r in rows) else ""),
              "",
              "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
              "ValAcc | L1 | step-average L1 | train mean L1 | train time |",
@@ -182,7 +198,7 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
     for r in rows:
         w = r["withheld"]
         lines.append(f"| {r['name']} | {r['frame_offset']} | {r['view_size'][0]} | {r['steps']} | "
-                     f"{r['n_train']} / {r['n_val']} | {r['val_loss']:.4f} | {100 * r['val_acc']:.1f}% | "
+                     f"{r['n_train']}{play_note(r)} / {r['n_val']} | {r['val_loss']:.4f} | {100 * r['val_acc']:.1f}% | "
                      f"{r['val_l1']:.4f} | {100 * w['val_acc']:.1f}% (n={w['n']}) | {w['l1']:.4f} | "
                      f"{r['withheld_step_mean']['l1']:.4f} | {r['withheld_train_mean']['l1']:.4f} | "
                      f"{r['seconds'] / 60:.1f} min |")

@@ -83,16 +83,27 @@ def _report(env, res: dict, extra: dict | None = None) -> int:
     return 0
 
 
+def idm_play(cfg: dict, selection: dict, episodes, log=None) -> list:
+    """``idm.play``'s rollouts in the selection's seen tasks (at the demos' image size); [] when off."""
+    from v2w_policies.training.data import regime_dataset
+    from v2w_policies.training.play import play_config, play_episodes
+
+    if play_config(cfg["idm"])["episodes_per_task"] == 0:
+        return []
+    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log)
+
+
 def cmd_train_idm(args) -> int:
     from v2w_policies.training.data import load_trajectories
     from v2w_policies.training.pipeline import train_idm
 
     cfg, env = _setup(args)
     eps = load_trajectories("idm", **_selection(args))
+    play = idm_play(cfg, _selection(args), eps, log=print if env.is_main else None)
     targets = ["action", "state"] if args.target == "both" else [args.target]
     out = {}
     for t in targets:
-        res = train_idm(eps, cfg, args.out, t, env, resume=args.resume, stop_after=args.stop_after)
+        res = train_idm(eps, cfg, args.out, t, env, resume=args.resume, stop_after=args.stop_after, play=play)
         out[t] = res["best"]
     if env.is_main:
         print(json.dumps({"best": out}, indent=2, default=str))

@@ -102,16 +102,26 @@ def make_frames(episodes, cfg: dict, view_size=None):
 
 # ----------------------------------------------------------------------------- IDM
 class IDMSamples:
-    """Frame-level samples (episode, t) with the paper's validation split."""
+    """Frame-level samples (episode, t) with the paper's validation split.
 
-    def __init__(self, cache: FramesCache, target: str, offset: int, seed: int):
+    ``split_episodes``: only the first that many episodes (the demonstrations) are split into
+    train and validation; the rest (play data, :mod:`~v2w_policies.training.play`) only add
+    training samples, so the validation split is the one the demonstrations alone give."""
+
+    def __init__(self, cache: FramesCache, target: str, offset: int, seed: int, split_episodes: int | None = None):
         if target not in ("action", "state"):
             raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
         self.cache, self.target, self.offset = cache, target, offset
-        self.index = np.array([(i, t) for i, e in enumerate(cache.episodes) for t in range(e.length)], dtype=np.int64)
+        n_split = len(cache.episodes) if split_episodes is None else int(split_episodes)
+        if not 0 < n_split <= len(cache.episodes):
+            raise ValueError(f"split_episodes must be in [1, {len(cache.episodes)}], got {split_episodes!r}")
+        rows = [(i, t) for i, e in enumerate(cache.episodes) for t in range(e.length)]
+        self.index = np.array([r for r in rows if r[0] < n_split], dtype=np.int64)
+        extra = np.array([r for r in rows if r[0] >= n_split], dtype=np.int64).reshape(-1, 2)
         perm = np.random.default_rng(seed).permutation(len(self.index))
         n_val = val_split_size(len(self.index))
-        self.val, self.train = self.index[perm[:n_val]], self.index[perm[n_val:]]
+        self.val, self.train = self.index[perm[:n_val]], np.concatenate([self.index[perm[n_val:]], extra])
+        self.n_extra = len(extra)
         y = np.concatenate([self._targets(self.cache.episodes[i])[[t]] for i, t in self.train])
         self.mean = y.mean(0).astype(np.float32)
         self.std = np.maximum(y.std(0), 1e-6).astype(np.float32)  # constant dims (e.g. unused) stay finite

@@ -101,7 +101,10 @@ def idm_view_size(cfg) -> tuple[int, int]:
 
 
 def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEnv | None = None,
-              resume: bool = True, stop_after: int | None = None) -> dict:
+              resume: bool = True, stop_after: int | None = None, play=()) -> dict:
+    """Train the ``target`` IDM on `episodes` (the demonstrations: split into train and the paper's
+    validation samples) and `play` (extra training-only episodes, e.g.
+    :func:`~v2w_policies.training.play.play_episodes`; never in the validation split)."""
     env = env or DistEnv()
     seed = int(cfg.get("seed", 0))
     seed_everything(seed)
@@ -109,8 +112,9 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     out_t = os.path.join(out, target)
     os.makedirs(out_t, exist_ok=True)
     view = idm_view_size(cfg)
-    cache = make_frames(episodes, cfg, view)
-    samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed)
+    play = list(play or ())
+    cache = make_frames(list(episodes) + play, cfg, view)
+    samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed, split_episodes=len(episodes))
     a_dim, s_dim = dims_of(episodes)
     model = IDMResNet(out_dim=a_dim if target == "action" else s_dim, target=target,
                       frame_offset=int(icfg["frame_offset"]), image_size=[view[0], 2 * view[1]], **icfg["model"])
@@ -158,6 +162,7 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
             "val_l1": float((model.denormalize(p.to(env.device)).cpu() - y).abs().mean()),
             "n_train": int(len(samples.train)),
             "n_val": int(len(samples.val)),
+            "n_play": int(samples.n_extra),
         }
         if env.is_main:
             print(f"[idm/{target}] step {step}: val_loss {metrics['val_loss']:.4f} val_acc {metrics['val_acc']:.3f} "

@@ -1,0 +1,105 @@
+"""IDM play data: its config, its leak guard (no withheld task's env ever records a rollout for
+the IDM), its actions, and that play steps only ever add training samples, never validation ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from v2w_cli.quickstart import load_config, task_ids
+from v2w_envs.data import hdf5
+from v2w_envs.data.builder import LeakError
+from v2w_envs.data.episode import Episode
+from v2w_policies.training import play as play_mod
+from v2w_policies.training.data import FramesCache, IDMSamples, regime_dataset
+
+
+def _episode(task_id, trial, T=6, fill=None, source="real"):
+    rng = np.random.default_rng(10 * task_id + trial)
+    return Episode(benchmark="metaworld", suite="mt50", task_id=task_id, instruction=f"task {task_id}",
+                   agentview=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8),
+                   wrist=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8),
+                   states=np.zeros((T, 5), np.float32),
+                   actions=np.full((T, 4), task_id if fill is None else fill, np.float32), trial=trial, source=source)
+
+
+@pytest.fixture
+def quickstart_dataset(tmp_path):
+    """The quickstart's selection over demo files of every quickstart task, withheld ones included."""
+    cfg = load_config()
+    seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
+    for t in seen + withheld:
+        hdf5.write_episodes(hdf5.demo_path(str(tmp_path), "metaworld", "mt50", t), [_episode(t, k) for k in range(2)])
+    ds = regime_dataset(str(tmp_path), benchmark="metaworld", suite="mt50", regime="novel", split=cfg["split"],
+                        tasks=sorted(seen + withheld))
+    return ds, seen, withheld
+
+
+def test_play_config_defaults_and_checks():
+    assert play_mod.play_config({})["episodes_per_task"] == 0  # off unless asked for
+    p = play_mod.play_config({"play": {"episodes_per_task": 3, "noise": 0.1}})
+    assert p["episodes_per_task"] == 3 and p["noise"] == 0.1 and p["random_len"] == play_mod.DEFAULTS["random_len"]
+    with pytest.raises(ValueError, match="unknown idm.play key"):
+        play_mod.play_config({"play": {"episodes": 3}})
+    with pytest.raises(ValueError, match="non-negative integer"):
+        play_mod.play_config({"play": {"episodes_per_task": -1}})
+    with pytest.raises(ValueError, match="random_prob"):
+        play_mod.play_config({"play": {"random_prob": 2.0}})
+
+
+def test_play_tasks_are_the_seen_tasks_and_a_withheld_one_raises(quickstart_dataset):
+    ds, seen, withheld = quickstart_dataset
+    assert sorted(play_mod.play_tasks(ds)) == sorted(seen)
+    assert not set(play_mod.play_tasks(ds)) & set(withheld)
+    for t in withheld:
+        with pytest.raises(LeakError, match="withheld"):
+            play_mod.play_tasks(ds, [seen[0], t])
+    with pytest.raises(ValueError, match="not among the dataset's seen tasks"):
+        play_mod.play_tasks(ds, [0])
+
+
+def test_play_episodes_never_open_a_withheld_task_env(quickstart_dataset, monkeypatch):
+    """The env factory sees seen task ids only (a recording stub stands in for the simulator)."""
+    ds, seen, withheld = quickstart_dataset
+    opened = []
+
+    class _Env:
+        def close(self):
+            pass
+
+    def fake_make_env(benchmark, suite, task_id, image_size):
+        opened.append(task_id)
+        return _Env()
+
+    monkeypatch.setattr("v2w_envs.data.collect.make_env", fake_make_env)
+    monkeypatch.setattr(play_mod, "play_episode", lambda env, p, trial, rng: _episode(opened[-1], trial, source="play"))
+    eps = play_mod.play_episodes(ds, {"play": {"episodes_per_task": 2, "trial_start": 5}}, 64)
+    assert sorted(set(opened)) == sorted(seen) and not set(opened) & set(withheld)
+    assert len(eps) == 2 * len(seen) and {e.trial for e in eps} == {5, 6}
+    assert play_mod.play_episodes(ds, {}, 64) == []  # off: nothing recorded
+
+
+def test_noisy_actions_stay_in_the_box_and_random_stretches_keep_the_gripper():
+    rng = np.random.default_rng(0)
+    a = np.array([0.9, -0.9, 0.0, 1.0], np.float32)
+    p = {**play_mod.DEFAULTS, "noise": 0.5, "random_prob": 0.0}
+    acts = np.stack([play_mod.noisy_actions(a, rng, p, {}) for _ in range(200)])
+    assert acts.min() >= -1 and acts.max() <= 1 and abs(acts[:, 2].std() - 0.5) < 0.1
+    assert np.all(acts[:, -1] == 1.0)  # no noise on the gripper
+    state = {}
+    p = {**play_mod.DEFAULTS, "random_prob": 1.0, "random_len": 4}
+    acts = np.stack([play_mod.noisy_actions(a, rng, p, state) for _ in range(8)])
+    assert np.all(acts[:, -1] == 1.0) and acts[:, 0].std() > 0.2  # uniform motion, expert gripper
+
+
+def test_play_steps_are_training_only_and_leave_the_validation_split_unchanged():
+    demos = [_episode(t, k, T=30) for t in (1, 2) for k in range(4)]
+    play = [_episode(3, k, T=30, fill=-7.0, source="play") for k in range(3)]
+    base = IDMSamples(FramesCache(demos, (8, 8)), "action", 1, 0)
+    both = IDMSamples(FramesCache(demos + play, (8, 8)), "action", 1, 0, split_episodes=len(demos))
+    assert np.array_equal(base.val, both.val) and both.n_extra == 90
+    assert len(both.train) == len(base.train) + 90
+    assert not np.any(both.batch(both.val)[1].numpy() == -7.0)  # no play step is validated on
+    assert np.sum(both.batch(both.train)[1].numpy()[:, 0] == -7.0) == 90
+    with pytest.raises(ValueError, match="split_episodes"):
+        IDMSamples(FramesCache(demos, (8, 8)), "action", 1, 0, split_episodes=0)

@@ -1,0 +1,141 @@
+"""Play data for the IDM: cheap action-labelled rollouts in the *seen* tasks' scenes.
+
+An IDM trained on a handful of expert demos per task can learn "this scene at this phase of the
+task -> this action" instead of reading the motion between its frames; on a withheld task (new
+motion in a seen scene) that shortcut gives the seen tasks' average action. Play rollouts break the
+shortcut: the scripted expert of a seen task with Gaussian noise on every motion command, and now
+and then a stretch of uniformly random motion (the gripper stays the expert's), so the same scene
+and phase come with many motions.
+Every step's label is the action the env executed (clipped to the action box).
+
+Only seen tasks: :func:`play_episodes` takes its task list from the regime dataset's
+``seen_task_ids`` and raises :class:`~v2w_envs.data.builder.LeakError` when asked for a task the
+regime withholds, so no withheld-task trajectory can enter this path. The init states are
+official trials from ``trial_start`` on (by default past the ones the demos use).
+
+Config (``idm.play``; ``episodes_per_task: 0`` or no ``play`` key = off)::
+
+    play: {episodes_per_task: 10, noise: 0.3, random_prob: 0.05, random_len: 10, max_steps: 80,
+           trial_start: 20, seed: 0}
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from v2w_envs.data.builder import LeakError
+from v2w_envs.data.episode import Episode
+
+DEFAULTS = {"episodes_per_task": 0, "noise": 0.3, "random_prob": 0.05, "random_len": 10, "max_steps": 80,
+            "trial_start": 20, "seed": 0}
+
+
+def play_config(cfg_idm: dict) -> dict:
+    """``idm.play`` with the defaults filled in and checked (``episodes_per_task`` 0 = no play data)."""
+    given = cfg_idm.get("play") or {}
+    unknown = sorted(set(given) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown idm.play key(s) {unknown}; valid: {', '.join(DEFAULTS)}")
+    p = {**DEFAULTS, **given}
+    for k in ("episodes_per_task", "random_len", "max_steps", "trial_start", "seed"):
+        if isinstance(p[k], bool) or not isinstance(p[k], int) or p[k] < 0:
+            raise ValueError(f"idm.play.{k} must be a non-negative integer, got {p[k]!r}")
+    if p["max_steps"] < 2 or p["random_len"] < 1:
+        raise ValueError("idm.play.max_steps must be >= 2 and idm.play.random_len >= 1")
+    if not float(p["noise"]) >= 0:
+        raise ValueError(f"idm.play.noise must be >= 0, got {p['noise']!r}")
+    if not 0.0 <= float(p["random_prob"]) <= 1.0:
+        raise ValueError(f"idm.play.random_prob must be in [0, 1], got {p['random_prob']!r}")
+    return p
+
+
+def play_tasks(dataset, tasks=None) -> list[int]:
+    """The tasks play data may come from: the dataset's seen tasks (or the given subset of them).
+    A withheld task raises :class:`LeakError`."""
+    seen = list(dataset.seen_task_ids)
+    if tasks is None:
+        return seen
+    out = []
+    for t in (int(t) for t in tasks):
+        if dataset.regime.is_novel(t):
+            raise LeakError(f"task {t} is withheld in the novel regime (split {dataset.regime.split}): no play "
+                            "rollout may be recorded in its env for the IDM")
+        if t not in seen:
+            raise ValueError(f"task {t} is not among the dataset's seen tasks {seen}")
+        out.append(t)
+    return out
+
+
+def noisy_actions(expert_action: np.ndarray, rng: np.random.Generator, p: dict, state: dict) -> np.ndarray:
+    """One play action: inside a random stretch a uniform motion, else the expert's plus Gaussian
+    noise; the gripper (the last dimension) always the expert's; clipped to [-1, 1]. ``state``
+    carries the steps left in the current random stretch."""
+    if state.get("left", 0) <= 0 and rng.random() < float(p["random_prob"]):
+        state["left"] = int(p["random_len"])
+    if state.get("left", 0) > 0:
+        state["left"] -= 1
+        a = rng.uniform(-1.0, 1.0, size=expert_action.shape)
+        a[-1] = expert_action[-1]  # the gripper keeps the expert's command, so a grasp is not dropped at random
+    else:
+        a = expert_action + rng.normal(0.0, float(p["noise"]), size=expert_action.shape)
+        a[-1] = expert_action[-1]  # noise on the motion only: the gripper command stays the expert's
+    return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def play_episode(env, p: dict, trial: int, rng: np.random.Generator) -> Episode:
+    """One noisy-expert rollout in `env` from init state `trial` (frame t is seen before action t)."""
+    import v2w_policies
+
+    u = env.unwrapped
+    expert = v2w_policies.make("expert")
+    expert.bind(u)
+    obs, _ = env.reset(options={"trial": int(trial)})
+    expert.reset(u.task)
+    adim = env.action_space.shape[0]
+    frames = {"agentview": [], "wrist": [], "state": []}
+    actions, state = [], {}
+    done = False
+    while not done and len(actions) < int(p["max_steps"]):
+        chunk = np.asarray(expert.act(obs, u.instruction), dtype=np.float32).reshape(-1, adim)
+        for a in chunk:
+            for k in frames:
+                frames[k].append(np.asarray(obs[k]))
+            act = noisy_actions(a, rng, p, state)
+            actions.append(act)
+            obs, _, terminated, truncated, _ = env.step(act)
+            done = terminated or truncated
+            if done or len(actions) >= int(p["max_steps"]):
+                break
+    task = u.task
+    return Episode(benchmark=task.benchmark, suite=task.suite, task_id=int(task.task_id), instruction=u.instruction,
+                   agentview=np.stack(frames["agentview"]).astype(np.uint8),
+                   wrist=np.stack(frames["wrist"]).astype(np.uint8),
+                   states=np.stack(frames["state"]).astype(np.float32), actions=np.stack(actions),
+                   trial=int(trial), source="play", meta={"policy": "expert+noise", "play": dict(p)})
+
+
+def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None) -> list[Episode]:
+    """``idm.play.episodes_per_task`` play rollouts in each seen task's env of `dataset` (a
+    :class:`~v2w_envs.data.builder.RegimeDataset`); [] when play is off."""
+    from v2w_envs.data.collect import make_env, num_trials
+
+    p = play_config(cfg_idm)
+    if p["episodes_per_task"] == 0:
+        return []
+    out = []
+    for t in play_tasks(dataset, tasks):
+        rng = np.random.default_rng([int(p["seed"]), t])
+        env = make_env(dataset.benchmark, dataset.suite, t, int(image_size))
+        try:
+            n_trials = num_trials(dataset.benchmark)
+            for k in range(p["episodes_per_task"]):
+                ep = play_episode(env, p, (p["trial_start"] + k) % n_trials, rng)
+                if dataset.regime.is_novel(ep.task_id):  # the env's own task, checked again
+                    raise LeakError(f"play rollout of withheld task {ep.task_id}")
+                out.append(ep)
+        finally:
+            env.close()
+        if log:
+            log(f"[idm/play] task {t}: {p['episodes_per_task']} rollouts, "
+                f"{sum(e.length for e in out if e.task_id == t)} steps")
+    return out
