@@ -43,6 +43,8 @@ def test_play_config_defaults_and_checks():
         play_mod.play_config({"play": {"episodes": 3}})
     with pytest.raises(ValueError, match="non-negative integer"):
         play_mod.play_config({"play": {"episodes_per_task": -1}})
+    with pytest.raises(ValueError, match="hold >= 1"):
+        play_mod.play_config({"play": {"hold": 0}})
     with pytest.raises(ValueError, match="random_prob"):
         play_mod.play_config({"play": {"random_prob": 2.0}})
 
@@ -79,17 +81,21 @@ def test_play_episodes_never_open_a_withheld_task_env(quickstart_dataset, monkey
     assert play_mod.play_episodes(ds, {}, 64) == []  # off: nothing recorded
 
 
-def test_noisy_actions_stay_in_the_box_and_random_stretches_keep_the_gripper():
+def test_noisy_actions_stay_in_the_box_are_held_and_keep_the_gripper():
     rng = np.random.default_rng(0)
     a = np.array([0.9, -0.9, 0.0, 1.0], np.float32)
-    p = {**play_mod.DEFAULTS, "noise": 0.5, "random_prob": 0.0}
-    acts = np.stack([play_mod.noisy_actions(a, rng, p, {}) for _ in range(200)])
+    p = {**play_mod.DEFAULTS, "noise": 0.5, "hold": 4, "random_prob": 0.0}
+    state = {}
+    acts = np.stack([play_mod.noisy_actions(a, rng, p, state) for _ in range(400)])
     assert acts.min() >= -1 and acts.max() <= 1 and abs(acts[:, 2].std() - 0.5) < 0.1
     assert np.all(acts[:, -1] == 1.0)  # no noise on the gripper
+    held = acts[:, 2].reshape(-1, 4)  # one noise draw per 4 steps
+    assert np.all(held == held[:, :1]) and len(np.unique(held[:, 0])) > 90
     state = {}
     p = {**play_mod.DEFAULTS, "random_prob": 1.0, "random_len": 4}
     acts = np.stack([play_mod.noisy_actions(a, rng, p, state) for _ in range(8)])
-    assert np.all(acts[:, -1] == 1.0) and acts[:, 0].std() > 0.2  # uniform motion, expert gripper
+    assert np.all(acts[:, -1] == 1.0)  # a random stretch moves the arm, the gripper stays the expert's
+    assert np.all(acts[:4] == acts[0]) and np.all(acts[4:] == acts[4]) and not np.array_equal(acts[0], acts[4])
 
 
 def test_play_steps_are_training_only_and_leave_the_validation_split_unchanged():
@@ -103,3 +109,16 @@ def test_play_steps_are_training_only_and_leave_the_validation_split_unchanged()
     assert np.sum(both.batch(both.train)[1].numpy()[:, 0] == -7.0) == 90
     with pytest.raises(ValueError, match="split_episodes"):
         IDMSamples(FramesCache(demos, (8, 8)), "action", 1, 0, split_episodes=0)
+
+
+def test_tiny_idm_config_is_tiny_with_the_idm_recipe():
+    from v2w_policies.configs import load_config
+
+    tiny, rec = load_config("tiny"), load_config("tiny-idm")
+    assert rec["name"] == "tiny-idm" and rec["idm"]["frame_offset"] == tiny["idm"]["frame_offset"] == 3
+    assert rec["idm"]["train"]["lr"] == 1.0e-3 and rec["idm"]["train"]["steps"] == 6000
+    assert rec["idm"]["train"]["eval_every"] == 250
+    assert rec["idm"]["model"] == tiny["idm"]["model"]  # the architecture stays tiny's
+    assert play_mod.play_config(rec["idm"])["episodes_per_task"] == 0  # no play data in the recipe
+    rest = {k: v for k, v in rec.items() if k not in ("idm", "name")}
+    assert rest == {k: v for k, v in tiny.items() if k not in ("idm", "name")}  # only the IDM differs

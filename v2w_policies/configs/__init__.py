@@ -1,4 +1,5 @@
-"""Run configs as data files: ``tiny`` (CPU, minutes) and ``paper`` (the paper's sizes).
+"""Run configs as data files: ``tiny`` (CPU, minutes), ``tiny-idm`` (``tiny`` with the IDM recipe that
+meets the paper's ValAcc bar on the quickstart's data, leaderboards/idm.md) and ``paper`` (the paper's sizes).
 
 ``load_config("tiny")`` reads the bundled YAML; any other string is a path.
 ``apply_overrides(cfg, ["student.train.steps=10", ...])`` edits dotted keys.
@@ -12,7 +13,7 @@ import os
 import yaml
 
 HERE = os.path.dirname(__file__)
-BUNDLED = ("tiny", "paper")
+BUNDLED = ("tiny", "tiny-idm", "paper")
 
 
 def load_config(name_or_path: str) -> dict:

@@ -16,8 +16,8 @@ idm:
   pretrained: null           # torchvision ResNet state dict (.pth / .safetensors) to initialise the trunk
   # Play data (v2w_policies/training/play.py): noisy-expert rollouts in the SEEN tasks' envs, training-only
   # samples (never validated on, never a withheld task); episodes_per_task 0 = off.
-  play: {episodes_per_task: 0, noise: 0.3, random_prob: 0.05, random_len: 10, max_steps: 80, trial_start: 20,
-         seed: 0}
+  play: {episodes_per_task: 0, noise: 0.3, hold: 5, random_prob: 0.05, random_len: 10, max_steps: 80,
+         trial_start: 20, seed: 0}
   train: {steps: 800, batch_size: 32, lr: 3.0e-4, betas: [0.9, 0.999], weight_decay: 0.01,
           warmup_steps: 20, min_lr_ratio: 0.0, grad_clip: 1.0, eval_every: 100, save_every: 200}
 

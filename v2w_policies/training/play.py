@@ -3,9 +3,9 @@
 An IDM trained on a handful of expert demos per task can learn "this scene at this phase of the
 task -> this action" instead of reading the motion between its frames; on a withheld task (new
 motion in a seen scene) that shortcut gives the seen tasks' average action. Play rollouts break the
-shortcut: the scripted expert of a seen task with Gaussian noise on every motion command, and now
-and then a stretch of uniformly random motion (the gripper stays the expert's), so the same scene
-and phase come with many motions.
+shortcut: the scripted expert of a seen task with Gaussian noise on its motion command (held for a
+few steps, so the frames show it), and now and then a stretch of one uniformly random motion (the
+gripper stays the expert's), so the same scene and phase come with many motions.
 Every step's label is the action the env executed (clipped to the action box).
 
 Only seen tasks: :func:`play_episodes` takes its task list from the regime dataset's
@@ -15,8 +15,8 @@ official trials from ``trial_start`` on (by default past the ones the demos use)
 
 Config (``idm.play``; ``episodes_per_task: 0`` or no ``play`` key = off)::
 
-    play: {episodes_per_task: 10, noise: 0.3, random_prob: 0.05, random_len: 10, max_steps: 80,
-           trial_start: 20, seed: 0}
+    play: {episodes_per_task: 10, noise: 0.3, hold: 5, random_prob: 0.05, random_len: 10,
+           max_steps: 80, trial_start: 20, seed: 0}
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import numpy as np
 from v2w_envs.data.builder import LeakError
 from v2w_envs.data.episode import Episode
 
-DEFAULTS = {"episodes_per_task": 0, "noise": 0.3, "random_prob": 0.05, "random_len": 10, "max_steps": 80,
-            "trial_start": 20, "seed": 0}
+DEFAULTS = {"episodes_per_task": 0, "noise": 0.3, "hold": 5, "random_prob": 0.05, "random_len": 10,
+            "max_steps": 80, "trial_start": 20, "seed": 0}
 
 
 def play_config(cfg_idm: dict) -> dict:
@@ -37,11 +37,11 @@ def play_config(cfg_idm: dict) -> dict:
     if unknown:
         raise ValueError(f"unknown idm.play key(s) {unknown}; valid: {', '.join(DEFAULTS)}")
     p = {**DEFAULTS, **given}
-    for k in ("episodes_per_task", "random_len", "max_steps", "trial_start", "seed"):
+    for k in ("episodes_per_task", "hold", "random_len", "max_steps", "trial_start", "seed"):
         if isinstance(p[k], bool) or not isinstance(p[k], int) or p[k] < 0:
             raise ValueError(f"idm.play.{k} must be a non-negative integer, got {p[k]!r}")
-    if p["max_steps"] < 2 or p["random_len"] < 1:
-        raise ValueError("idm.play.max_steps must be >= 2 and idm.play.random_len >= 1")
+    if p["max_steps"] < 2 or p["random_len"] < 1 or p["hold"] < 1:
+        raise ValueError("idm.play.max_steps must be >= 2, idm.play.random_len and idm.play.hold >= 1")
     if not float(p["noise"]) >= 0:
         raise ValueError(f"idm.play.noise must be >= 0, got {p['noise']!r}")
     if not 0.0 <= float(p["random_prob"]) <= 1.0:
@@ -68,17 +68,27 @@ def play_tasks(dataset, tasks=None) -> list[int]:
 
 def noisy_actions(expert_action: np.ndarray, rng: np.random.Generator, p: dict, state: dict) -> np.ndarray:
     """One play action: inside a random stretch a uniform motion, else the expert's plus Gaussian
-    noise; the gripper (the last dimension) always the expert's; clipped to [-1, 1]. ``state``
-    carries the steps left in the current random stretch."""
+    noise; the gripper (the last dimension) always the expert's; clipped to [-1, 1].
+
+    Both are held for several steps (the noise is redrawn every ``hold`` steps, a random stretch
+    keeps one motion for ``random_len`` steps): the IDM sees ``(t-d, t, t+d)``, and a command that
+    changes every step moves the hand too little within one step to be read from the frames, so
+    i.i.d. per-step noise would be a label the frames cannot tell. ``state`` carries the held
+    noise and motion and the steps left of each."""
+    motion = slice(0, len(expert_action) - 1)
     if state.get("left", 0) <= 0 and rng.random() < float(p["random_prob"]):
         state["left"] = int(p["random_len"])
+        state["random"] = rng.uniform(-1.0, 1.0, size=expert_action.shape)
+    a = np.array(expert_action, dtype=np.float64)
     if state.get("left", 0) > 0:
         state["left"] -= 1
-        a = rng.uniform(-1.0, 1.0, size=expert_action.shape)
-        a[-1] = expert_action[-1]  # the gripper keeps the expert's command, so a grasp is not dropped at random
+        a[motion] = state["random"][motion]
     else:
-        a = expert_action + rng.normal(0.0, float(p["noise"]), size=expert_action.shape)
-        a[-1] = expert_action[-1]  # noise on the motion only: the gripper command stays the expert's
+        if state.get("hold_left", 0) <= 0:
+            state["noise"] = rng.normal(0.0, float(p["noise"]), size=expert_action.shape)
+            state["hold_left"] = int(p["hold"])
+        state["hold_left"] -= 1
+        a[motion] += state["noise"][motion]
     return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
