@@ -150,6 +150,8 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
         "withheld_step_mean": score(np.concatenate(ts_base), Y, M),
         "withheld_train_mean": score(np.concatenate(mean_base), Y, M),
         "withheld_rollouts": len(rolls), "withheld_tasks": sorted(withheld_ids),
+        "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "load_avg_1min": round(os.getloadavg()[0], 1),
     }
     log(f"[idm-study] {name}: ValAcc {row['val_acc']:.3f}, val L1 {row['val_l1']:.4f}; withheld oracle frames "
         f"ValAcc {row['withheld']['val_acc']:.3f}, L1 {row['withheld']['l1']:.4f} ({seconds:.0f} s)")
@@ -170,7 +172,15 @@ def play_note(row: dict) -> str:
     return f" (incl. {row['play_steps']} play)" if row.get("play_steps") else ""
 
 
-def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str) -> None:
+def when(row: dict) -> str:
+    """`` (finished <time>, 1-min load average <x> on the 2 cores)`` where the row recorded it."""
+    if not row.get("finished_utc"):
+        return ""
+    load = f", 1-min load average {row['load_avg_1min']} on the 2 cores" if row.get("load_avg_1min") else ""
+    return f" (finished {row['finished_utc']}{load})"
+
+
+def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str, note: str = "") -> None:
     lines = ["# Action IDM: validation and withheld-task oracle frames", "",
              "Produced by `benchmarks/idm_study.py` (one command per row, listed below the table) on the "
              "quickstart's demonstrations (`v2w quickstart`'s data stage); machine: 2-core x86_64 CPU, no GPU, "
@@ -202,12 +212,21 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
                      f"{r['val_l1']:.4f} | {100 * w['val_acc']:.1f}% (n={w['n']}) | {w['l1']:.4f} | "
                      f"{r['withheld_step_mean']['l1']:.4f} | {r['withheld_train_mean']['l1']:.4f} | "
                      f"{r['seconds'] / 60:.1f} min |")
+    if any("reverse_prob" in o for r in rows for o in r["overrides"]):
+        lines += ["", "`reverse_prob` rows train on time-reversed windows too (`(t+d, t, t-d)` with the motion "
+                  "dimensions of the label negated, the gripper kept; `pipeline.reverse_sign`), seen tasks' "
+                  "demos only. On the siblings split every withheld task is the mirror of a seen one "
+                  "(faucet-close / faucet-open, window-close / window-open), so a reversed seen window resembles "
+                  "a withheld one: the gain on the withheld frames is that pairing's, and a split without "
+                  "mirror pairs would not get it from reversal."]
     beats = [r["name"] for r in rows if r["withheld"]["l1"] < r["withheld_step_mean"]["l1"]]
     lines += ["", "On the withheld tasks' oracle frames, the IDM beats the seen demos' per-step average action in: "
               + (", ".join(f"`{b}`" for b in beats) if beats else "no variant") + ". Validation frames are random "
               "frames of the training episodes, so ValAcc rewards interpolating between neighbouring training "
               "frames; the withheld columns measure what the pseudo buffer gets.",
-              "", "Commands:", ""] + [f"- `{r['name']}`: `{variant_command(r, config_path)}`" for r in rows] + ["",
+              ] + (["", note] if note else []) + [
+              "", "Commands:", ""] + [f"- `{r['name']}`: `{variant_command(r, config_path)}`{when(r)}"
+                                      for r in rows] + ["",
               "Paper (tab:idm_results, LIBERO, ResNet-50 at 224x448, 200k steps): action ValAcc 85.8%, val L1 0.0112; "
               "state ValAcc 100.0%, val L1 0.0020.", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -225,6 +244,7 @@ def main() -> int:
     ap.add_argument("--withheld-trials", type=int, default=10, help="withheld first frames (init states) per task")
     ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
     ap.add_argument("--out", default=str(ROOT / "leaderboards" / "idm.md"))
+    ap.add_argument("--note", default="", help="a paragraph added to the report under the table")
     ap.add_argument("--report-from", nargs="+", default=None, metavar="JSON",
                     help="only render the table from earlier runs' JSON files (their rows, in order)")
     args = ap.parse_args()
@@ -243,7 +263,7 @@ def main() -> int:
             row["command"] = (f'python benchmarks/idm_study.py --config {config_rel} --variant "{v}" '
                               f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}")
             rows.append(row)
-    write_report(rows, out, cfg_study, config_rel)
+    write_report(rows, out, cfg_study, config_rel, args.note)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))
     print(out.read_text())
     return 0

@@ -65,3 +65,19 @@ def test_reverse_sign_flips_motion_not_gripper_nor_state():
     assert torch.equal(reverse_sign(0.5, "state", 3), torch.ones(3))
     with pytest.raises(ValueError, match="reverse_prob must be in"):
         reverse_sign(1.5, "action", 4)
+
+
+def test_report_names_reversal_note_and_finish_time(tmp_path):
+    cfg = load_config()
+    row = {"name": "rev", "overrides": ["idm.train.reverse_prob=0.5"], "frame_offset": 3, "view_size": [32, 32],
+           "steps": 10, "n_train": 9, "n_val": 1, "val_loss": 0.1, "val_acc": 0.5, "val_l1": 0.02,
+           "withheld": {"val_acc": 0.0, "l1": 0.2, "n": 5}, "withheld_step_mean": {"l1": 0.3},
+           "withheld_train_mean": {"l1": 0.4}, "seconds": 60.0, "withheld_rollouts": 2, "withheld_tasks": [1, 2],
+           "finished_utc": "2026-01-01 00:00 UTC", "load_avg_1min": 8.5, "play_steps": 40}
+    out = tmp_path / "idm.md"
+    idm_study.write_report([row], out, cfg, "v2w_cli/quickstart.yaml", note="A note.")
+    text = out.read_text()
+    assert "| rev | 3 | 32 | 10 | 9 (incl. 40 play) / 1 | 0.1000 | 50.0% |" in text
+    assert "mirror of a seen one" in text and "A note." in text
+    assert "beats the seen demos' per-step average action in: `rev`" in text
+    assert "(finished 2026-01-01 00:00 UTC, 1-min load average 8.5 on the 2 cores)" in text
