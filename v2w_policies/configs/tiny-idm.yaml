@@ -1,8 +1,10 @@
 # `tiny` with the action-IDM recipe that meets the paper's ValAcc bar (>= 80%, App. A) on the
-# quickstart's Meta-World data: lr 1e-3 (the paper's 3e-4 is for 200k steps) and 6000 steps,
-# evaluated every 250 (leaderboards/idm.md, benchmarks/idm_study.py). The rest is `tiny`'s.
-# Not the quickstart's default: it trains each IDM ~15 min on 2 shared cores (the quickstart
-# trains two) and its error on the withheld tasks' frames is no lower than `tiny`'s.
+# quickstart's Meta-World data: lr 1e-3 (the paper's 3e-4 is set for 200k steps) and 6000 steps,
+# evaluated every 250: ValAcc 84.0% (leaderboards/idm.md, row lr3-6k, benchmarks/idm_study.py).
+# The rest is `tiny`'s. Not the quickstart's default: each IDM trains ~15 min on 2 shared cores
+# (the quickstart trains two), and on the withheld tasks' frames its error (L1 0.408) is no lower
+# than the seen demos' per-step average action (0.391); idm.play and idm.train.reverse_prob bring
+# that to 0.28 at a lower ValAcc (leaderboards/idm.md).
 base: tiny
 name: tiny-idm
 idm:
