@@ -26,6 +26,8 @@ Keys (``*`` = required)::
     replan_every    execute at most this many actions of each chunk, then ask again
                     (default: the whole chunk)
     variants        libero-plus: {catalog: NAME|PATH, factors: [...], per_suite: N|all}
+                    or {catalog, factors, per_factor: N, seed: S}: N variants of each factor per
+                    suite, a seeded draw (v2w_envs.liberoplus.descriptor.seeded_subsample)
                     (catalog ``liberoplus/official``: the official LIBERO-Plus ids that run offline)
     env_kwargs      extra keyword arguments for gym.make
     min_episodes    cells with fewer episodes are marked in the leaderboard
