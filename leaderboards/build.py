@@ -204,6 +204,21 @@ def _suite_dims(plus: bool = False) -> dict:
     return dims
 
 
+PAPER_PLUS_CATALOG = "official (10,030)"  # the paper's rows: every official LIBERO-Plus variant
+
+
+def plus_catalog(suite: str) -> str:
+    """The LIBERO-Plus catalog a suite's episodes are on: ``official`` (its ids), ``procedural`` (ours), or
+    ``unknown`` when ``suites/<suite>.yaml`` is not there to say."""
+    from suites.loader import DEFAULT_CATALOG, OFFICIAL_CATALOG, load_suite
+
+    try:
+        catalog = load_suite(suite).variants.get("catalog", DEFAULT_CATALOG)
+    except (ValueError, OSError):
+        return "unknown"
+    return "official" if catalog == OFFICIAL_CATALOG else "procedural"
+
+
 # --------------------------------------------------------------------------- tables
 def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, plus: bool, m: int,
                  by: str, withheld: bool = False) -> Table:
@@ -213,8 +228,9 @@ def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, 
     columns = list(LIBERO_SUITES) + (list(PLUS_FACTORS) if plus and not withheld else [])
     columns.append((total, "Overall" if total == "overall" else "Avg."))
     first = "Regime" if by == "regime" else "Novel IDs"
-    t = Table(table_id, title, ref.get("caption", ""), [first, "Model", "Protocol"], columns,
-              source=ref.get("source", ""))
+    t = Table(table_id, title, ref.get("caption", ""), [first, "Model", "Protocol"] + (["Catalog"] if plus else []),
+              columns, source=ref.get("source", ""))
+    catalog = (lambda suite: [plus_catalog(suite)]) if plus else (lambda suite: [])
     dims = _suite_dims(plus and not withheld)
     eps = [e for e in episodes if e["benchmark"] == benchmark]
     if by == "split":
@@ -226,7 +242,8 @@ def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, 
             sec = rec["regime"] if rec["regime"] == "low-data" else f"novel {rec.get('split', '8/9')}"
         else:
             sec = rec["split"]
-        sections.setdefault(sec, []).append(_ref_row([sec, f"{rec['method']} (paper)", "paper"], rec, columns))
+        sections.setdefault(sec, []).append(_ref_row([sec, f"{rec['method']} (paper)", "paper"]
+                                                     + ([PAPER_PLUS_CATALOG] if plus else []), rec, columns))
     for (suite, policy, ckpt), g in sorted(groups.items()):
         if withheld:
             g = [e for e in g if e["is_novel"]]
@@ -242,7 +259,7 @@ def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, 
         else:
             sec = split
         sections.setdefault(sec, []).append(
-            Row([sec, _model_label(policy, ckpt), suite], _cells(g, columns, dims, total, m)))
+            Row([sec, _model_label(policy, ckpt), suite] + catalog(suite), _cells(g, columns, dims, total, m)))
     order = sorted(sections, key=lambda s: (s != "low-data", s))
     for sec in order:
         t.rows.extend(sections[sec])

@@ -18,7 +18,7 @@ libero:
 
 libero_plus:
   source: tab:libero_plus_results
-  caption: "Average task success rates (%) on LIBERO-Plus per suite and perturbation (novel = split 8/9). Catalog: paper rows are on the official 10,030 LIBERO-Plus variants; a measured row is on the catalog its Protocol (suite) names: liberoplus-official-* the official ids that run offline, every other liberoplus-* our procedural catalog."
+  caption: "Average task success rates (%) on LIBERO-Plus per suite and perturbation (novel = split 8/9). The Catalog column says where every row's variants come from: official (10,030) = the paper's rows, on every official LIBERO-Plus variant; official = a measured row on official LIBERO-Plus ids (its suite's seeded subsample of the 7,045 that run with LIBERO's assets: no light, backgrounds of object only); procedural = a measured row on our own procedural catalog (v2w_envs/liberoplus/catalog.yaml)."
   rows:
     - {regime: low-data, method: Motus, spatial: 34.2, object: 35.4, goal: 29.4, long: 12.4, camera: 2.5, robot: 29.5, language: 53.3, light: 38.1, background: 31.0, noise: 6.0, layout: 38.2, overall: 27.9}
     - {regime: low-data, method: Fast-WAM, spatial: 39.8, object: 54.0, goal: 14.6, long: 25.8, camera: 8.5, robot: 22.5, language: 49.5, light: 57.8, background: 32.1, noise: 23.3, layout: 45.6, overall: 33.6}
@@ -51,7 +51,7 @@ libero_withheld:
 
 libero_plus_split_sensitivity:
   source: tab:libero_plus_split_sensitivity
-  caption: Sensitivity to novel-task selection on LIBERO-Plus (full benchmark, success %).
+  caption: "Sensitivity to novel-task selection on LIBERO-Plus (full benchmark, success %). Catalog: as in the LIBERO-Plus table (official (10,030): the paper; official: official ids, a subsample; procedural: ours)."
   rows:
     - {split: "0/1", method: Fast-WAM, spatial: 58.4, object: 61.2, goal: 39.4, long: 37.4, camera: 28.2, robot: 36.1, language: 60.0, light: 70.5, background: 54.5, noise: 39.6, layout: 58.7, overall: 49.1}
     - {split: "0/1", method: Vid2WAM, spatial: 60.2, object: 63.2, goal: 37.2, long: 39.8, camera: 24.8, robot: 40.0, language: 66.3, light: 76.5, background: 48.4, noise: 40.6, layout: 58.7, overall: 50.1}
@@ -62,7 +62,7 @@ libero_plus_split_sensitivity:
 
 libero_plus_withheld:
   source: tab:libero_plus_novel_success
-  caption: Success rates (%) on the withheld LIBERO-Plus target tasks only.
+  caption: "Success rates (%) on the withheld LIBERO-Plus target tasks only. Catalog: as in the LIBERO-Plus table (official (10,030): the paper; official: official ids, a subsample; procedural: ours)."
   rows:
     - {split: "0/1", method: Fast-WAM, spatial: 51.0, object: 1.0, goal: 0.0, long: 0.0, avg: 13.0}
     - {split: "0/1", method: Vid2WAM, spatial: 69.0, object: 34.0, goal: 0.0, long: 0.0, avg: 25.8}

@@ -127,6 +127,9 @@ def _make_db(path):
             f = factors[v % 7]
             results_db.insert_episode(conn, _row("liberoplus-lowdata", "libero-plus", "alpha", s, v % 10, 0,
                                                  int(v % 4 == 0), factor=f, variant=v))
+        for v in range(3):  # the same policy on the official ids (a suite whose catalog is liberoplus/official)
+            results_db.insert_episode(conn, _row("liberoplus-official-lowdata", "libero-plus", "alpha", s, v, 0,
+                                                 int(v == 0), factor="camera", variant=100 + v))
     # Meta-World, and a policy that only ever ran the smoke suite
     for tid, name in enumerate(("reach-v3", "assembly-v3", "bin-picking-v3")):
         for trial in range(3):
@@ -198,8 +201,15 @@ def test_plus_withheld_split_and_metaworld_cells(board):
         where = "suite='liberoplus-lowdata'" + (
             "" if col == "overall" else f" AND {'task_suite' if col == 'spatial' else 'factor'}='{col}'")
         k, n = _sql(db, where)
-        r = plus[("low-data / alpha / liberoplus-lowdata", col)]
+        r = plus[("low-data / alpha / liberoplus-lowdata / procedural", col)]
         assert (int(r["successes"]), int(r["episodes"])) == (k, n)
+    # Every row names its catalog: the paper's are on all official ids, a measured row on its suite's.
+    r = plus[("low-data / alpha / liberoplus-official-lowdata / official", "camera")]
+    assert (int(r["successes"]), int(r["episodes"])) == _sql(db, "suite='liberoplus-official-lowdata'") == (4, 12)
+    table = board["tables"]["libero_plus"]
+    assert table.label_headers == ["Regime", "Model", "Protocol", "Catalog"]
+    assert {r.labels[3] for r in table.rows if r.reference} == {lb.PAPER_PLUS_CATALOG}
+    assert lb.plus_catalog("no-such-suite") == "unknown"
     withheld = {(r["labels"], r["column"]): r for r in _csv(board, "libero_withheld") if r["reference"] == "0"}
     # the full novel 0/1 suite contributes only its withheld tasks; the withheld-only suite all of its episodes
     k, n = _sql(db, "suite='libero-novel-0-1' AND is_novel=1 AND task_suite='object'")

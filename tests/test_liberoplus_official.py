@@ -490,3 +490,24 @@ def test_per_category_suite_bad_inputs_name_the_choices():
     with pytest.raises(ValueError, match=r"no variant of light in suites .*Factors it has there: camera, robot, "
                                          r"language, background, noise, layout.*V2W_LIBERO_PLUS_ASSETS"):
         parse({"catalog": "liberoplus/official", "factors": ["camera", "light"], "per_factor": 3})
+
+
+def test_expert_episode_on_an_official_id_renders_nothing():
+    """The expert suite's episodes run through the harness without a single frame (the expert reads state)."""
+    import dataclasses
+
+    from suites.loader import load_suite
+    from suites.plugins import PolicyConfig, factory_target
+    from suites.rollout import EpisodeRunner
+
+    spec = next(e for e in load_suite("experts-liberoplus").episodes() if e.factor == "robot")
+    spec = dataclasses.replace(spec, max_steps=5)
+    cfg = PolicyConfig("expert", "expert", factory_target("expert"), {})
+    runner = EpisodeRunner(cfg.build(), "expert", "", "none", cfg, "test")
+    row = runner.run(spec)
+    try:
+        assert row["error"] is None and row["steps"] == 5 and row["factor"] == "robot"
+        assert row["instruction"] == official.lookup(spec.task_suite, spec.variant)["instruction"]
+        assert runner._env.unwrapped.render_count == 0
+    finally:
+        runner.close()

@@ -21,6 +21,18 @@ Two catalogs (``catalog=``):
 * ``"procedural"``: our own generated factors, described below (they need no
   LIBERO-Plus files, so they cover light, background and added objects offline).
 
+Example (an official id; ``official.runnable(suite, category=...)`` lists the ids that run
+with the installed assets)::
+
+    from v2w_envs.liberoplus import official
+    vid = official.runnable("goal", category="noise")[0]
+    env = gym.make("Vid2WAM/LiberoPlus-v0", suite="goal", variant=vid)   # catalog="official"
+    obs, info = env.reset(options={"trial": 0})    # info["catalog"] == "official"
+
+Which catalog a number is on: suites say it in ``variants.catalog``
+(``liberoplus/official`` or the procedural ``liberoplus/catalog``), and the leaderboard's
+LIBERO-Plus tables print it per row (the paper's rows: all 10,030 official ids).
+
 ## The procedural catalog
 Every factor is generated procedurally on the real LIBERO scenes. A variant is an index into
 the stored catalog (``v2w_envs/liberoplus/catalog.yaml``) of its suite and factor;
