@@ -127,38 +127,55 @@ def _check_frame(image, what):
     assert image.std() > 5, f"{what}: a blank frame"
 
 
+def _run_variant(case: tuple[str, int]) -> dict:
+    """Build, reset (trial 0), step once and render one official id; what it showed (runs in a worker)."""
+    from v2w_envs.libero import tasks as libero_tasks
+
+    suite, vid = case
+    rec = official.lookup(suite, vid)
+    env = make(suite, vid, size=SAMPLE_SIZE)
+    u = env.unwrapped
+    try:
+        obs, info = env.reset(options={"trial": 0})
+        what = f"{suite} {vid} ({rec['name']})"
+        _check_frame(obs["agentview"], what)
+        _check_frame(obs["wrist"], what)
+        noisy, clean = obs["agentview"], u._render_camera("agentview")  # the same snapshot, uncorrupted
+        cam = u.model.camera("agentview").id
+        run = {
+            "rec": rec, "factor": u.factor, "task_id": u.task_id, "instruction": u.task.instruction,
+            "extra": dict(u.task.extra), "info": dict(info), "problem": type(u.raw_env.env).__name__.lower(),
+            "cam": (u.model.cam_pos[cam].copy(), u.model.cam_quat[cam].copy()),
+            "robot": u.raw_env.env.robots[0].name, "robot_init": np.asarray(u.raw_env.env.robots[0].init_qpos),
+            "noise_mae": float(np.abs(noisy.astype(np.int16) - clean.astype(np.int16)).mean()),
+            "states": u._init_states(), "base_state": libero_tasks.init_states(suite, rec["task_id"])[0],
+        }
+        obs, _, terminated, truncated, info = env.step(np.zeros(7))
+        _check_frame(obs["agentview"], what + " after a step")
+        run["step_info"], run["ended"] = dict(info), terminated or truncated
+    finally:
+        env.close()
+    return run
+
+
+# The sample runs in this many spawned processes (the scene build dominates: ~3 s a variant on an
+# idle core); 1 runs it here.
+SAMPLE_WORKERS = int(os.environ.get("V2W_PLUS_SAMPLE_WORKERS", "2"))
+
+
 @pytest.fixture(scope="module")
 def sampled_runs():
     """Every sampled variant built, reset (trial 0), stepped once and rendered; what each showed."""
-    from v2w_envs.libero import tasks as libero_tasks
+    cases = [case for k, category in enumerate(SAMPLE_ORDER)
+             for case in sample(category, SAMPLE_PER_CATEGORY, seed=100 + k)]
+    if SAMPLE_WORKERS > 1:
+        import multiprocessing
 
-    runs = {}
-    for k, category in enumerate(SAMPLE_ORDER):
-        for suite, vid in sample(category, SAMPLE_PER_CATEGORY, seed=100 + k):
-            rec = official.lookup(suite, vid)
-            env = make(suite, vid, size=SAMPLE_SIZE)
-            u = env.unwrapped
-            obs, info = env.reset(options={"trial": 0})
-            what = f"{suite} {vid} ({rec['name']})"
-            _check_frame(obs["agentview"], what)
-            _check_frame(obs["wrist"], what)
-            noisy, clean = obs["agentview"], u._render_camera("agentview")  # the same snapshot, uncorrupted
-            cam = u.model.camera("agentview").id
-            base = libero_tasks.init_states(suite, rec["task_id"])[0]
-            run = {
-                "rec": rec, "factor": u.factor, "task_id": u.task_id, "instruction": u.task.instruction,
-                "extra": dict(u.task.extra), "info": dict(info), "problem": type(u.raw_env.env).__name__.lower(),
-                "cam": (u.model.cam_pos[cam].copy(), u.model.cam_quat[cam].copy()),
-                "robot": u.raw_env.env.robots[0].name, "robot_init": np.asarray(u.raw_env.env.robots[0].init_qpos),
-                "noise_mae": float(np.abs(noisy.astype(np.int16) - clean.astype(np.int16)).mean()),
-                "states": u._init_states(), "base_state": base,
-            }
-            obs, _, terminated, truncated, info = env.step(np.zeros(7))
-            _check_frame(obs["agentview"], what + " after a step")
-            run["step_info"], run["ended"] = dict(info), terminated or truncated
-            env.close()
-            runs[(suite, vid)] = run
-    return runs
+        with multiprocessing.get_context("spawn").Pool(SAMPLE_WORKERS) as pool:  # EGL contexts do not survive fork
+            results = pool.map(_run_variant, cases, chunksize=1)
+    else:
+        results = [_run_variant(case) for case in cases]
+    return dict(zip(cases, results))
 
 
 def test_sample_covers_every_runnable_category_across_suites(sampled_runs):
@@ -511,3 +528,33 @@ def test_expert_episode_on_an_official_id_renders_nothing():
         assert runner._env.unwrapped.render_count == 0
     finally:
         runner.close()
+
+
+def test_expert_table_counts_its_database_and_explains_every_failure():
+    """leaderboards/experts_liberoplus.md: per-category counts equal the committed database's."""
+    import importlib.util
+    import sqlite3
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("expert_liberoplus", root / "benchmarks/expert_liberoplus.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    db = root / "leaderboards/experts_liberoplus.db"
+    text = mod.table(str(db), "cmd")
+    conn = sqlite3.connect(db)
+    rows = conn.execute("SELECT factor, SUM(success), COUNT(*) FROM episodes WHERE suite = ? GROUP BY factor",
+                        (mod.SUITE,)).fetchall()
+    failed = conn.execute("SELECT task_suite, variant FROM episodes WHERE suite = ? AND success = 0",
+                          (mod.SUITE,)).fetchall()
+    conn.close()
+    assert {f for f, _, _ in rows} == set(RUNNABLE)
+    for factor, k, n in rows:
+        assert f"| {factor} | official | {n} " in text and f"| {k}/{n} = {100 * k / n:.0f}% " in text, factor
+    causes = mod._causes()
+    assert failed and all(f"{s} {v}" in causes for s, v in failed)
+    assert "not yet looked at" not in text
+    # The committed tables are the ones the script writes from the committed database (the header before
+    # them names the command, machine and versions).
+    committed = (root / "leaderboards/experts_liberoplus.md").read_text()
+    assert committed.split("## Per category", 1)[1] == text.split("## Per category", 1)[1]
