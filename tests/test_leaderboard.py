@@ -397,7 +397,7 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
                      "--print", "none"]) == 0
         assert main(["results", "list", "--db", str(db)]) == 0
     assert main(["results", "merge", str(wal), str(committed), "--into", str(tmp_path / "merged.db")]) == 0
-    assert "460 new episode(s)" in capsys.readouterr().out  # 360 + 100: both sources were read
+    assert "472 new episode(s)" in capsys.readouterr().out  # 372 + 100: both sources were read
     assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["committed.db", "wal.db"]
     assert {p.name: digest(p) for p in (wal, committed)} == before
     # While a writer has it open (an eval running), a reader sees its committed rows as before.
