@@ -181,9 +181,10 @@ def table(db: str, command: str) -> str:
                         by="regime")
     lines += ["", "## In the leaderboard's LIBERO-Plus table", "",
               "The same episodes as a row of the leaderboard's LIBERO-Plus table (`leaderboards/build.py`, "
-              "`v2w leaderboard --db leaderboards/experts_liberoplus.db --out OUT`), beside the paper's rows (catalog: all "
-              "10,030 official ids; the expert's row: the official-id subsample above). A privileged expert is not "
-              "a learned policy: the row says what the perturbations do to the task itself, not to perception.",
+              "`v2w leaderboard --db leaderboards/experts_liberoplus.db --out OUT`), beside the paper's rows "
+              "(catalog: all 10,030 official ids; the expert's row: the official-id subsample above). "
+              "A privileged expert is not a learned policy: the row says what the perturbations do to the task "
+              "itself, not to perception.",
               "", lb.to_markdown(t).split("\n", 2)[2].strip()]
 
     causes = _causes()
