@@ -6,9 +6,19 @@ from __future__ import annotations
 import numpy as np
 
 from v2w_envs.experts.libero import fixtures
-from v2w_envs.experts.libero.manip import HAND_MARGIN, best_rim_grasp, cup_center, pick, place
+from v2w_envs.experts.libero.manip import HAND_MARGIN, Grasp, best_rim_grasp, cup_center, pick, place
 from v2w_envs.experts.libero.scene import surface_z
-from v2w_envs.experts.libero.skills import Expert, Skill, hold, yaw_of
+from v2w_envs.experts.libero.skills import (
+    Expert,
+    Skill,
+    closing_yaw,
+    hold,
+    move,
+    rot_axis,
+    set_gripper,
+    top_down,
+    yaw_of,
+)
 
 
 def _is_object(ex: Expert, name: str) -> bool:
@@ -191,9 +201,82 @@ def goal_push_plate(ex: Expert) -> Skill:
     yield from pick_place(ex, "plate_1", "on", region, drop=0.005, clearance=0.03)
 
 
+RACK_SHELF_GEOM = "wine_rack_1_g1"  # the rack's upper shelf board (the top region lies along its front lip)
+
+
+def shelf_frame(ex: Expert, geom: str) -> tuple[np.ndarray, np.ndarray]:
+    """(uphill direction, upward normal) of a tilted board geom, from its thin axis."""
+    m = ex.scene.model
+    gid = m.geom_name2id(geom)
+    R = ex.scene.geom_mat(geom)
+    size = m.geom_size[gid]
+    thin = int(np.argmin(size))
+    normal = R[:, thin] * np.sign(R[2, thin])
+    # Uphill: the in-plane axis with the largest vertical component, pointing up.
+    rest = [i for i in range(3) if i != thin]
+    k = max(rest, key=lambda i: abs(R[2, i]))
+    uphill = R[:, k] * np.sign(R[2, k])
+    return uphill, normal
+
+
+def goal_bottle_on_rack(ex: Expert) -> Skill:
+    """goal 7: lay the wine bottle on the rack's tilted upper shelf, bottom against the front lip.
+
+    The top region is a thin slab along the shelf's front lip, so the bottle's origin (the
+    centre of its base) must end there with the bottle touching the rack: the bottle lies
+    along the slope, neck uphill, as it comes to rest. It is grasped at the neck (fingers
+    closing along the lip), tilted so its axis follows the slope, lowered along the shelf's
+    normal beside the rack's centre post and let go once it rests.
+    """
+    scene = ex.scene
+    bottle, region = "wine_bottle_1", "wine_rack_1_top_region"
+    uphill, normal = shelf_frame(ex, RACK_SHELF_GEOM)
+    site = scene.site_pos(region)
+    lip = np.cross(uphill, normal)  # along the lip (horizontal)
+    lip /= np.linalg.norm(lip)
+    lo, hi = scene.aabb(bottle)
+    c = (lo + hi) / 2
+    # The side of the centre post nearer the bottle; 6.5 cm off the post (bottle 4.3 cm across).
+    side = np.sign((c - site) @ lip) or 1.0
+    # Where the bottle's origin comes to rest (measured: 1 cm behind the site, 3 cm up).
+    rest = site + side * 0.065 * lip + np.array([0.0, -0.01, 0.03])
+    yaw = closing_yaw(lip, yaw_of(scene.eef_mat()))
+    grasp = Grasp(np.r_[c[:2], hi[2] - 0.025], yaw)
+    base = table_z(ex)
+    ok = False
+    for _ in range(2):
+        ok = yield from pick(ex, bottle, safe_z=hi[2] + 0.06, lift_z=base + 0.48, grasp=grasp)
+        if ok:
+            break
+        lo, hi = scene.aabb(bottle)
+        c = (lo + hi) / 2
+        grasp = Grasp(np.r_[c[:2], hi[2] - 0.025], yaw)
+    # Tilt about the lip so the gripper axis (and the bottle hanging along it) points downhill.
+    down = -uphill
+    tilt = float(np.arccos(np.clip(-down[2], -1.0, 1.0)))
+    axis = np.cross([0.0, 0.0, -1.0], down)
+    R = rot_axis(axis, tilt) @ top_down(yaw) if np.linalg.norm(axis) > 1e-6 else top_down(yaw)
+
+    def eef_for(h):
+        def f():
+            off = scene.obj_pos(bottle) - scene.eef_pos()
+            return rest + h * normal - off
+        return f
+
+    p = scene.eef_pos()
+    yield from move(ex, np.r_[p[:2], base + 0.48], R, tol=0.03, rtol=0.15, max_steps=40)
+    yield from move(ex, eef_for(0.08), R, tol=0.015, rtol=0.1, max_steps=60)
+    yield from move(ex, eef_for(0.0), R, tol=0.006, max_steps=40, kp=1.2, max_speed=0.4)
+    yield from set_gripper(ex, False, steps=8, rot=R)
+    p = scene.eef_pos()
+    yield from move(ex, p - 0.06 * down + [0, 0, 0.04], R, tol=0.02, max_steps=20)
+    return True
+
+
 TASK_PLANS: dict = {
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
+    ("goal", 7): goal_bottle_on_rack,
     ("long", 1): long_bowl_in_bottom_drawer,
     ("long", 3): long_two_moka_pots,
 }
