@@ -251,15 +251,37 @@ def db_episodes(db_path: str, label: str = "expert") -> list[dict]:
 
     conn = results_db.open_readonly(db_path)  # a mistyped path is an error, not a new empty database
     rows = conn.execute(
-        "SELECT task_suite, task_id, trial, success, steps, error, wall_time_s FROM episodes "
+        "SELECT task_suite, task_id, trial, success, steps, error, wall_time_s, started_at FROM episodes "
         "WHERE suite = ? AND policy = ? ORDER BY id", (EXPERT_SUITE, label)).fetchall()
     conn.close()
     latest = {}
     for r in rows:
         latest[(r["task_suite"], r["task_id"], r["trial"])] = dict(
             suite=r["task_suite"], task_id=r["task_id"], trial=r["trial"], success=bool(r["success"]),
-            steps=r["steps"], error=r["error"], seconds=r["wall_time_s"])
+            steps=r["steps"], error=r["error"], seconds=r["wall_time_s"], started=r["started_at"])
     return list(latest.values())
+
+
+def delete_episodes(db_path: str, tasks, trials, label: str = "expert") -> int:
+    """Delete the recorded expert episodes of ``tasks`` (``suite`` or ``suite:id``; None: all)
+    on init states ``trials``, so a changed expert is measured again (the harness skips recorded keys)."""
+    import sqlite3
+
+    from v2w_envs.protocol import LIBERO_TASKS, canonical_suite
+
+    conn = sqlite3.connect(db_path)
+    n = 0
+    with conn:
+        for item in tasks or list(LIBERO_TASKS):
+            suite, _, tid = item.partition(":")
+            suite = canonical_suite(suite)
+            ids = [int(tid)] if tid else list(range(len(LIBERO_TASKS[suite])))
+            for i in ids:
+                for t in trials:
+                    n += conn.execute("DELETE FROM episodes WHERE suite = ? AND policy = ? AND task_suite = ? "
+                                      "AND task_id = ? AND trial = ?", (EXPERT_SUITE, label, suite, i, t)).rowcount
+    conn.close()
+    return n
 
 
 def _ranges(ids) -> str:
@@ -282,6 +304,8 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
     for r in rows:
         eps = [e for e in episodes if (e["suite"], e["task_id"]) == (r["suite"], r["task_id"])]
         r["covered"] = _ranges(e["trial"] for e in eps)
+        days = sorted({time.strftime("%Y-%m-%d", time.gmtime(e["started"])) for e in eps if e.get("started")})
+        r["recorded"] = days[0] if len(days) == 1 else (f"{days[0]} to {days[-1]}" if days else "-")
     total, n, at90 = _libero_totals(rows)
     wall = sum(e["seconds"] or 0.0 for e in episodes)
     steps = sum(max(e["steps"], 0) for e in episodes)
@@ -293,7 +317,9 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         f"(`--policy expert`, suite `suites/{EXPERT_SUITE}.yaml`, env `Vid2WAM/LiberoLowData-v0`), "
         f"step limits {STEP_LIMITS['openvla']} (after 10 settle steps). Success = LIBERO's BDDL goal "
         "(`info['is_success']`, the episode terminates). Built from every expert episode in the results "
-        "database; the *init states* column says exactly which official init states each row covers.",
+        "database; the *init states* column says exactly which official init states each row covers, and "
+        "*recorded* the UTC day its episodes ran (the expert code of that day: `git log` on "
+        "`v2w_envs/experts/libero`; a row is re-measured after a change with `--rerun`).",
         "",
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_success.py --benchmark libero "
         "--db leaderboards/experts_libero.db --tasks SUITE:ID --trials 50` (or `v2w eval experts-libero --policy "
@@ -305,10 +331,11 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         f"- Overall (measured rows only): **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {at90}/{len(rows)} "
         f"measured tasks at >= 90%; {len(rows)}/{sum(map(len, LIBERO_TASKS.values()))} tasks measured.",
         "",
-        "| suite | id | instruction | init states | success | rate | mean steps (successes) | failed init states |",
-        "|---|---:|---|---|---:|---:|---:|---|",
+        "| suite | id | instruction | init states | success | rate | mean steps (successes) | failed init states "
+        "| recorded |",
+        "|---|---:|---|---|---:|---:|---:|---|---|",
     ]
-    lines += [_libero_task_row(r, r["covered"]) for r in rows]
+    lines += [_libero_task_row(r, r["covered"]) + f" {r['recorded']} |" for r in rows]
     measured = {(r["suite"], r["task_id"]) for r in rows}
     missing = [f"{s} {i}" for s in LIBERO_TASKS for i in range(len(LIBERO_TASKS[s])) if (s, i) not in measured]
     if missing:
@@ -329,6 +356,9 @@ def run_libero_db(args) -> int:
     command = "python benchmarks/expert_success.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     if not args.report_only:
         suite = libero_subset_suite(args.tasks, args.first_trial, args.trials)
+        if args.rerun:
+            n = delete_episodes(args.db, args.tasks, range(args.first_trial, args.first_trial + args.trials))
+            print(f"--rerun: deleted {n} recorded episodes of {' '.join(args.tasks or ['all tasks'])}")
         run_suite(suite, "expert", db_path=args.db, workers=args.workers, progress=False)
     episodes = db_episodes(args.db)
     causes = None
@@ -361,6 +391,8 @@ def main(argv=None) -> int:
     parser.add_argument("--first-trial", type=int, default=0, help="LIBERO --db: first init state")
     parser.add_argument("--workers", type=int, default=1, help="LIBERO --db: harness worker processes")
     parser.add_argument("--report-only", action="store_true", help="LIBERO --db: only rebuild the table")
+    parser.add_argument("--rerun", action="store_true", help="LIBERO --db: delete the chosen tasks' recorded "
+                                                             "episodes on these init states first (changed expert)")
     args = parser.parse_args(argv)
     if args.trials < 1:
         parser.error("--trials must be >= 1")

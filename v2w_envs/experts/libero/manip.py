@@ -10,6 +10,7 @@ from v2w_envs.experts.libero.skills import (
     Expert,
     Skill,
     closing_yaw,
+    hold,
     move,
     set_gripper,
     top_down,
@@ -24,11 +25,12 @@ MAX_OPENING = 0.075  # fingers' usable span (m)
 class Grasp:
     """A top-down grasp: gripper-site position and yaw, plus how far to pre-approach."""
 
-    def __init__(self, pos, yaw: float, approach: float = 0.08, tilt=None):
+    def __init__(self, pos, yaw: float, approach: float = 0.08, tilt=None, width: float | None = None):
         self.pos = np.asarray(pos, dtype=np.float64)
         self.yaw = float(yaw)
         self.approach = approach
         self.tilt = tilt  # optional extra rotation (world frame) applied after the yaw
+        self.width = width  # fingers pre-closed to this opening (m) before the descent; None: fully open
 
     @property
     def rot(self) -> np.ndarray:
@@ -220,6 +222,14 @@ def pick(ex: Expert, obj: str, *, safe_z: float, lift_z: float | None = None, pr
     above = g.pos + np.array([0.0, 0.0, g.approach])
     ex.grip = OPEN
     yield from travel(ex, above, R, safe_z=max(safe_z, above[2]), tol=0.015)
+    if g.width is not None:
+        # Narrow the fingers (closing a little at a time), then hold that opening (action 0).
+        ex.grip = CLOSE
+        for _ in range(15):
+            if ex.scene.gripper_width() < g.width:
+                break
+            yield from hold(ex, 1, rot=R)
+        ex.grip = 0.0
     yield from move(ex, g.pos, R, tol=0.004, max_steps=40, kp=3.0, max_speed=0.6)
     yield from set_gripper(ex, True, steps=8, rot=R)
     top = max(lift_z if lift_z is not None else safe_z, g.pos[2] + 0.06)  # never press back down

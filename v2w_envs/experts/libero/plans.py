@@ -6,9 +6,18 @@ from __future__ import annotations
 import numpy as np
 
 from v2w_envs.experts.libero import fixtures
-from v2w_envs.experts.libero.manip import HAND_MARGIN, Grasp, best_rim_grasp, cup_center, pick, place
+from v2w_envs.experts.libero.manip import (
+    HAND_MARGIN,
+    Grasp,
+    best_rim_grasp,
+    cup_center,
+    pick,
+    place,
+    rim_grasp,
+)
 from v2w_envs.experts.libero.scene import surface_z
 from v2w_envs.experts.libero.skills import (
+    CLOSE,
     Expert,
     Skill,
     closing_yaw,
@@ -17,6 +26,7 @@ from v2w_envs.experts.libero.skills import (
     rot_axis,
     set_gripper,
     top_down,
+    travel,
     yaw_of,
 )
 
@@ -52,9 +62,10 @@ def target_of(ex: Expert, obj: str, pred: str, ref: str):
 
 
 def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: float = 0.015,
-               clearance: float = 0.06, offset=(0.0, 0.0), target=None) -> Skill:
+               clearance: float = 0.06, offset=(0.0, 0.0), target=None, grasp=None) -> Skill:
     """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the
-    target; ``target``: a callable giving the target xy instead of the reference's centre)."""
+    target; ``target``: a callable giving the target xy instead of the reference's centre;
+    ``grasp``: a callable giving the grasp to use instead of the chosen one)."""
     scene = ex.scene
     base = table_z(ex)
     xy0, z_surf = target_of(ex, obj, pred, ref)
@@ -70,7 +81,7 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     obstacles = max(z_surf, base + 0.12)
     for attempt in range(3):
         ok = yield from pick(ex, obj, safe_z=max(hi[2] + 0.05, base + 0.2), lift_z=obstacles + height + clearance,
-                             prefer=prefer)
+                             prefer=prefer, grasp=grasp() if grasp is not None else None)
         if ok:
             break
         lo, hi = scene.aabb(obj)
@@ -128,9 +139,11 @@ def plan_for(ex: Expert, task) -> Skill:
         yield from hold(ex, 10)
 
 
-def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: float = 0.2):
+def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: float = 0.2,
+              path: bool = False):
     """Nearest table spot for ``obj`` (a bowl) from which it can still be rim-grasped
-    with the ``avoid`` boxes in place, its footprint clear of the other objects.
+    with the ``avoid`` boxes in place, its footprint clear of the other objects
+    (with ``path``, all along the straight slide there too: for :func:`drag`).
 
     Returns the shift (dx, dy, 0) of its body origin, or None if no spot in reach.
     """
@@ -141,14 +154,22 @@ def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: 
     olo, ohi = scene.obstacle_boxes(exclude=obj)
     keep = (ohi[:, 2] > lo[2] + 0.005) & (olo[:, 2] < hi[2] + 0.02)
     olo, ohi = olo[keep], ohi[keep]
+    radius = float(max(hi[:2] - lo[:2]) / 2)
+
+    def blocked(d):
+        # The bowl's footprint is a disc: its distance to every obstacle box must exceed the margin.
+        p = c[:2] + d[:2]
+        gap = np.linalg.norm(np.maximum(np.maximum(olo[:, :2] - p, p - ohi[:, :2]), 0.0), axis=1)
+        return bool(np.any(gap < radius + margin))
+
     for dist in np.arange(0.04, max_shift + 1e-9, 0.02):
         best = None
-        for ang in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+        for ang in np.linspace(0, 2 * np.pi, 24, endpoint=False):
             d = np.array([np.cos(ang), np.sin(ang), 0.0]) * dist
-            lo2, hi2 = lo + d, hi + d
             if not (-0.3 < c[0] + d[0] < 0.2 and abs(c[1] + d[1]) < 0.3):
                 continue  # stay in the arm's comfortable reach
-            if np.any(np.all((lo2[:2] < ohi[:, :2] + margin) & (olo[:, :2] < hi2[:2] + margin), axis=1)):
+            fracs = np.linspace(0.125, 1.0, 8) if path else (1.0,)
+            if any(blocked(f * d) for f in fracs):
                 continue
             g, gap = best_rim_grasp(scene, obj, yaw_of(scene.eef_mat()), extra=avoid, center=c + d)
             if gap > HAND_MARGIN and (best is None or gap > best[1]):
@@ -156,6 +177,31 @@ def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: 
         if best is not None:
             return best[0]
     return None
+
+
+def drag(ex: Expert, obj: str, shift, max_steps: int = 40) -> Skill:
+    """Slide a bowl along the table by ``shift``: the closed fingers go down inside its cup,
+    low (little tipping torque), and move until its origin is there; then straight up."""
+    scene = ex.scene
+    lo, hi = scene.aabb(obj)
+    start = scene.obj_pos(obj)[:2].copy()
+    goal = start + np.asarray(shift, dtype=np.float64)[:2]
+    c = cup_center(scene, obj)
+    direction = goal - start
+    direction /= max(np.linalg.norm(direction), 1e-9)
+    z_in = lo[2] + 0.03
+    R = top_down(closing_yaw(np.r_[-direction[1], direction[0]], yaw_of(scene.eef_mat())))
+    ex.grip = CLOSE
+    yield from travel(ex, np.r_[c[:2] - 0.01 * direction, z_in], R, safe_z=hi[2] + 0.04, tol=0.012, max_steps=60)
+    for _ in range(max_steps):
+        err = goal - scene.obj_pos(obj)[:2]
+        if np.linalg.norm(err) < 0.008:
+            break
+        yield from move(ex, np.r_[scene.eef_pos()[:2] + err, z_in], R, tol=0.0, rtol=0.0, max_steps=1, kp=1.5,
+                        max_speed=0.5)
+    p = scene.eef_pos()
+    yield from move(ex, np.r_[p[:2] - 0.01 * direction, hi[2] + 0.04], R, tol=0.02, max_steps=15)
+    return bool(np.linalg.norm(goal - scene.obj_pos(obj)[:2]) < 0.02)
 
 
 def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
@@ -166,7 +212,14 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     open_box = fixtures.drawer_open_box(ex, region)
     _, gap = best_rim_grasp(scene, obj, yaw_of(scene.eef_mat()), extra=[open_box])
     if gap < HAND_MARGIN:
-        shift = free_spot(ex, obj, avoid=[open_box])
+        # Sliding the bowl along the table (fingers inside it) is ~50 steps shorter than a
+        # pick and place, which the 300-step budget needs; a lift only where no slide is clear.
+        shift = free_spot(ex, obj, avoid=[open_box], max_shift=0.14, path=True)
+        if shift is not None:
+            yield from drag(ex, obj, shift)
+            shift = None
+        else:
+            shift = free_spot(ex, obj, avoid=[open_box])
         if shift is not None:
             base = table_z(ex)
             target = scene.obj_pos(obj)[:2] + shift[:2]
@@ -179,6 +232,37 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     yield from fixtures.open_drawer(ex, region)
     # Released a little high: the hand (below the rim-held bowl's top) must clear the drawer walls.
     yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08)
+
+
+def spatial_bowl_from_drawer(ex: Expert) -> Skill:
+    """spatial 2: the bowl stands in the open top drawer, its rim just below the drawer's
+    walls, 1.5-2 cm from the front wall and under the cabinet top's edge at the back. The
+    rim is pinched on the side with the widest gap to a side wall (about 6 cm), fingers
+    closing across the drawer and pre-closed to 4 cm so the outer finger fits in that gap,
+    the grip site 2.2 cm under the walls' top: the 21 cm hand (underside 2.4 cm above the
+    site) then passes 2 mm above the walls, with the finger pads on the rim."""
+    scene = ex.scene
+    bowl, region = "akita_black_bowl_1", "wooden_cabinet_1_top_region"
+    pull = fixtures._drawer(ex, region)[4]
+    wall_top = float(fixtures.drawer_open_box(ex, region)[1][2])
+    lateral = np.array([-pull[1], pull[0], 0.0])
+    center, half = scene.region_box(region)
+
+    def grasp():
+        c = cup_center(scene, bowl)
+        # Room beside the bowl toward each side wall (the region spans the drawer's inside).
+        reach = float(abs(half[:2] @ np.abs(lateral[:2])))
+        off = float((c - center)[:2] @ lateral[:2])
+        side = lateral if reach - off >= reach + off else -lateral
+        g = rim_grasp(scene, bowl, side, yaw_of(scene.eef_mat()))
+        g.pos[2] = max(g.pos[2], wall_top - 0.022)
+        g.approach = 0.05
+        g.width = 0.04
+        return g
+
+    # Carried high enough for its bottom to clear the drawer's front wall.
+    clearance = wall_top + 0.03 - max(target_of(ex, bowl, "on", "plate_1")[1], table_z(ex) + 0.12)
+    yield from pick_place(ex, bowl, "on", "plate_1", grasp=grasp, clearance=max(clearance, 0.06))
 
 
 def goal_drawer_then_bowl(ex: Expert) -> Skill:
@@ -274,6 +358,7 @@ def goal_bottle_on_rack(ex: Expert) -> Skill:
 
 
 TASK_PLANS: dict = {
+    ("spatial", 2): spatial_bowl_from_drawer,
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
     ("goal", 7): goal_bottle_on_rack,
