@@ -88,6 +88,36 @@ def test_trials_run_out_and_keep_failed(tmp_path):
     assert ds.trajectories() == []
 
 
+def test_regime_collection_retries_failures_and_never_records_withheld_tasks(tmp_path, monkeypatch):
+    made = []
+
+    def fake_env(benchmark, suite, task_id, *args):
+        made.append(task_id)
+        return CountingEnv(task_id=task_id, fail=(1,))
+
+    monkeypatch.setattr(collect, "make_env", fake_env)
+    assert collect.regime_plan("libero", "goal", "low-data") == {t: 10 for t in range(10)}
+    novel = collect.regime_plan("libero", "goal", "novel", "8/9")
+    assert novel == {t: 50 for t in range(8)}  # every init state of the 8 seen tasks
+    with pytest.raises(ValueError, match="withheld"):
+        collect.regime_plan("libero", "goal", "novel", "8/9", tasks="7,8")
+
+    reports = collect.collect_regime("libero", "goal", "novel", str(tmp_path), split="8/9", policy=FixedPolicy,
+                                     max_trials=3, progress=False)
+    assert made == list(range(8)) and [r.task_id for r in reports] == list(range(8))
+    for t in range(8):
+        info = hdf5.inspect(hdf5.demo_path(str(tmp_path), "libero", "goal", t))
+        # Trial 1 failed: recorded as failed, and the next init state was tried.
+        assert [d.trial for d in info.demos] == [0, 2] and info.failed_trials == [1]
+    for t in (8, 9):
+        assert not hdf5.find_files([str(tmp_path)]) or all(
+            hdf5.inspect(f).task_id != t for f in hdf5.find_files([str(tmp_path)]))
+    ds = RegimeDataset([str(tmp_path)], "libero", "goal", "novel", split="8/9")
+    served = ds.trajectories("teacher")
+    assert sorted({ep.task_id for ep in served}) == list(range(8)) and len(served) == 16
+    assert sorted({ep.trial for ep in served}) == [0, 2]
+
+
 def test_parse_tasks():
     assert collect.parse_tasks("0,1,5-7", "libero", "goal") == [0, 1, 5, 6, 7]
     assert collect.parse_tasks("all", "libero", "long") == list(range(10))

@@ -24,7 +24,12 @@ def add_commands(subparsers) -> None:
     c.add_argument("--suite", default=None,
                    help="LIBERO: spatial|object|goal|long; Meta-World: mt50 (default: spatial / mt50)")
     c.add_argument("--tasks", default="all", help="paper task ids, e.g. 0,1 or 0-4 or all (default: all)")
-    c.add_argument("--demos-per-task", type=int, default=10, help="successful demos wanted per task (default: 10)")
+    c.add_argument("--demos-per-task", type=int, default=None,
+                   help="successful demos wanted per task (default: 10; not with --regime)")
+    c.add_argument("--regime", default=None, choices=["low-data", "novel"],
+                   help="record what this regime's dataset needs: low-data 10 demos of every task; novel every "
+                        "init state of the seen tasks only (withheld tasks are never recorded)")
+    c.add_argument("--split", default=None, help="novel split (LIBERO: 0/1, 3/6, 8/9; default 8/9)")
     c.add_argument("--out", required=True, help="output directory (files: <benchmark>_<suite>_taskNN_demo.hdf5)")
     c.add_argument("--image-size", type=int, default=128, help="square camera resolution (default: 128)")
     c.add_argument("--policy", default="expert", help="registered policy name, or module:factory (default: expert)")
@@ -75,11 +80,23 @@ def _collect(args) -> int:
 
     protocol.choose("benchmark", args.benchmark, benchmark_names(records_demos=True))
     suite = args.suite or get_benchmark(args.benchmark).default_suite
+    if args.regime is None:
+        if args.split is not None:
+            print("--split needs --regime novel", file=sys.stderr)
+            return 2
+        tasks, demos = args.tasks, args.demos_per_task or 10
+    else:
+        if args.demos_per_task is not None:
+            print("--demos-per-task and --regime exclude each other: the regime sets the budget", file=sys.stderr)
+            return 2
+        plan = collect.regime_plan(args.benchmark, suite, args.regime, args.split, args.tasks)
+        tasks, demos = sorted(plan), max(plan.values())
+    args.demos_per_task = demos
     reports = collect.collect(
         args.benchmark,
         suite,
-        args.tasks,
-        args.demos_per_task,
+        tasks,
+        demos,
         args.out,
         image_size=args.image_size,
         policy=functools.partial(make_policy, args.policy),
@@ -98,6 +115,11 @@ def _collect(args) -> int:
               f"{r.skipped_trials} trials already done, failed trials {r.failed_trials or '-'}: {state}  {r.path}")
         if not r.complete:
             short.append(r.task_id)
+    if args.regime == "novel":
+        # Every init state tried: a seen task keeps as many demos as succeeded (the regime's "all of them").
+        print(f"novel regime: {sum(r.stored for r in reports)} demos of {len(reports)} seen tasks "
+              f"({sum(len(r.failed_trials) for r in reports)} failed init states recorded, retried on the next)")
+        return 0
     if short:
         print(f"tasks {short} ran out of init states before reaching {args.demos_per_task} successful demos",
               file=sys.stderr)

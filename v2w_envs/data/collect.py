@@ -7,6 +7,12 @@ episodes are counted and remembered in the file (so a resumed run does not
 retry them) but not stored, unless ``keep_failed`` asks for them (marked
 ``success=False``; the dataset builder never serves them).
 
+:func:`regime_plan` / :func:`collect_regime` record exactly what a regime's dataset
+needs (``v2w data collect --regime``): the low-data regime 10 successful demos of every
+task; the novel regime every official init state of each *seen* task (all of their
+demos: the paper's novel budget), while the withheld tasks are never recorded at all.
+A failed episode is retried on the next init state, and the failure is remembered.
+
 Resuming is the default: trials already in a task's file, successful or failed,
 are skipped, and each demo is committed atomically (see :mod:`.hdf5`), so an
 interrupted run leaves valid files and the next run continues where it stopped.
@@ -330,3 +336,35 @@ def collect(benchmark: str, suite: str, tasks, demos_per_task: int, out: str, *,
     finally:
         bar.close()
     return reports
+
+
+# ---------------------------------------------------------------------------- regimes
+def regime_plan(benchmark: str, suite: str, regime: str = "low-data", split: str | None = None,
+                tasks=None) -> dict[int, int]:
+    """``{task_id: successful demos wanted}`` for a regime's dataset of one suite.
+
+    Low-data: every task, the regime's exact budget (10). Novel: the seen tasks only, one
+    try per official init state (``NOVEL_DEMOS_PER_SEEN_TASK`` = all 50 of them), so each
+    seen task ends with as many demos as the expert solves. Withheld tasks never appear;
+    naming one in ``tasks`` is an error.
+    """
+    from v2w_envs.data.builder import resolve_regime
+
+    suite = canonical_suite(benchmark, suite)
+    reg = resolve_regime(benchmark, regime, split)
+    wanted = parse_tasks(tasks, benchmark, suite) if tasks is not None else list(task_ids(benchmark, suite))
+    leak = [t for t in wanted if reg.is_novel(t)]
+    if leak and tasks is not None and tasks != "all":
+        raise ValueError(f"task(s) {leak} are withheld in the novel regime (split {reg.split}): their demos may "
+                         "not be recorded for training")
+    budget = min(reg.demos_per_seen_task, num_trials(benchmark))
+    return {t: budget for t in wanted if not reg.is_novel(t)}
+
+
+def collect_regime(benchmark: str, suite: str, regime: str, out: str, *, split: str | None = None, tasks=None,
+                   **kwargs) -> list[TaskReport]:
+    """:func:`collect` the demos :func:`regime_plan` asks for (same keyword arguments)."""
+    plan = regime_plan(benchmark, suite, regime, split, tasks)
+    budgets = set(plan.values())
+    assert len(budgets) == 1, budgets  # one budget per regime
+    return collect(benchmark, suite, sorted(plan), budgets.pop(), out, **kwargs)
