@@ -202,13 +202,19 @@ def turn_on_stove(ex: Expert, stove: str, twist: float = 1.1) -> Skill:
 
 
 def close_microwave(ex: Expert, name: str = "microwave_1", max_steps: int = 120) -> Skill:
-    """Push the door's outer face along its arc, closed loop on the hinge angle."""
+    """Push the door's outer face along its arc, closed loop on the hinge angle.
+
+    Only the closed fingertips touch the door, near its top edge: the hand stays above
+    the door (and above the microwave's top once the door is shut), so the wrist keeps
+    one yaw. A yaw that followed the door turned the wrist by the whole swing (up to
+    1.96 rad open) and stalled the arm against its joint limits.
+    """
     scene = ex.scene
     m, d = scene.env.model, scene.env.data
     joint = f"{name}_microjoint"
     jid = m.joint(joint).id
-    door = scene.geom_pos(f"{name}_g17")
-    z = door[2]
+    top = max(float(scene.geom_box(f"{name}_g17")[1][2]), float(scene.geom_box(f"{name}_g6")[1][2]))
+    z = top - 0.015  # hand underside (2.4 cm above the grip site) ~1 cm above door and cabinet tops
     # q rises toward closed (> -0.005): the face moves along axis x (p - anchor).
     def contact_and_tangent():
         a, axis = d.xanchor[jid].copy(), d.xaxis[jid].copy()
@@ -221,7 +227,7 @@ def close_microwave(ex: Expert, name: str = "microwave_1", max_steps: int = 120)
         return np.r_[point[:2], z], t
 
     point, t = contact_and_tangent()
-    R = top_down(closing_yaw(t, yaw_of(scene.eef_mat())))
+    R = top_down(yaw_of(scene.eef_mat()))
     ex.grip = CLOSE
     yield from travel(ex, point - 0.07 * t, R, safe_z=z + 0.15, tol=0.015)
     for _ in range(max_steps):

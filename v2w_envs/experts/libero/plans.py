@@ -18,6 +18,7 @@ from v2w_envs.experts.libero.manip import (
 from v2w_envs.experts.libero.scene import surface_z
 from v2w_envs.experts.libero.skills import (
     CLOSE,
+    OPEN,
     Expert,
     Skill,
     closing_yaw,
@@ -357,11 +358,71 @@ def goal_bottle_on_rack(ex: Expert) -> Skill:
     return True
 
 
+MUG_HANDLE_BAR = (0.0, -0.064, 0.05)  # handle's vertical bar, from the mug's body origin (its frame is fixed)
+
+
+def mug_into_microwave(ex: Expert, mug: str, name: str = "microwave_1", tilt: float = 0.35) -> Skill:
+    """Put a mug into the microwave through its front opening, held by its handle.
+
+    The cavity is 14 cm tall and the mug 10 cm: no hand fits above it inside. The
+    handle (facing away from the microwave) is pinched across its vertical bar, the
+    hand tilted ``tilt`` rad back from the opening so its top stays outside while the
+    mug is slid in level, 2 cm above the floor; clear of the control panel's front
+    ledge on the other side, then set down and let go.
+    """
+    scene = ex.scene
+    region = f"{name}_heating_region"
+    center, half = scene.region_box(region)
+    lo_c, hi_c = scene.aabb(mug)
+    cavity_floor = float(center[2] - half[2]) + 0.008
+    # Where the mug's origin goes: 2.5 cm past the region's front face, x clear of the panel ledge.
+    ledge_lo_x = float(scene.geom_box(f"{name}_g8")[0][0])  # the control panel's front ledge
+    tx = min(float(center[0]), ledge_lo_x - 0.106 - 0.015)
+    front_y = float(center[1] - half[1])
+    goal = np.array([tx, front_y + 0.025, cavity_floor + 0.012])
+    yaw = closing_yaw([1.0, 0.0, 0.0], yaw_of(scene.eef_mat()))
+    R = rot_axis([1.0, 0.0, 0.0], tilt) @ top_down(yaw)  # fingertips toward +y, the hand leaning back
+
+    def bar():
+        return scene.obj_pos(mug) + np.asarray(MUG_HANDLE_BAR)
+
+    base = table_z(ex)
+    ex.grip = OPEN
+    yield from travel(ex, bar() + [0.0, 0.0, 0.06], R, safe_z=hi_c[2] + 0.06, tol=0.012)
+    yield from move(ex, bar, R, tol=0.004, max_steps=40, kp=3.0, max_speed=0.6)
+    yield from set_gripper(ex, True, steps=8, rot=R)
+
+    def eef_for(target):
+        def f():
+            off = scene.obj_pos(mug) - scene.eef_pos()
+            return np.asarray(target() if callable(target) else target) - off
+        return f
+
+    carry_z = goal[2] + 0.01
+    p = scene.eef_pos()
+    yield from move(ex, np.r_[p[:2], max(p[2] + 0.06, base + 0.16)], R, tol=0.02, max_steps=30)
+    yield from move(ex, eef_for(np.r_[goal[0], front_y - 0.16, carry_z]), R, tol=0.015, max_steps=60)
+    yield from move(ex, eef_for(np.r_[goal[0], goal[1], carry_z]), R, tol=0.008, max_steps=60, kp=1.5,
+                    max_speed=0.6)
+    yield from move(ex, eef_for(goal), R, tol=0.006, max_steps=20, kp=1.2, max_speed=0.4)
+    yield from set_gripper(ex, False, steps=6, rot=R)
+    p = scene.eef_pos()
+    yield from move(ex, p + [0.0, -0.10, 0.02], R, tol=0.02, max_steps=25)
+    return True
+
+
+def long_mug_in_microwave(ex: Expert) -> Skill:
+    """long 2: the yellow-and-white mug into the microwave by its handle, then close the door."""
+    yield from mug_into_microwave(ex, "white_yellow_mug_1")
+    yield from fixtures.close_microwave(ex, "microwave_1")
+
+
 TASK_PLANS: dict = {
     ("spatial", 2): spatial_bowl_from_drawer,
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
     ("goal", 7): goal_bottle_on_rack,
     ("long", 1): long_bowl_in_bottom_drawer,
+    ("long", 2): long_mug_in_microwave,
     ("long", 3): long_two_moka_pots,
 }

@@ -70,6 +70,15 @@ class Scene:
     def site_mat(self, name: str) -> np.ndarray:
         return self.data.site_xmat[self.model.site_name2id(name)].reshape(3, 3).copy()
 
+    def geom_box(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World (lo, hi) AABB of one geom."""
+        m, d = self.env.model, self.data
+        g = self.model.geom_name2id(name)
+        R = d.geom_xmat[g].reshape(3, 3)
+        c = d.geom_xpos[g] + R @ m.geom_aabb[g, :3]
+        h = np.abs(R) @ m.geom_aabb[g, 3:]
+        return c - h, c + h
+
     def qpos(self, joint: str) -> float:
         return float(self.data.qpos[self.model.get_joint_qpos_addr(joint)])
 
