@@ -113,7 +113,7 @@ HAND_BOXES = ((0.106, 0.036, 0.020, 0.126), (0.070, 0.014, -0.012, 0.052))
 
 
 def hand_clearance(scene, obj: str, pos, yaw: float, ignore_below: float | None = None,
-                   extra=(), sweep: float = 0.25) -> float:
+                   extra=(), sweep: float = 0.25, boxes=HAND_BOXES) -> float:
     """Signed gap (m) between the open hand descending onto a top-down grasp ``(pos, yaw)``
     and the nearest collision geom other than ``obj``'s and the robot's (negative: overlap).
 
@@ -133,7 +133,7 @@ def hand_clearance(scene, obj: str, pos, yaw: float, ignore_below: float | None 
         return 1.0
     c, s = abs(np.cos(yaw)), abs(np.sin(yaw))
     best = 1.0
-    for along, across, z0, z1 in HAND_BOXES:
+    for along, across, z0, z1 in boxes:
         # top_down(yaw) closes the fingers along (sin yaw, -cos yaw): world half extents.
         half = np.array([along * s + across * c, along * c + across * s])
         lo = np.r_[pos[:2] - half, pos[2] + z0]

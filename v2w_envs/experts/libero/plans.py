@@ -7,10 +7,12 @@ import numpy as np
 
 from v2w_envs.experts.libero import fixtures
 from v2w_envs.experts.libero.manip import (
+    HAND_BOXES,
     HAND_MARGIN,
     Grasp,
     best_rim_grasp,
     cup_center,
+    hand_clearance,
     pick,
     place,
     rim_grasp,
@@ -172,12 +174,38 @@ def free_spot(ex: Expert, obj: str, avoid=(), margin: float = 0.006, max_shift: 
             fracs = np.linspace(0.125, 1.0, 8) if path else (1.0,)
             if any(blocked(f * d) for f in fracs):
                 continue
+            if path and drag_yaw(ex, obj, d) is None:
+                continue
             g, gap = best_rim_grasp(scene, obj, yaw_of(scene.eef_mat()), extra=avoid, center=c + d)
             if gap > HAND_MARGIN and (best is None or gap > best[1]):
                 best = (d, gap)
         if best is not None:
             return best[0]
     return None
+
+
+DRAG_DEPTH = 0.03  # grip site above the bowl's bottom while it is slid (fingers inside the cup)
+
+
+def drag_yaw(ex: Expert, obj: str, shift) -> float | None:
+    """Yaw for sliding ``obj`` by ``shift`` at which the 21 cm hand (2.4 cm above the
+    fingertips, so beside a bowl's rim) clears every other object and fixture all along
+    the slide; fingers closing across the motion or along it, or None if neither does."""
+    scene = ex.scene
+    lo, _ = scene.aabb(obj)
+    c = cup_center(scene, obj)
+    d = np.asarray(shift, dtype=np.float64)[:2]
+    u = d / max(np.linalg.norm(d), 1e-9)
+    best, best_gap = None, HAND_MARGIN
+    for direction in (np.r_[-u[1], u[0]], u):
+        yaw = closing_yaw(direction, yaw_of(scene.eef_mat()))
+        # The hand box only: the closed fingers are inside the cup.
+        gap = min(hand_clearance(scene, obj, np.r_[c[:2] + f * d, lo[2] + DRAG_DEPTH], yaw, sweep=0.05,
+                                 boxes=HAND_BOXES[:1])
+                  for f in np.linspace(0.0, 1.0, 6))
+        if gap > best_gap:
+            best, best_gap = yaw, gap
+    return best
 
 
 def drag(ex: Expert, obj: str, shift, max_steps: int = 40) -> Skill:
@@ -190,8 +218,9 @@ def drag(ex: Expert, obj: str, shift, max_steps: int = 40) -> Skill:
     c = cup_center(scene, obj)
     direction = goal - start
     direction /= max(np.linalg.norm(direction), 1e-9)
-    z_in = lo[2] + 0.03
-    R = top_down(closing_yaw(np.r_[-direction[1], direction[0]], yaw_of(scene.eef_mat())))
+    z_in = lo[2] + DRAG_DEPTH
+    yaw = drag_yaw(ex, obj, shift)
+    R = top_down(yaw if yaw is not None else closing_yaw(np.r_[-direction[1], direction[0]], yaw_of(scene.eef_mat())))
     ex.grip = CLOSE
     yield from travel(ex, np.r_[c[:2] - 0.01 * direction, z_in], R, safe_z=hi[2] + 0.04, tol=0.012, max_steps=60)
     for _ in range(max_steps):
