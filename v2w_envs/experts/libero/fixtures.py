@@ -240,7 +240,7 @@ def close_microwave(ex: Expert, name: str = "microwave_1", max_steps: int = 120)
     return scene.qpos(joint) > -0.005
 
 
-def push_object(ex: Expert, obj: str, goal_xy, max_steps: int = 160) -> Skill:
+def push_object(ex: Expert, obj: str, goal_xy, max_steps: int = 160, standoff: float = 0.03) -> Skill:
     """Push ``obj`` along the table with the closed fingers until its origin reaches ``goal_xy``.
 
     The contact point is re-aimed every step (behind the object, on the line to
@@ -266,7 +266,7 @@ def push_object(ex: Expert, obj: str, goal_xy, max_steps: int = 160) -> Skill:
     from v2w_envs.experts.libero.skills import closing_yaw
 
     R = top_down(closing_yaw(u, yaw_of(scene.eef_mat())))
-    start = np.r_[scene.obj_pos(obj)[:2] - u * (r + 0.03), z]
+    start = np.r_[scene.obj_pos(obj)[:2] - u * (r + standoff), z]
     ex.grip = CLOSE
     yield from travel(ex, start, R, safe_z=hi[2] + 0.18, tol=0.01)  # clear of tall bottles
     for _ in range(max_steps):

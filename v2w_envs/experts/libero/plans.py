@@ -10,9 +10,12 @@ from v2w_envs.experts.libero.manip import (
     HAND_BOXES,
     HAND_MARGIN,
     Grasp,
+    _kind,
     best_rim_grasp,
     cup_center,
+    grasp_for,
     hand_clearance,
+    local_extent,
     pick,
     place,
     rim_grasp,
@@ -78,6 +81,8 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     def xy():
         return np.asarray(xy0()) + np.asarray(offset)
 
+    if _kind(obj) == "box":
+        yield from clear_box_for_grasp(ex, obj)
     # Safe travel height: everything near the path, plus the held object's height.
     lo, hi = scene.aabb(obj)
     height = hi[2] - lo[2]
@@ -92,6 +97,53 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     safe = obstacles + clearance + gap
     yield from place(ex, obj, xy, bottom_z=z_surf + drop, safe_z=safe)
     return True
+
+
+BOX_BLOCKED = -0.01  # hand overlap (m) with a neighbour at which a box is pushed clear before its grasp
+PUSH_MARGIN = 0.005  # the pushing hand moves slowly along a known line: half the grasp margin
+
+
+def clear_box_for_grasp(ex: Expert, obj: str) -> Skill:
+    """Push a box along its long side, away from a neighbour its grasp's hand would land on.
+
+    A box is pinched across its thin side, so the 21 cm hand lies along that side; a
+    tall neighbour there (a milk carton beside the cream cheese) leaves no room. The box
+    is pushed 3-8 cm along its long side (the hand then along the push line, the closed
+    fingers low behind it) to the nearest spot where the grasp's hand clears by 1 cm and
+    the pushing hand clears all along the way; nothing happens where no such push exists.
+    """
+    scene = ex.scene
+    lo, hi = scene.aabb(obj)
+    support = lo[2] + 0.005  # the table under the box is no obstacle
+    g = grasp_for(ex, obj)
+    if hand_clearance(scene, obj, g.pos, g.yaw, ignore_below=support) >= BOX_BLOCKED:
+        return False
+    R = scene.obj_mat(obj)
+    up = int(np.argmax(np.abs(R[2])))
+    horiz = [i for i in range(3) if i != up]
+    lo_l, hi_l = local_extent(scene, obj)
+    ext_l = hi_l - lo_l
+    long_ = horiz[0] if ext_l[horiz[0]] >= ext_l[horiz[1]] else horiz[1]
+    axis = R[:, long_].copy()
+    axis[2] = 0.0
+    axis /= np.linalg.norm(axis)
+    half = float(ext_l[long_] / 2)
+    z_push = lo[2] + 0.012
+    for dist in np.arange(0.03, 0.081, 0.01):
+        for u in (axis, -axis):
+            shift = u * dist
+            if hand_clearance(scene, obj, g.pos + shift, g.yaw, ignore_below=support) < HAND_MARGIN:
+                continue
+            push_yaw = closing_yaw(u, yaw_of(scene.eef_mat()))
+            start = scene.obj_pos(obj) - u * (half + 0.015)
+            path = [np.r_[(start + f * (shift + 0.015 * u))[:2], z_push] for f in np.linspace(0.0, 1.0, 5)]
+            if min(hand_clearance(scene, obj, p, push_yaw, ignore_below=support, sweep=0.1, boxes=HAND_BOXES[:1])
+                   for p in path) < PUSH_MARGIN:
+                continue
+            goal = scene.obj_pos(obj)[:2] + shift[:2]
+            yield from fixtures.push_object(ex, obj, goal, max_steps=40, standoff=0.015)
+            return True
+    return False
 
 
 def long_bowl_in_bottom_drawer(ex: Expert) -> Skill:
