@@ -20,6 +20,8 @@ from v2w_envs.experts.libero.skills import (
 
 RIM_OBJECTS = ("akita_black_bowl", "plate", "porcelain_mug", "white_yellow_mug", "red_coffee_mug")
 MAX_OPENING = 0.075  # fingers' usable span (m)
+OPEN_WIDTH = 0.08  # finger opening when fully open (m)
+GRIPPER_TRAVEL_STEPS = 8  # env steps of a +1 gripper command from fully open to the closed target
 
 
 class Grasp:
@@ -223,12 +225,12 @@ def pick(ex: Expert, obj: str, *, safe_z: float, lift_z: float | None = None, pr
     ex.grip = OPEN
     yield from travel(ex, above, R, safe_z=max(safe_z, above[2]), tol=0.015)
     if g.width is not None:
-        # Narrow the fingers (closing a little at a time), then hold that opening (action 0).
+        # Narrow the open fingers, then hold that opening (action 0). The command is
+        # integrated (fully open to closed in GRIPPER_TRAVEL_STEPS steps) and the fingers
+        # lag it, so the number of closing steps is counted rather than the width watched.
         ex.grip = CLOSE
-        for _ in range(15):
-            if ex.scene.gripper_width() < g.width:
-                break
-            yield from hold(ex, 1, rot=R)
+        n = int(round(GRIPPER_TRAVEL_STEPS * (1.0 - g.width / OPEN_WIDTH)))
+        yield from hold(ex, max(n, 0), rot=R)
         ex.grip = 0.0
     yield from move(ex, g.pos, R, tol=0.004, max_steps=40, kp=3.0, max_speed=0.6)
     yield from set_gripper(ex, True, steps=8, rot=R)
