@@ -467,7 +467,6 @@ def mug_into_microwave(ex: Expert, mug: str, name: str = "microwave_1", tilt: fl
     def bar():
         return scene.obj_pos(mug) + np.asarray(MUG_HANDLE_BAR)
 
-    base = table_z(ex)
     ex.grip = OPEN
     yield from travel(ex, bar() + [0.0, 0.0, 0.06], R, safe_z=hi_c[2] + 0.06, tol=0.012)
     yield from move(ex, bar, R, tol=0.004, max_steps=40, kp=3.0, max_speed=0.6)
@@ -480,9 +479,12 @@ def mug_into_microwave(ex: Expert, mug: str, name: str = "microwave_1", tilt: fl
         return f
 
     carry_z = goal[2] + 0.01
-    p = scene.eef_pos()
-    yield from move(ex, np.r_[p[:2], max(p[2] + 0.06, base + 0.16)], R, tol=0.02, max_steps=30)
-    yield from move(ex, eef_for(np.r_[goal[0], front_y - 0.16, carry_z]), R, tol=0.015, max_steps=60)
+    # Over the other objects (another mug may stand on the way), then down in front of the opening.
+    others = [scene.aabb(o)[1][2] for o in scene.raw.env.objects_dict if o != mug]
+    high_z = max([carry_z] + [z + 0.03 for z in others])
+    yield from move(ex, eef_for(np.r_[scene.obj_pos(mug)[:2], high_z]), R, tol=0.02, max_steps=30)
+    yield from move(ex, eef_for(np.r_[goal[0], front_y - 0.09, high_z]), R, tol=0.02, max_steps=60)
+    yield from move(ex, eef_for(np.r_[goal[0], front_y - 0.09, carry_z]), R, tol=0.012, max_steps=30)
     yield from move(ex, eef_for(np.r_[goal[0], goal[1], carry_z]), R, tol=0.008, max_steps=60, kp=1.5,
                     max_speed=0.6)
     yield from move(ex, eef_for(goal), R, tol=0.006, max_steps=20, kp=1.2, max_speed=0.4)
