@@ -326,7 +326,8 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         "expert --db leaderboards/experts_libero.db` for all of them).",
         f"- Machine: {_machine()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
         f"steps, {wall:.0f} s of episode wall time ({60 * len(episodes) / max(wall, 1e-9):.1f} episodes/min, "
-        f"{steps / max(wall, 1e-9):.0f} steps/s in one process).",
+        f"{steps / max(wall, 1e-9):.0f} steps/s in one process). The episodes render no image: observations "
+        "render lazily and the expert reads only simulator state, so a run is physics bound.",
         _libero_versions(),
         f"- Overall (measured rows only): **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {at90}/{len(rows)} "
         f"measured tasks at >= 90%; {len(rows)}/{sum(map(len, LIBERO_TASKS.values()))} tasks measured.",

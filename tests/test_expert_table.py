@@ -52,3 +52,22 @@ def test_both_libero_tables_share_one_row_format(tmp_path):
     with pytest.raises(FileNotFoundError, match="does not exist"):
         mod.db_episodes(str(tmp_path / "typo.db"))
     assert not (tmp_path / "typo.db").exists()
+
+
+def test_rerun_deletes_only_the_chosen_tasks_and_init_states(tmp_path):
+    import sqlite3
+
+    mod = _module()
+    db = tmp_path / "r.db"
+    conn = sqlite3.connect(db)
+    conn.execute("CREATE TABLE episodes (suite TEXT, policy TEXT, task_suite TEXT, task_id INT, trial INT)")
+    rows = [(mod.EXPERT_SUITE, "expert", s, i, t) for s, i in (("goal", 1), ("goal", 7), ("long", 1)) for t in range(4)]
+    rows.append(("other-suite", "expert", "goal", 1, 0))
+    conn.executemany("INSERT INTO episodes VALUES (?, ?, ?, ?, ?)", rows)
+    conn.commit()
+    conn.close()
+    assert mod.delete_episodes(str(db), ["goal:1", "long"], range(0, 2)) == 2 + 2
+    left = sqlite3.connect(db).execute("SELECT suite, task_suite, task_id, trial FROM episodes").fetchall()
+    assert ("other-suite", "goal", 1, 0) in left
+    assert sorted((s, i, t) for _, s, i, t in left if _ == mod.EXPERT_SUITE) == sorted(
+        [("goal", 1, 2), ("goal", 1, 3), ("long", 1, 2), ("long", 1, 3)] + [("goal", 7, t) for t in range(4)])

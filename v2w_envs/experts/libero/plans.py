@@ -99,7 +99,8 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     return True
 
 
-BOX_BLOCKED = -0.01  # hand overlap (m) with a neighbour at which a box is pushed clear before its grasp
+BOX_BLOCKED = -0.02  # hand overlap (m) with a neighbour at which a box is pushed clear before its grasp
+# (2 cm: the object suite's crowded boxes overlap by up to 1.9 cm by this box estimate and are grasped fine)
 PUSH_MARGIN = 0.005  # the pushing hand moves slowly along a known line: half the grasp margin
 
 
