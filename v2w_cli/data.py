@@ -84,7 +84,7 @@ def _collect(args) -> int:
         if args.split is not None:
             print("--split needs --regime novel", file=sys.stderr)
             return 2
-        tasks, demos = args.tasks, args.demos_per_task or 10
+        tasks, demos = args.tasks, 10 if args.demos_per_task is None else args.demos_per_task
     else:
         if args.demos_per_task is not None:
             print("--demos-per-task and --regime exclude each other: the regime sets the budget", file=sys.stderr)
