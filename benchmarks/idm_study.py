@@ -96,7 +96,9 @@ def task_step_mean(episodes):
     return {k: np.mean(v, 0) for k, v in acc.items()}, np.mean(np.concatenate([e.actions for e in episodes]), 0)
 
 
-def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print) -> dict:
+def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print,
+                trained: str | None = None) -> dict:
+    """Train an IDM (or, with ``trained``, score an IDM a pipeline already trained there) and score it."""
     import numpy as np
     import torch
 
@@ -117,10 +119,16 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     leaked = sorted({int(e.task_id) for e in episodes + play} & withheld_ids)
     if leaked:  # the builder and the play path guarantee it; the study checks it again before training
         raise RuntimeError(f"withheld tasks {leaked} reached the IDM's training data")
-    out = base / "idm-study" / name
-    t0 = time.time()
-    res = train_idm(episodes, cfg, str(out), "action", resume=False, play=play)
-    seconds = time.time() - t0
+    if trained:  # the pipeline's own IDM: its best validation numbers and its wall time if recorded
+        out = Path(trained)
+        res = {"best": json.loads((out / "action" / "best.json").read_text())}
+        stage = out.parent / ".stages" / "idm.json"
+        seconds = json.loads(stage.read_text())["seconds"] if stage.exists() else float("nan")
+    else:
+        out = base / "idm-study" / name
+        t0 = time.time()
+        res = train_idm(episodes, cfg, str(out), "action", resume=False, play=play)
+        seconds = time.time() - t0
     model = load_idm(str(out), "action")
     d = int(model.config.frame_offset)
     rolls = oracle_rollouts(cfg_study, sel, idm_view_size(cfg), trials, num_frames)
@@ -183,8 +191,8 @@ def when(row: dict) -> str:
 def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str, note: str = "") -> None:
     lines = ["# Action IDM: validation and withheld-task oracle frames", "",
              "Produced by `benchmarks/idm_study.py` (one command per row, listed below the table) on the "
-             "quickstart's demonstrations (`v2w quickstart`'s data stage); machine: 2-core x86_64 CPU, no GPU, "
-             "shared with other jobs. Study: "
+             "study's demonstrations (`v2w quickstart`'s or the study's data stage); machine: 2-core x86_64 CPU, "
+             "no GPU, shared with other jobs. Study: "
              f"{cfg_study['benchmark']} {cfg_study['regime']} regime ({config_path}); seen tasks "
              f"{', '.join(cfg_study['seen_tasks'])} ({cfg_study['demos_per_task']} demos each), withheld "
              f"{', '.join(cfg_study['withheld_tasks']) or 'none'}. The IDM trains on the seen tasks' demonstrations "
@@ -245,6 +253,9 @@ def main() -> int:
     ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
     ap.add_argument("--out", default=str(ROOT / "leaderboards" / "idm.md"))
     ap.add_argument("--note", default="", help="a paragraph added to the report under the table")
+    ap.add_argument("--trained", default=None, metavar="IDM_DIR",
+                    help="score this already trained IDM (e.g. a study's --base/idm, trained with the config's "
+                         "overrides) instead of training one; one --variant names it")
     ap.add_argument("--report-from", nargs="+", default=None, metavar="JSON",
                     help="only render the table from earlier runs' JSON files (their rows, in order)")
     args = ap.parse_args()
@@ -259,9 +270,11 @@ def main() -> int:
             raise SystemExit(f"{base / 'data'} is missing: run `v2w quickstart` (or its data stage) first")
         rows = []
         for v in args.variant or ["config:"]:
-            row = run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames)
+            row = run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames,
+                              trained=args.trained)
             row["command"] = (f'python benchmarks/idm_study.py --config {config_rel} --variant "{v}" '
-                              f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}")
+                              f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}"
+                              + (f" --base {args.base} --trained {args.trained}" if args.trained else ""))
             rows.append(row)
     write_report(rows, out, cfg_study, config_rel, args.note)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))
