@@ -194,9 +194,10 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
              "study's demonstrations (`v2w quickstart`'s or the study's data stage); machine: 2-core x86_64 CPU, "
              "no GPU, shared with other jobs. Study: "
              f"{cfg_study['benchmark']} {cfg_study['regime']} regime ({config_path}); seen tasks "
-             f"{', '.join(cfg_study['seen_tasks'])} ({cfg_study['demos_per_task']} demos each), withheld "
-             f"{', '.join(cfg_study['withheld_tasks']) or 'none'}. The IDM trains on the seen tasks' demonstrations "
-             "only (the regime builder's `idm` consumer; the study re-checks that no withheld task is among them).",
+             f"{', '.join(map(str, cfg_study['seen_tasks']))} ({cfg_study['demos_per_task']} demos each), withheld "
+             f"{', '.join(map(str, cfg_study['withheld_tasks'])) or 'none'}. The IDM trains on the seen tasks' "
+             "demonstrations only (the regime builder's `idm` consumer; the study re-checks that no withheld task is "
+             "among them).",
              "",
              "ValAcc is the paper's (App. A): the share of samples whose every action dimension is within 0.05 of the "
              "truth; the validation split is the paper's (min(floor(0.05 N), 2000) random frame-level samples). "
@@ -276,8 +277,9 @@ def main() -> int:
                               f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}"
                               + (f" --base {args.base} --trained {args.trained}" if args.trained else ""))
             rows.append(row)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))  # first: the numbers survive
     write_report(rows, out, cfg_study, config_rel, args.note)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))
     print(out.read_text())
     return 0
 
