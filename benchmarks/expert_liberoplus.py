@@ -21,6 +21,7 @@ Hand-written failure causes are read from ``leaderboards/experts_liberoplus_caus
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import shlex
 import sqlite3
@@ -40,7 +41,9 @@ CATEGORY_ORDER = ("camera", "robot", "language", "noise", "layout", "background"
 
 
 def _episodes(db: str, suite: str) -> list[dict]:
-    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    from suites.db import open_readonly
+
+    conn = open_readonly(db)  # leaves no -wal/-shm beside a committed database
     conn.row_factory = sqlite3.Row
     rows = [dict(r) for r in conn.execute("SELECT * FROM episodes WHERE suite = ? AND policy = 'expert' ORDER BY id",
                                           (suite,))]
@@ -102,6 +105,44 @@ def _reading(eps: list[dict], base: dict) -> str:
             + " (causes below).")
 
 
+RUN_META_KEY = "expert_liberoplus_run"
+
+
+def _record_run_conditions(db: str, workers: int, load_before: float) -> None:
+    """Store how the episodes were run (workers, niceness, load) so the table states it, not a guess."""
+    import datetime
+    import json
+
+    info = {"workers": workers, "nice": os.nice(0), "load_before": round(load_before, 1),
+            "load_after": round(os.getloadavg()[0], 1), "cores": os.cpu_count(),
+            "day": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")}
+    with sqlite3.connect(db) as conn:
+        conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+        conn.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (RUN_META_KEY, json.dumps(info)))
+    conn.close()
+
+
+def _run_conditions(db: str) -> str:
+    import json
+
+    from suites.db import open_readonly
+
+    conn = open_readonly(db)
+    try:
+        row = conn.execute("SELECT value FROM meta WHERE key = ?", (RUN_META_KEY,)).fetchone()
+    except sqlite3.OperationalError:  # no meta table: an older database
+        row = None
+    finally:
+        conn.close()
+    if row is None:
+        return ("one worker process at nice 10, shared with ~6 other jobs (load average 7-11 on 2 cores; "
+                "written by hand for a database made before run conditions were recorded)")
+    info = json.loads(row[0])
+    workers = f"{info['workers']} worker process{'es' if info['workers'] != 1 else ''}"
+    return (f"{workers} at nice {info['nice']}, run on {info['day']}; 1-minute load average "
+            f"{info['load_before']} before and {info['load_after']} after, on {info['cores']} cores")
+
+
 def table(db: str, command: str) -> str:
     from importlib.metadata import version
 
@@ -132,8 +173,7 @@ def table(db: str, command: str) -> str:
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_liberoplus.py --run --baseline` "
         f"(= `v2w eval {SUITE} --policy expert --db leaderboards/experts_liberoplus.db`, then the plain LIBERO "
         "tasks of the failed variants from init state 0, suite `experts-libero`, trial 0).",
-        f"- Machine: {_machine()}, one worker process at nice 10, shared with ~6 other jobs "
-        f"(load average 7-11 on 2 cores); "
+        f"- Machine: {_machine()}, {_run_conditions(db)}; "
         f"{len(eps)} episodes, {steps} env steps, {wall:.0f} s of episode wall time "
         f"({steps / max(wall, 1e-9):.0f} steps/s, scene build included). No frame is rendered: the expert reads "
         "state, observations render lazily and the suite turns the env checker off "
@@ -224,7 +264,9 @@ def main(argv=None) -> int:
     from suites.runner import run_suite
 
     if args.run:
+        load_before = os.getloadavg()[0]
         run_suite(SUITE, "expert", db_path=args.db, workers=args.workers, progress=False)
+        _record_run_conditions(args.db, args.workers, load_before)
     if args.baseline:
         from benchmarks.expert_success import libero_subset_suite
 
