@@ -385,7 +385,13 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
     (tmp_path / "ro").mkdir()
     wal, committed = tmp_path / "ro" / "wal.db", tmp_path / "ro" / "committed.db"
     shutil.copy(made, wal)
-    shutil.copy(REPO / "leaderboards" / "experts_libero.db", committed)
+    # A committed database, in rollback-journal mode whatever mode the harness last left it in.
+    shutil.copy(REPO / "leaderboards" / "experts_libero.db", tmp_path / "staged.db")
+    staged = sqlite3.connect(tmp_path / "staged.db")
+    staged.execute("PRAGMA journal_mode=DELETE")
+    n_committed = staged.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+    staged.close()
+    shutil.copy(tmp_path / "staged.db", committed)
     assert wal.read_bytes()[18] == 2 and committed.read_bytes()[18] == 1  # WAL / rollback journal
 
     def digest(p):
@@ -397,7 +403,7 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
                      "--print", "none"]) == 0
         assert main(["results", "list", "--db", str(db)]) == 0
     assert main(["results", "merge", str(wal), str(committed), "--into", str(tmp_path / "merged.db")]) == 0
-    assert "472 new episode(s)" in capsys.readouterr().out  # 372 + 100: both sources were read
+    assert f"{372 + n_committed} new episode(s)" in capsys.readouterr().out  # both sources were read
     assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["committed.db", "wal.db"]
     assert {p.name: digest(p) for p in (wal, committed)} == before
     # While a writer has it open (an eval running), a reader sees its committed rows as before.
