@@ -41,12 +41,10 @@ CATEGORY_ORDER = ("camera", "robot", "language", "noise", "layout", "background"
 
 
 def _episodes(db: str, suite: str) -> list[dict]:
-    from suites.db import open_readonly
+    from suites import db as results_db
 
-    conn = open_readonly(db)  # leaves no -wal/-shm beside a committed database
-    conn.row_factory = sqlite3.Row
-    rows = [dict(r) for r in conn.execute("SELECT * FROM episodes WHERE suite = ? AND policy = 'expert' ORDER BY id",
-                                          (suite,))]
+    conn = results_db.open_readonly(db)  # leaves no -wal/-shm beside a committed database
+    rows = results_db.rows(conn, "suite = ? AND policy = 'expert'", (suite,))
     conn.close()
     latest = {(r["task_suite"], r["task_id"], r["trial"], r["factor"], r["variant"]): r for r in rows}
     return list(latest.values())
@@ -113,11 +111,13 @@ def _record_run_conditions(db: str, workers: int, load_before: float) -> None:
     import datetime
     import json
 
+    from suites import db as results_db
+
     info = {"workers": workers, "nice": os.nice(0), "load_before": round(load_before, 1),
             "load_after": round(os.getloadavg()[0], 1), "cores": os.cpu_count(),
             "day": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")}
-    with sqlite3.connect(db) as conn:
-        conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+    conn = results_db.connect(db)  # the harness's schema, meta table included
+    with conn:  # replace, not remember_meta: the latest run's conditions describe the table
         conn.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (RUN_META_KEY, json.dumps(info)))
     conn.close()
 
@@ -134,9 +134,8 @@ def _run_conditions(db: str) -> str:
         row = None
     finally:
         conn.close()
-    if row is None:
-        return ("one worker process at nice 10, shared with ~6 other jobs (load average 7-11 on 2 cores; "
-                "written by hand for a database made before run conditions were recorded)")
+    if row is None:  # episodes recorded by `v2w eval` directly, not through --run
+        return "run conditions (workers, load) not recorded in this database"
     info = json.loads(row[0])
     workers = f"{info['workers']} worker process{'es' if info['workers'] != 1 else ''}"
     return (f"{workers} at nice {info['nice']}, run on {info['day']}; 1-minute load average "
