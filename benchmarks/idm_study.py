@@ -81,8 +81,10 @@ def oracle_rollouts(cfg: dict, sel: dict, view_size, trials: int, num_frames: in
 def score(pred, true, mask, tol: float = 0.05) -> dict:
     import numpy as np
 
+    from v2w_policies.models.idm import val_accuracy
+
     p, t = np.asarray(pred)[mask], np.asarray(true)[mask]
-    return {"val_acc": float((np.abs(p - t) < tol).all(-1).mean()), "l1": float(np.abs(p - t).mean()), "n": int(len(t))}
+    return {"val_acc": val_accuracy(p, t, tol), "l1": float(np.abs(p - t).mean()), "n": int(len(t))}
 
 
 def task_step_mean(episodes):

@@ -12,7 +12,7 @@ from v2w_policies.training.quality import QualityGate
 def test_val_acc_needs_every_dimension_within_tolerance():
     true = np.zeros((4, 2))
     pred = np.array([[0.01, 0.0], [0.04, -0.049], [0.06, 0.0], [0.0, -0.2]])
-    assert quality._val_acc(pred, true) == pytest.approx(0.5)
+    assert quality.val_accuracy(pred, true) == pytest.approx(0.5)  # the IDM's own ValAcc, on NumPy actions
 
 
 def test_gate_reports_idm_val_acc_beside_l1(monkeypatch):

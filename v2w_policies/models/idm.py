@@ -270,8 +270,10 @@ def window_indices(length: int, offset: int) -> np.ndarray:
     return np.stack([np.clip(t - offset, 0, length - 1), t, np.clip(t + offset, 0, length - 1)], 1)
 
 
-def val_accuracy(pred: torch.Tensor, target: torch.Tensor, tol: float = 0.05) -> float:
-    """Paper ValAcc: fraction of samples whose every dimension is within ``tol`` (absolute, original units)."""
+def val_accuracy(pred, target, tol: float = 0.05) -> float:
+    """Paper ValAcc: fraction of samples whose every dimension is within ``tol`` (absolute, original units).
+    ``pred`` / ``target``: tensors or arrays (the quality gate and the IDM study score NumPy actions)."""
+    pred, target = torch.as_tensor(pred), torch.as_tensor(target)
     return float(((pred - target).abs() < tol).all(-1).float().mean())
 
 

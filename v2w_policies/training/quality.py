@@ -28,13 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from v2w_policies.models.frames import compose
+from v2w_policies.models.idm import val_accuracy
 
 MOVING_THRESHOLD = 0.1
-
-
-def _val_acc(pred: np.ndarray, true: np.ndarray, tol: float = 0.05) -> float:
-    """Share of steps whose every action dimension is within ``tol`` of the truth."""
-    return float((np.abs(np.asarray(pred) - np.asarray(true)) < tol).all(-1).mean())
 
 
 def _stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
@@ -92,8 +88,8 @@ class QualityGate:
             "task_step_mean_l1": (float(np.abs(mean_action[:k] - expert_actions[:k]).mean())
                                   if mean_action is not None and k > 0 else None),
             # the paper's ValAcc (App. A) on these frames: every action dimension within 0.05
-            "idm_val_acc": _val_acc(actions[:k], expert_actions[:k]) if k > 0 else None,
-            "task_step_mean_val_acc": (_val_acc(mean_action[:k], expert_actions[:k])
+            "idm_val_acc": val_accuracy(actions[:k], expert_actions[:k]) if k > 0 else None,
+            "task_step_mean_val_acc": (val_accuracy(mean_action[:k], expert_actions[:k])
                                        if mean_action is not None and k > 0 else None),
         }
         self.rows.append(row)
