@@ -63,7 +63,7 @@ def drawer_open_box(ex: Expert, region: str) -> tuple[np.ndarray, np.ndarray]:
     stands in front of its cabinet.
     """
     scene = ex.scene
-    m, d = scene.env.model, scene.env.data
+    m = scene.env.model
     _, _, joint, _, pull = _drawer(ex, region)
     body = m.jnt_bodyid[m.joint(joint).id]
     gids = []
@@ -75,11 +75,9 @@ def drawer_open_box(ex: Expert, region: str) -> tuple[np.ndarray, np.ndarray]:
             b = m.body_parentid[b]
         if b == body:
             gids.append(g)
-    R = d.geom_xmat[gids].reshape(-1, 3, 3)
-    c = d.geom_xpos[gids] + np.einsum("nij,nj->ni", R, m.geom_aabb[gids, :3])
-    h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[gids, 3:])
+    lo, hi = scene.geom_boxes(gids)
     shift = pull * max(0.0, DRAWER_TRAVEL + scene.qpos(joint))
-    return (c - h).min(axis=0) + shift, (c + h).max(axis=0) + shift
+    return lo.min(axis=0) + shift, hi.max(axis=0) + shift
 
 
 def open_drawer(ex: Expert, region: str, travel_z: float | None = None) -> Skill:

@@ -70,14 +70,19 @@ class Scene:
     def site_mat(self, name: str) -> np.ndarray:
         return self.data.site_xmat[self.model.site_name2id(name)].reshape(3, 3).copy()
 
+    def geom_boxes(self, ids) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame (lo, hi) AABBs, shape (n, 3) each, of the geoms ``ids``, from their local AABBs."""
+        m, d = self.env.model, self.env.data
+        ids = np.asarray(ids, dtype=int)
+        R = d.geom_xmat[ids].reshape(-1, 3, 3)
+        c = d.geom_xpos[ids] + np.einsum("nij,nj->ni", R, m.geom_aabb[ids, :3])
+        h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[ids, 3:])
+        return c - h, c + h
+
     def geom_box(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World (lo, hi) AABB of one geom."""
-        m, d = self.env.model, self.data
-        g = self.model.geom_name2id(name)
-        R = d.geom_xmat[g].reshape(3, 3)
-        c = d.geom_xpos[g] + R @ m.geom_aabb[g, :3]
-        h = np.abs(R) @ m.geom_aabb[g, 3:]
-        return c - h, c + h
+        lo, hi = self.geom_boxes([self.model.geom_name2id(name)])
+        return lo[0], hi[0]
 
     def qpos(self, joint: str) -> float:
         return float(self.data.qpos[self.model.get_joint_qpos_addr(joint)])
@@ -108,19 +113,15 @@ class Scene:
 
     def aabb(self, obj: str) -> tuple[np.ndarray, np.ndarray]:
         """World-frame (lo, hi) of an object's collision geoms, from their local AABBs."""
-        m, d = self.env.model, self.env.data
-        ids = self._geoms(obj)
-        R = d.geom_xmat[ids].reshape(-1, 3, 3)
-        c = d.geom_xpos[ids] + np.einsum("nij,nj->ni", R, m.geom_aabb[ids, :3])
-        h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[ids, 3:])
-        return (c - h).min(axis=0), (c + h).max(axis=0)
+        lo, hi = self.geom_boxes(self._geoms(obj))
+        return lo.min(axis=0), hi.max(axis=0)
 
     def obstacle_boxes(self, exclude: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World (lo, hi) AABBs of every collision geom except the robot's and ``exclude``'s.
 
         Fixtures count (drawer walls, cabinet tops, racks): what the hand can hit.
         """
-        m, d = self.env.model, self.env.data
+        m = self.env.model
         key = ("obstacles", exclude)
         if key not in self._aabb_cache:
             skip = set(self._geoms(exclude).tolist()) if exclude is not None else set()
@@ -133,11 +134,7 @@ class Scene:
                     continue  # the arm itself and the floor
                 ids.append(g)
             self._aabb_cache[key] = np.asarray(ids, dtype=int)
-        ids = self._aabb_cache[key]
-        R = d.geom_xmat[ids].reshape(-1, 3, 3)
-        c = d.geom_xpos[ids] + np.einsum("nij,nj->ni", R, m.geom_aabb[ids, :3])
-        h = np.einsum("nij,nj->ni", np.abs(R), m.geom_aabb[ids, 3:])
-        return c - h, c + h
+        return self.geom_boxes(self._aabb_cache[key])
 
     def contacts(self, a: str, b: str) -> bool:
         """Whether objects ``a`` and ``b`` touch (LIBERO's own contact test)."""
