@@ -246,6 +246,16 @@ def holding(ex: Expert, obj: str) -> bool:
     return ex.scene.gripper_width() > 0.002 and ex.grip == CLOSE
 
 
+def eef_for_origin(scene, obj: str, target):
+    """A moving end-effector goal that brings the held ``obj``'s body origin to ``target``
+    (a point, or a callable giving one): the object's offset from the gripper is re-read
+    every step, so a grasp that slipped or swung still lands on target."""
+    def f():
+        off = scene.obj_pos(obj) - scene.eef_pos()
+        return np.asarray(target() if callable(target) else target) - off
+    return f
+
+
 def place(ex: Expert, obj: str, target_xy, *, bottom_z: float, safe_z: float, rot=None,
           release_steps: int = 6, retreat: float = 0.08, xy_tol: float = 0.01, lower_steps: int = 40) -> Skill:
     """Carry the held ``obj`` so its body origin lands over ``target_xy`` and its

@@ -13,6 +13,7 @@ from v2w_envs.experts.libero.manip import (
     _kind,
     best_rim_grasp,
     cup_center,
+    eef_for_origin,
     grasp_for,
     hand_clearance,
     local_extent,
@@ -424,11 +425,8 @@ def goal_bottle_on_rack(ex: Expert) -> Skill:
     axis = np.cross([0.0, 0.0, -1.0], down)
     R = rot_axis(axis, tilt) @ top_down(yaw) if np.linalg.norm(axis) > 1e-6 else top_down(yaw)
 
-    def eef_for(h):
-        def f():
-            off = scene.obj_pos(bottle) - scene.eef_pos()
-            return rest + h * normal - off
-        return f
+    def eef_for(h):  # the bottle's origin ``h`` above its resting point, along the shelf normal
+        return eef_for_origin(scene, bottle, rest + h * normal)
 
     p = scene.eef_pos()
     yield from move(ex, np.r_[p[:2], base + 0.48], R, tol=0.03, rtol=0.15, max_steps=40)
@@ -474,10 +472,7 @@ def mug_into_microwave(ex: Expert, mug: str, name: str = "microwave_1", tilt: fl
     yield from set_gripper(ex, True, steps=8, rot=R)
 
     def eef_for(target):
-        def f():
-            off = scene.obj_pos(mug) - scene.eef_pos()
-            return np.asarray(target() if callable(target) else target) - off
-        return f
+        return eef_for_origin(scene, mug, target)
 
     carry_z = goal[2] + 0.01
     # Over the other objects (another mug may stand on the way), then down in front of the opening.
