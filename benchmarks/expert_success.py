@@ -121,14 +121,7 @@ def metaworld_table(rows: list[dict], args, command: str, elapsed: float) -> str
 # -------------------------------------------------------------------- LIBERO
 def _libero_jobs(args):
     """``--tasks`` entries: a suite (``goal``) or ``suite:id`` (``goal:7``); default all 40."""
-    from v2w_envs.protocol import LIBERO_TASKS, canonical_suite
-
-    jobs = []
-    for item in args.tasks or list(LIBERO_TASKS):
-        suite, _, tid = item.partition(":")
-        suite = canonical_suite(suite)
-        ids = [int(tid)] if tid else range(len(LIBERO_TASKS[suite]))
-        jobs += [(suite, i, list(range(args.trials))) for i in ids]
+    jobs = [(suite, i, list(range(args.trials))) for suite, ids in chosen_tasks(args.tasks).items() for i in ids]
     # Longest episodes first, so the two workers finish together.
     order = {"long": 0, "goal": 1, "spatial": 2, "object": 3}
     return sorted(jobs, key=lambda j: order[j[0]])
@@ -225,15 +218,10 @@ def libero_table(rows, args, command, elapsed) -> str:
 EXPERT_SUITE = "experts-libero"
 
 
-def libero_subset_suite(tasks, first_trial: int, trials: int):
-    """``suites/experts-libero.yaml`` narrowed to ``tasks`` and init states
-    ``first_trial..first_trial+trials-1``, under the same suite name (same result keys)."""
-    import yaml
-
-    from suites.loader import SUITES_DIR, parse_suite
+def chosen_tasks(tasks) -> dict[str, list[int]]:
+    """``{suite: [task ids]}`` of ``tasks`` (``suite`` or ``suite:id`` items; None: every LIBERO task)."""
     from v2w_envs.protocol import LIBERO_TASKS, canonical_suite
 
-    data = yaml.safe_load((SUITES_DIR / f"{EXPERT_SUITE}.yaml").read_text())
     chosen: dict[str, list[int]] = {}
     for item in tasks or list(LIBERO_TASKS):
         suite, _, tid = item.partition(":")
@@ -241,6 +229,18 @@ def libero_subset_suite(tasks, first_trial: int, trials: int):
         ids = [int(tid)] if tid else list(range(len(LIBERO_TASKS[suite])))
         chosen.setdefault(suite, [])
         chosen[suite] += [i for i in ids if i not in chosen[suite]]
+    return chosen
+
+
+def libero_subset_suite(tasks, first_trial: int, trials: int):
+    """``suites/experts-libero.yaml`` narrowed to ``tasks`` and init states
+    ``first_trial..first_trial+trials-1``, under the same suite name (same result keys)."""
+    import yaml
+
+    from suites.loader import SUITES_DIR, parse_suite
+
+    data = yaml.safe_load((SUITES_DIR / f"{EXPERT_SUITE}.yaml").read_text())
+    chosen = chosen_tasks(tasks)
     data.update(task_suites=list(chosen), tasks=chosen, trial_start=first_trial, trials=trials)
     return parse_suite(data, default_name=EXPERT_SUITE)
 
@@ -267,15 +267,10 @@ def delete_episodes(db_path: str, tasks, trials, label: str = "expert") -> int:
     on init states ``trials``, so a changed expert is measured again (the harness skips recorded keys)."""
     import sqlite3
 
-    from v2w_envs.protocol import LIBERO_TASKS, canonical_suite
-
     conn = sqlite3.connect(db_path)
     n = 0
     with conn:
-        for item in tasks or list(LIBERO_TASKS):
-            suite, _, tid = item.partition(":")
-            suite = canonical_suite(suite)
-            ids = [int(tid)] if tid else list(range(len(LIBERO_TASKS[suite])))
+        for suite, ids in chosen_tasks(tasks).items():
             for i in ids:
                 for t in trials:
                     n += conn.execute("DELETE FROM episodes WHERE suite = ? AND policy = ? AND task_suite = ? "
