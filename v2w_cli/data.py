@@ -89,8 +89,7 @@ def _collect(args) -> int:
         if args.demos_per_task is not None:
             print("--demos-per-task and --regime exclude each other: the regime sets the budget", file=sys.stderr)
             return 2
-        plan = collect.regime_plan(args.benchmark, suite, args.regime, args.split, args.tasks)
-        tasks, demos = sorted(plan), max(plan.values())
+        tasks, demos = collect.regime_tasks(args.benchmark, suite, args.regime, args.split, args.tasks)
     args.demos_per_task = demos
     reports = collect.collect(
         args.benchmark,

@@ -364,7 +364,13 @@ def regime_plan(benchmark: str, suite: str, regime: str = "low-data", split: str
 def collect_regime(benchmark: str, suite: str, regime: str, out: str, *, split: str | None = None, tasks=None,
                    **kwargs) -> list[TaskReport]:
     """:func:`collect` the demos :func:`regime_plan` asks for (same keyword arguments)."""
+    ids, budget = regime_tasks(benchmark, suite, regime, split, tasks)
+    return collect(benchmark, suite, ids, budget, out, **kwargs)
+
+
+def regime_tasks(benchmark: str, suite: str, regime: str, split: str | None = None, tasks=None) -> tuple[list, int]:
+    """:func:`regime_plan` as :func:`collect`'s arguments: (the task ids, their one demo budget)."""
     plan = regime_plan(benchmark, suite, regime, split, tasks)
     budgets = set(plan.values())
     assert len(budgets) == 1, budgets  # one budget per regime
-    return collect(benchmark, suite, sorted(plan), budgets.pop(), out, **kwargs)
+    return sorted(plan), budgets.pop()
