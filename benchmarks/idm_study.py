@@ -98,6 +98,36 @@ def task_step_mean(episodes):
     return {k: np.mean(v, 0) for k, v in acc.items()}, np.mean(np.concatenate([e.actions for e in episodes]), 0)
 
 
+def val_baselines(episodes, seed: int, tol: float = 0.05) -> dict:
+    """ValAcc of blind predictors on the IDM's validation split (the same rows, ``idm_split``):
+
+    * ``step_average``: the task-and-step average action of the training rows;
+    * ``previous``: the action one recorded step earlier in the same episode;
+    * ``neighbour_mean``: the mean of the actions one step before and after (what an IDM that
+      recognises the frame and interpolates its neighbouring training frames would give).
+    They show how far reading the motion has to go beyond recalling the training frames."""
+    import numpy as np
+
+    from v2w_policies.models.idm import val_accuracy
+    from v2w_policies.training.data import idm_split
+
+    _, val, train, _ = idm_split(episodes, seed)
+    acc: dict = {}
+    for i, t in train:
+        acc.setdefault((int(episodes[i].task_id), int(t)), []).append(episodes[i].actions[t])
+    overall = np.mean([episodes[i].actions[t] for i, t in train], 0)
+
+    def at(i, t):
+        return episodes[i].actions[int(np.clip(t, 0, episodes[i].length - 1))]
+
+    truth = np.stack([episodes[i].actions[t] for i, t in val])
+    step = np.stack([np.mean(acc.get((int(episodes[i].task_id), int(t)), [overall]), 0) for i, t in val])
+    prev = np.stack([at(i, t - 1) for i, t in val])
+    nxt = np.stack([at(i, t + 1) for i, t in val])
+    return {"step_average": val_accuracy(step, truth, tol), "previous": val_accuracy(prev, truth, tol),
+            "neighbour_mean": val_accuracy((prev + nxt) / 2, truth, tol), "n": int(len(val)), "seed": int(seed)}
+
+
 def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print,
                 trained: str | None = None) -> dict:
     """Train an IDM (or, with ``trained``, score an IDM a pipeline already trained there) and score it."""
@@ -160,6 +190,7 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
         "withheld_step_mean": score(np.concatenate(ts_base), Y, M),
         "withheld_train_mean": score(np.concatenate(mean_base), Y, M),
         "withheld_rollouts": len(rolls), "withheld_tasks": sorted(withheld_ids),
+        "val_baselines": val_baselines(episodes, int(cfg.get("seed", 0))),
         "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "load_avg_1min": round(os.getloadavg()[0], 1),
     }
@@ -230,6 +261,23 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
                   "(faucet-close / faucet-open, window-close / window-open), so a reversed seen window resembles "
                   "a withheld one: the gain on the withheld frames is that pairing's, and a split without "
                   "mirror pairs would not get it from reversal."]
+    seen_seeds: dict = {}
+    for r in rows:  # one line per validation split (the seed draws it)
+        b = r.get("val_baselines")
+        if b and b["seed"] not in seen_seeds:
+            seen_seeds[b["seed"]] = (f"seed {b['seed']} (n={b['n']}): task-and-step average "
+                                     f"{100 * b['step_average']:.1f}%, previous step's action "
+                                     f"{100 * b['previous']:.1f}%, mean of the two neighbouring steps' actions "
+                                     f"{100 * b['neighbour_mean']:.1f}%")
+    if seen_seeds:
+        lines += ["", "Blind ValAcc on the same validation samples (no frames read; `val_baselines`): "
+                  + "; ".join(seen_seeds.values()) + ". The last is what recalling the neighbouring training "
+                  "frames gives: an IDM above it reads the motion."]
+    if any("idm.project=true" in o for r in rows for o in r["overrides"]):
+        lines += ["", "`idm.project=true` rows clamp every prediction to the range of the training actions and "
+                  "set each binary dimension (LIBERO's gripper command, -1 or +1) to the nearer of its two "
+                  "values (`IDMResNet.project`, `models.idm.target_space`); the ValAcc, L1 and withheld columns "
+                  "score those projected predictions, which is what `label_video` hands the pseudo buffer."]
     beats = [r["name"] for r in rows if r["withheld"]["l1"] < r["withheld_step_mean"]["l1"]]
     lines += ["", "On the withheld tasks' oracle frames, the IDM beats the seen demos' per-step average action in: "
               + (", ".join(f"`{b}`" for b in beats) if beats else "no variant") + ". Validation frames are random "
@@ -267,6 +315,15 @@ def main() -> int:
     out = Path(args.out)
     if args.report_from:
         rows = [r for p in args.report_from for r in json.loads(Path(p).read_text())]
+        if Path(args.base, "data").is_dir() and any("val_baselines" not in r for r in rows):
+            from v2w_policies.configs import apply_overrides, load_config as model_config
+            from v2w_policies.training.data import load_trajectories
+
+            episodes = load_trajectories("idm", **selection(cfg_study, Path(args.base)))
+            for r in rows:  # rows from before the baselines existed: same data, the row's seed
+                if "val_baselines" not in r:
+                    seed = apply_overrides(model_config(cfg_study["model_config"]), r["overrides"]).get("seed", 0)
+                    r["val_baselines"] = val_baselines(episodes, int(seed))
     else:
         base = Path(args.base)
         if not (base / "data").is_dir():
@@ -277,7 +334,8 @@ def main() -> int:
                               trained=args.trained)
             row["command"] = (f'python benchmarks/idm_study.py --config {config_rel} --variant "{v}" '
                               f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}"
-                              + (f" --base {args.base} --trained {args.trained}" if args.trained else ""))
+                              + (f" --base {args.base}" if args.base != ap.get_default("base") else "")
+                              + (f" --trained {args.trained}" if args.trained else ""))
             rows.append(row)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))  # first: the numbers survive

@@ -13,7 +13,7 @@ import torch
 from v2w_cli.quickstart import load_config, task_ids
 from v2w_envs.data import hdf5
 from v2w_envs.data.episode import Episode
-from v2w_policies.training.data import FramesCache, IDMSamples, load_trajectories
+from v2w_policies.training.data import FramesCache, IDMSamples, idm_split, load_trajectories
 from v2w_policies.training.pipeline import reverse_sign
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -81,3 +81,26 @@ def test_report_names_reversal_note_and_finish_time(tmp_path):
     assert "mirror of a seen one" in text and "A note." in text
     assert "beats the seen demos' per-step average action in: `rev`" in text
     assert "(finished 2026-01-01 00:00 UTC, 1-min load average 8.5 on the 2 cores)" in text
+
+
+def test_val_baselines_score_blind_predictors_on_the_idm_validation_rows():
+    """Actions a_t = 0.1 t (dim 0), the same in three demos of one task: the neighbours' mean is
+    exact inside an episode and 0.05 off at its ends, the previous action is 0.1 off except at
+    t = 0, the task-and-step average is exact wherever another demo's step t is a training row."""
+    eps = []
+    for k in range(3):
+        e = _episode(0, k, T=100)
+        e.actions[:] = 0.0
+        e.actions[:, 0] = 0.1 * np.arange(100)
+        eps.append(e)
+    _, val, train, _ = idm_split(eps, 0)
+    samples = IDMSamples(FramesCache(eps, (8, 8)), "action", 1, 0)
+    assert np.array_equal(samples.val, val) and np.array_equal(samples.train, train)  # the IDM's own split
+    b = idm_study.val_baselines(eps, 0)
+    t = val[:, 1]
+    train_steps = set(train[:, 1].tolist())
+    assert b["n"] == 15 and b["seed"] == 0
+    assert b["neighbour_mean"] == pytest.approx(np.mean((t > 0) & (t < 99)))
+    assert b["previous"] == pytest.approx(np.mean(t == 0))
+    assert b["step_average"] == pytest.approx(np.mean([s in train_steps for s in t.tolist()]))
+    assert b["neighbour_mean"] > 0.8 and b["step_average"] > 0.8

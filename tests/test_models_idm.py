@@ -8,6 +8,7 @@ from v2w_policies.models.idm import (
     IDMResNet,
     ResNetTrunk,
     spatial_softmax_keypoints,
+    target_space,
     val_accuracy,
     val_split_size,
     window_indices,
@@ -88,6 +89,40 @@ def test_idm_learns_synthetic_motion(tmp_path):
     err = np.abs(pred[:, :2] - eps[0].actions[:, :2]).mean()
     base = np.abs(eps[0].actions[:, :2] - eps[0].actions[:, :2].mean(0)).mean()
     assert err < 0.6 * base, (err, base)
+
+
+def test_target_space_clamps_and_snaps_the_binary_gripper(tmp_path):
+    """idm.project: bounds and binary dims come from the training targets; predict() returns them."""
+    y = np.array([[0.5, -1.0, 1.0], [-0.2, 1.0, -1.0], [1.0, 0.3, 1.0]])  # dim 2 is a +-1 gripper
+    space = target_space(y)
+    assert space == {"output_low": [-0.2, -1.0, -1.0], "output_high": [1.0, 1.0, 1.0], "binary_dims": [2]}
+    model = IDMResNet(out_dim=3, frame_offset=1, block="basic", layers=[1], width=4, num_keypoints=2,
+                      hidden_dim=4, image_size=[8, 16], **space)
+    raw = torch.tensor([[1.3, 0.2, 0.1], [-0.5, -2.0, -0.01], [0.4, 0.9, 0.0]])
+    want = torch.tensor([[1.0, 0.2, 1.0], [-0.2, -1.0, -1.0], [0.4, 0.9, 1.0]])
+    assert torch.allclose(model.project(raw), want)
+    with pytest.raises(ValueError, match="together"):
+        IDMResNet(out_dim=3, output_low=[0.0] * 3)
+    model.save_pretrained(tmp_path / "m")  # the bounds travel with the weights
+    loaded = IDMResNet.from_pretrained(tmp_path / "m")
+    assert loaded.config.binary_dims == [2] and loaded.project(raw).tolist() == model.project(raw).tolist()
+    frames = np.random.default_rng(0).integers(0, 256, (5, 8, 16, 3), dtype=np.uint8)
+    assert set(np.unique(loaded.label_video(frames)[:, 2])) <= {-1.0, 1.0}
+    assert IDMResNet(out_dim=3).project(raw) is raw  # no bounds: unchanged (the default, `tiny`)
+
+
+def test_train_idm_project_records_the_action_space(tmp_path):
+    eps = make_episodes(4, length=8)
+    for e in eps:  # a +-1 gripper command, as LIBERO's
+        e.actions[:, -1] = np.where(np.arange(e.length) % 3 == 0, 1.0, -1.0)
+    cfg = micro_config(**{"idm.train.steps": 2, "idm.train.eval_every": 2, "idm.project": True})
+    train_idm(eps, cfg, str(tmp_path), "action")
+    model = IDMResNet.from_pretrained(tmp_path / "action" / "model")
+    acts = np.concatenate([e.actions for e in eps])
+    assert model.config.binary_dims == [6]
+    assert np.all(np.asarray(model.config.output_high) <= acts.max(0) + 1e-6)
+    labels = model.label_video(episode_frames(eps[0], (16, 16)))
+    assert set(np.unique(labels[:, 6])) <= {-1.0, 1.0} and labels.max() <= acts.max() + 1e-6
 
 
 @pytest.mark.parametrize("layer_type,depths,width", [("bottleneck", [2, 1, 2], 8), ("basic", [1, 2], 8)])

@@ -132,6 +132,10 @@ class IDMResNet(ModelMixin, ConfigMixin):
         out_dim (`int`): action or state dimension. target (`str`): "action" or "state".
         frame_offset (`int`): the stride d between the three frames (in recorded steps).
         block (`str`), layers (`list[int]`), width (`int`): ResNet shape (bottleneck, [3,4,6,3], 64 = ResNet-50).
+        output_low, output_high (`list[float]`, optional): per-dimension bounds of the target space; when set,
+            :meth:`predict` clamps to them (:meth:`project`). binary_dims (`list[int]`): dimensions whose target
+            takes only its two bounds (LIBERO's gripper command is -1 or +1): predicted as the nearer bound.
+            :func:`target_space` finds all three in the training targets (``idm.project``).
     """
 
     @register_to_config
@@ -147,8 +151,17 @@ class IDMResNet(ModelMixin, ConfigMixin):
         hidden_dim: int = 512,
         dropout: float = 0.1,
         image_size: tuple = (224, 448),
+        output_low: list | None = None,
+        output_high: list | None = None,
+        binary_dims: tuple = (),
     ):
         super().__init__()
+        if (output_low is None) != (output_high is None):
+            raise ValueError("output_low and output_high must be given together")
+        if output_low is not None and not len(output_low) == len(output_high) == out_dim:
+            raise ValueError(f"output_low / output_high need {out_dim} values each")
+        if binary_dims and output_low is None:
+            raise ValueError("binary_dims need output_low / output_high (the two values)")
         if target not in ("action", "state"):
             raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
         self.backbone = ResNetTrunk(block, list(layers), width, in_channels=9)
@@ -180,9 +193,21 @@ class IDMResNet(ModelMixin, ConfigMixin):
     def loss(self, frames, target):
         return F.smooth_l1_loss(self(frames), self.normalize(target))
 
+    def project(self, y: torch.Tensor) -> torch.Tensor:
+        """Denormalised predictions onto the target space (``output_low`` / ``output_high`` clamp, binary
+        dimensions to the nearer bound); unchanged when the model has no bounds."""
+        if self.config.output_low is None:
+            return y
+        lo = torch.tensor(self.config.output_low, dtype=y.dtype, device=y.device)
+        hi = torch.tensor(self.config.output_high, dtype=y.dtype, device=y.device)
+        y = torch.minimum(torch.maximum(y, lo), hi)
+        binary = torch.zeros(len(lo), dtype=torch.bool, device=y.device)
+        binary[list(self.config.binary_dims)] = True
+        return torch.where(binary, torch.where(y >= (lo + hi) / 2, hi, lo), y)
+
     @torch.no_grad()
     def predict(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.denormalize(self(frames))
+        return self.project(self.denormalize(self(frames)))
 
     @torch.no_grad()
     def label_video(self, video: np.ndarray, batch_size: int = 64) -> np.ndarray:
@@ -275,6 +300,15 @@ def val_accuracy(pred, target, tol: float = 0.05) -> float:
     ``pred`` / ``target``: tensors or arrays (the quality gate and the IDM study score NumPy actions)."""
     pred, target = torch.as_tensor(pred), torch.as_tensor(target)
     return float(((pred - target).abs() < tol).all(-1).float().mean())
+
+
+def target_space(targets) -> dict:
+    """``output_low`` / ``output_high`` / ``binary_dims`` of :class:`IDMResNet` from training targets ``(N, D)``:
+    each dimension's min and max, and the dimensions that take exactly those two values."""
+    y = np.asarray(targets, dtype=np.float64)
+    lo, hi = y.min(0), y.max(0)
+    binary = [j for j in range(y.shape[1]) if lo[j] < hi[j] and np.all((y[:, j] == lo[j]) | (y[:, j] == hi[j]))]
+    return {"output_low": lo.tolist(), "output_high": hi.tolist(), "binary_dims": binary}
 
 
 def val_split_size(n: int) -> int:

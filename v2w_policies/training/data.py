@@ -101,6 +101,19 @@ def make_frames(episodes, cfg: dict, view_size=None):
 
 
 # ----------------------------------------------------------------------------- IDM
+def idm_split(episodes, seed: int, split_episodes: int | None = None):
+    """The paper's frame-level split of the first ``split_episodes`` episodes (default all):
+    ``(index, val, train, n_extra)``, rows ``(episode, t)``; the later episodes' rows (play data)
+    are appended to ``train`` only (``n_extra`` of them)."""
+    n_split = len(episodes) if split_episodes is None else int(split_episodes)
+    rows = [(i, t) for i, e in enumerate(episodes) for t in range(e.length)]
+    index = np.array([r for r in rows if r[0] < n_split], dtype=np.int64)
+    extra = np.array([r for r in rows if r[0] >= n_split], dtype=np.int64).reshape(-1, 2)
+    perm = np.random.default_rng(seed).permutation(len(index))
+    n_val = val_split_size(len(index))
+    return index, index[perm[:n_val]], np.concatenate([index[perm[n_val:]], extra]), len(extra)
+
+
 class IDMSamples:
     """Frame-level samples (episode, t) with the paper's validation split.
 
@@ -115,14 +128,9 @@ class IDMSamples:
         n_split = len(cache.episodes) if split_episodes is None else int(split_episodes)
         if not 0 < n_split <= len(cache.episodes):
             raise ValueError(f"split_episodes must be in [1, {len(cache.episodes)}], got {split_episodes!r}")
-        rows = [(i, t) for i, e in enumerate(cache.episodes) for t in range(e.length)]
-        self.index = np.array([r for r in rows if r[0] < n_split], dtype=np.int64)
-        extra = np.array([r for r in rows if r[0] >= n_split], dtype=np.int64).reshape(-1, 2)
-        perm = np.random.default_rng(seed).permutation(len(self.index))
-        n_val = val_split_size(len(self.index))
-        self.val, self.train = self.index[perm[:n_val]], np.concatenate([self.index[perm[n_val:]], extra])
-        self.n_extra = len(extra)
+        self.index, self.val, self.train, self.n_extra = idm_split(cache.episodes, seed, n_split)
         y = np.concatenate([self._targets(self.cache.episodes[i])[[t]] for i, t in self.train])
+        self.train_targets = y
         self.mean = y.mean(0).astype(np.float32)
         self.std = np.maximum(y.std(0), 1e-6).astype(np.float32)  # constant dims (e.g. unused) stay finite
 

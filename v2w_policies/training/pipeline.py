@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from v2w_policies.models.frames import resize_uint8
-from v2w_policies.models.idm import IDMResNet, load_idm, val_accuracy  # noqa: F401  (load_idm: the stages' API)
+from v2w_policies.models.idm import IDMResNet, load_idm, target_space, val_accuracy  # noqa: F401  (load_idm: the stages' API)
 from v2w_policies.models.student import WAMTransformer, init_action_experts_from_video, load_wan_video_expert
 from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
@@ -116,8 +116,11 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     cache = make_frames(list(episodes) + play, cfg, view)
     samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed, split_episodes=len(episodes))
     a_dim, s_dim = dims_of(episodes)
+    # idm.project: predictions clamped to the training actions' range, binary dims (a +-1 gripper) snapped
+    space = target_space(samples.train_targets) if (icfg.get("project") and target == "action") else {}
     model = IDMResNet(out_dim=a_dim if target == "action" else s_dim, target=target,
-                      frame_offset=int(icfg["frame_offset"]), image_size=[view[0], 2 * view[1]], **icfg["model"])
+                      frame_offset=int(icfg["frame_offset"]), image_size=[view[0], 2 * view[1]], **icfg["model"],
+                      **space)
     if icfg.get("pretrained"):
         info = model.load_torchvision_weights(icfg["pretrained"])
         if env.is_main:
@@ -155,11 +158,12 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
             ys.append(y)
         p, y = torch.cat(preds), torch.cat(ys)
         yn = (y - model.target_mean.cpu()) / model.target_std.cpu()
+        pa = model.project(model.denormalize(p.to(env.device))).cpu()  # what predict() returns
         metrics = {
             "step": step,
             "val_loss": float(torch.nn.functional.smooth_l1_loss(p, yn)),
-            "val_acc": val_accuracy(model.denormalize(p.to(env.device)).cpu(), y),
-            "val_l1": float((model.denormalize(p.to(env.device)).cpu() - y).abs().mean()),
+            "val_acc": val_accuracy(pa, y),
+            "val_l1": float((pa - y).abs().mean()),
             "n_train": int(len(samples.train)),
             "n_val": int(len(samples.val)),
             "n_play": int(samples.n_extra),
