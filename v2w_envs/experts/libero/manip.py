@@ -130,7 +130,12 @@ def hand_clearance(scene, obj: str, pos, yaw: float, ignore_below: float | None 
         hi_o = np.vstack([hi_o] + [np.asarray(b[1], dtype=np.float64)[None] for b in extra])
     floor = (pos[2] - 0.015) if ignore_below is None else ignore_below
     keep = hi_o[:, 2] > floor
-    lo_o, hi_o = lo_o[keep], hi_o[keep]
+    return hand_gap(lo_o[keep], hi_o[keep], pos, yaw, sweep, boxes)
+
+
+def hand_gap(lo_o, hi_o, pos, yaw: float, sweep: float = 0.25, boxes=HAND_BOXES) -> float:
+    """Signed gap (m) between the hand volume of a top-down grasp ``(pos, yaw)``, swept
+    ``sweep`` m upward, and the boxes ``(lo_o, hi_o)`` (shape (n, 3) each); 1.0 if none."""
     if not len(lo_o):
         return 1.0
     c, s = abs(np.cos(yaw)), abs(np.sin(yaw))

@@ -16,6 +16,7 @@ from v2w_envs.experts.libero.manip import (
     eef_for_origin,
     grasp_for,
     hand_clearance,
+    hand_gap,
     local_extent,
     pick,
     place,
@@ -69,10 +70,13 @@ def target_of(ex: Expert, obj: str, pred: str, ref: str):
 
 
 def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: float = 0.015,
-               clearance: float = 0.06, offset=(0.0, 0.0), target=None, grasp=None) -> Skill:
+               clearance: float = 0.06, offset=(0.0, 0.0), target=None, grasp=None,
+               aside_below: float | None = None) -> Skill:
     """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the
     target; ``target``: a callable giving the target xy instead of the reference's centre;
-    ``grasp``: a callable giving the grasp to use instead of the chosen one)."""
+    ``grasp``: a callable giving the grasp to use instead of the chosen one; ``aside_below``:
+    a box's neighbour that its grasp's hand would overlap by more than ``-aside_below`` m
+    is first set aside, see :func:`set_aside_blocker`)."""
     scene = ex.scene
     base = table_z(ex)
     xy0, z_surf = target_of(ex, obj, pred, ref)
@@ -84,6 +88,8 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
 
     if _kind(obj) == "box":
         yield from clear_box_for_grasp(ex, obj)
+        if aside_below is not None:
+            yield from set_aside_blocker(ex, obj, aside_below)
     # Safe travel height: everything near the path, plus the held object's height.
     lo, hi = scene.aabb(obj)
     height = hi[2] - lo[2]
@@ -97,6 +103,7 @@ def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: 
     gap = scene.eef_pos()[2] - scene.aabb(obj)[0][2]
     safe = obstacles + clearance + gap
     yield from place(ex, obj, xy, bottom_z=z_surf + drop, safe_z=safe)
+    ex.placed.add(obj)
     return True
 
 
@@ -148,6 +155,94 @@ def clear_box_for_grasp(ex: Expert, obj: str) -> Skill:
     return False
 
 
+ASIDE_FOOTPRINT_MARGIN = 0.02  # a set-aside object stands this far (AABB to AABB) from everything else
+ASIDE_GRASP_MARGIN = 0.02  # and this far from the hand of every grasp still to come
+
+
+def goal_objects(ex: Expert) -> list[str]:
+    """The objects the BDDL goal moves (first argument of its "on" / "in" predicates)."""
+    return [p[1] for p in ex.scene.problem["goal_state"] if p[0].lower() in ("on", "in") and _is_object(ex, p[1])]
+
+
+def grasp_blocker(ex: Expert, obj: str, below: float) -> str | None:
+    """The movable object the hand of ``obj``'s grasp overlaps most, where that gap is under
+    ``below`` (m); objects the goal names (to move or to receive) are never the blocker."""
+    scene = ex.scene
+    named = [a for p in scene.problem["goal_state"] for a in p[1:]]
+    lo, _ = scene.aabb(obj)
+    g = grasp_for(ex, obj)
+    worst, worst_gap = None, below
+    for other in scene.raw.env.objects_dict:
+        if other == obj or any(a == other or a.startswith(other + "_") for a in named):
+            continue
+        blo, bhi = scene.geom_boxes(scene._geoms(other))
+        keep = bhi[:, 2] > lo[2] + 0.005
+        gap = hand_gap(blo[keep], bhi[keep], g.pos, g.yaw)
+        if gap < worst_gap:
+            worst, worst_gap = other, gap
+    return worst
+
+
+def aside_spot(ex: Expert, blocker: str, targets) -> np.ndarray | None:
+    """Nearest body-origin shift (dx, dy, 0) for ``blocker`` to a table spot where it stands
+    clear of everything, its own grasp's hand clears its neighbours there, and it leaves
+    the hands of the grasps of ``targets`` (the objects still to pick) clear."""
+    scene = ex.scene
+    base = table_z(ex)
+    blo, bhi = scene.geom_boxes(scene._geoms(blocker))
+    lo, hi = blo.min(0), bhi.max(0)
+    olo, ohi = scene.obstacle_boxes(exclude=blocker)
+    near = (ohi[:, 2] > base + 0.005) & (olo[:, 2] < hi[2])
+    olo, ohi = olo[near], ohi[near]
+    grasps = [grasp_for(ex, t) for t in targets]
+    g_b = grasp_for(ex, blocker)
+    body = scene.obj_pos(blocker)
+    for dist in np.arange(0.06, 0.301, 0.02):
+        best = None
+        for ang in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+            d = np.array([np.cos(ang), np.sin(ang), 0.0]) * dist
+            if not (-0.3 < body[0] + d[0] < 0.2 and abs(body[1] + d[1]) < 0.3):
+                continue  # the arm's comfortable reach
+            foot = np.maximum(np.maximum(olo[:, :2] - (hi[:2] + d[:2]), (lo[:2] + d[:2]) - ohi[:, :2]), 0.0)
+            if np.min(np.linalg.norm(foot, axis=1)) < ASIDE_FOOTPRINT_MARGIN:
+                continue
+            if any(hand_gap(blo + d, bhi + d, g.pos, g.yaw) < ASIDE_GRASP_MARGIN for g in grasps):
+                continue
+            gap = hand_clearance(scene, blocker, g_b.pos + d, g_b.yaw, ignore_below=base + 0.005)
+            if gap > HAND_MARGIN and (best is None or gap > best[1]):
+                best = (d, gap)
+        if best is not None:
+            return best[0]
+    return None
+
+
+def set_aside_blocker(ex: Expert, obj: str, below: float) -> Skill:
+    """Where the hand of ``obj``'s grasp would land on a neighbour (overlap past ``-below``)
+    that the goal does not name, pick that neighbour up and stand it on the nearest free
+    table spot that leaves the grasps still to come clear (a milk carton beside the cream
+    cheese: the hand, 21 cm along the fingers' closing axis, lands on the carton's top)."""
+    scene = ex.scene
+    blocker = grasp_blocker(ex, obj, below)
+    if blocker is None:
+        return False
+    targets = [t for t in goal_objects(ex) if t == obj or t not in ex.placed]
+    d = aside_spot(ex, blocker, targets)
+    if d is None:
+        return False
+    base = table_z(ex)
+    lo, hi = scene.aabb(blocker)
+    g = grasp_for(ex, blocker)
+    # Carried with its bottom 3 cm above every other object's top.
+    tops = [scene.aabb(o)[1][2] for o in scene.raw.env.objects_dict if o != blocker]
+    carry = max(tops) + 0.03 + (g.pos[2] - lo[2])
+    goal = scene.obj_pos(blocker)[:2] + d[:2]
+    ok = yield from pick(ex, blocker, safe_z=hi[2] + 0.05, lift_z=carry, grasp=g)
+    if not ok:
+        return False
+    yield from place(ex, blocker, goal, bottom_z=base + 0.005, safe_z=carry, retreat=0.06)
+    return True
+
+
 def long_bowl_in_bottom_drawer(ex: Expert) -> Skill:
     """long 1: the bottom drawer starts open under the closed middle one. The bowl goes
     into the drawer's exposed front part, held from the side across the pull (the 21 cm
@@ -169,12 +264,13 @@ def long_bowl_in_bottom_drawer(ex: Expert) -> Skill:
     yield from fixtures.close_low_drawer(ex, region)
 
 
-def generic_plan(ex: Expert) -> Skill:
+def generic_plan(ex: Expert, **pick_kw) -> Skill:
+    """The goal's predicates in order, one skill each (``pick_kw``: for every pick and place)."""
     goal = ex.scene.problem["goal_state"]
     for pred in goal:
         name = pred[0].lower()
         if name in ("on", "in"):
-            yield from pick_place(ex, pred[1], name, pred[2])
+            yield from pick_place(ex, pred[1], name, pred[2], **pick_kw)
         elif name == "open":
             yield from fixtures.open_drawer(ex, pred[1])
         elif name == "close":
@@ -496,6 +592,15 @@ def long_mug_in_microwave(ex: Expert) -> Skill:
     yield from fixtures.close_microwave(ex, "microwave_1")
 
 
+ASIDE_BELOW = -0.005  # hand overlap (m) with a neighbour at which it is set aside before a box's grasp
+
+
+def long_boxes_in_basket(ex: Expert) -> Skill:
+    """long 6: cream cheese and butter into the basket. Both stand in a row with the milk
+    carton (13 cm tall) between them: a neighbour the hand would land on is set aside first."""
+    yield from generic_plan(ex, aside_below=ASIDE_BELOW)
+
+
 TASK_PLANS: dict = {
     ("spatial", 2): spatial_bowl_from_drawer,
     ("goal", 1): goal_drawer_then_bowl,
@@ -504,4 +609,5 @@ TASK_PLANS: dict = {
     ("long", 1): long_bowl_in_bottom_drawer,
     ("long", 2): long_mug_in_microwave,
     ("long", 3): long_two_moka_pots,
+    ("long", 6): long_boxes_in_basket,
 }

@@ -112,6 +112,7 @@ class Expert:
         self.grip = OPEN
         self.steps = 0
         self.trace: list = []  # (step, target, reached): for debugging failed episodes
+        self.placed: set = set()  # objects already put where the goal wants them
 
 
 def move(ex: Expert, pos: Vec, rot=None, *, tol: float = 0.01, rtol: float = 0.1, max_steps: int = 60,
