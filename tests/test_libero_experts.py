@@ -131,3 +131,34 @@ def test_hand_clearance_sees_what_hangs_over_the_grasp_and_the_hand_width():
     # Supports under the grasp do not count.
     table = ([-1, -1, 0.8], [1, 1, 0.90])
     assert hand_clearance(_BoxScene([table]), "bowl", grasp, 0.0) == 1.0
+
+
+def test_long6_milk_carton_is_the_blocker_and_its_spot_clears_both_boxes():
+    """long 6, init state 17: the hand of the cream cheese's grasp lands on the milk carton;
+    the carton's aside spot leaves both boxes' grasp hands clear of it."""
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import plans
+    from v2w_envs.experts.libero.manip import grasp_for, hand_gap
+    from v2w_envs.experts.libero.scene import Scene
+    from v2w_envs.experts.libero.skills import Expert
+
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="long", task_id=6, image_size=64, disable_env_checker=True)
+    try:
+        env.reset(options={"trial": 17})
+        ex = Expert(Scene(env))
+        sc = ex.scene
+        assert plans.goal_objects(ex) == ["cream_cheese_1", "butter_1"]
+        assert plans.grasp_blocker(ex, "cream_cheese_1", plans.ASIDE_BELOW) == "milk_1"
+        assert plans.grasp_blocker(ex, "cream_cheese_1", -0.2) is None  # no overlap that deep
+        d = plans.aside_spot(ex, "milk_1", ["cream_cheese_1", "butter_1"])
+        assert d is not None and 0.05 < np.linalg.norm(d) <= 0.31
+        blo, bhi = sc.geom_boxes(sc._geoms("milk_1"))
+        for box in ("cream_cheese_1", "butter_1"):
+            g = grasp_for(ex, box)
+            assert hand_gap(blo + d, bhi + d, g.pos, g.yaw) >= plans.ASIDE_GRASP_MARGIN
+        g = grasp_for(ex, "cream_cheese_1")
+        assert hand_gap(blo, bhi, g.pos, g.yaw) < -0.02  # where it stands now, the hand lands on it
+    finally:
+        env.close()
