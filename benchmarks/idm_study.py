@@ -128,6 +128,25 @@ def val_baselines(episodes, seed: int, tol: float = 0.05) -> dict:
             "neighbour_mean": val_accuracy((prev + nxt) / 2, truth, tol), "n": int(len(val)), "seed": int(seed)}
 
 
+def project_trained(model, episodes, cfg: dict) -> dict:
+    """A trained IDM without bounds, as ``idm.project`` would have built it: the bounds of its training
+    actions (the same split, ``cfg``'s seed) set on ``model``; returns the validation ValAcc and L1 of the
+    projected predictions (the validation loss is the raw output's, so it is unchanged)."""
+    import torch
+
+    from v2w_policies.models.idm import target_space, val_accuracy
+    from v2w_policies.training.data import IDMSamples, make_frames
+    from v2w_policies.training.pipeline import idm_view_size
+
+    samples = IDMSamples(make_frames(episodes, cfg, idm_view_size(cfg)), "action", int(model.config.frame_offset),
+                         int(cfg.get("seed", 0)))
+    model.register_to_config(**target_space(samples.train_targets))
+    x, y = samples.batch(samples.val)
+    with torch.no_grad():
+        p = torch.cat([model.predict(x[s : s + 64]) for s in range(0, len(x), 64)])
+    return {"val_acc": val_accuracy(p, y), "val_l1": float((p - y).abs().mean()), "projected_after_training": True}
+
+
 def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print,
                 trained: str | None = None) -> dict:
     """Train an IDM (or, with ``trained``, score an IDM a pipeline already trained there) and score it."""
@@ -162,6 +181,8 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
         res = train_idm(episodes, cfg, str(out), "action", resume=False, play=play)
         seconds = time.time() - t0
     model = load_idm(str(out), "action")
+    if trained and cfg["idm"].get("project") and model.config.output_low is None:
+        res["best"] = {**res["best"], **project_trained(model, episodes, cfg)}
     d = int(model.config.frame_offset)
     rolls = oracle_rollouts(cfg_study, sel, idm_view_size(cfg), trials, num_frames)
     means, overall = task_step_mean(episodes)

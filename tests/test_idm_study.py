@@ -104,3 +104,27 @@ def test_val_baselines_score_blind_predictors_on_the_idm_validation_rows():
     assert b["previous"] == pytest.approx(np.mean(t == 0))
     assert b["step_average"] == pytest.approx(np.mean([s in train_steps for s in t.tolist()]))
     assert b["neighbour_mean"] > 0.8 and b["step_average"] > 0.8
+
+
+def test_project_trained_sets_the_bounds_training_would_have(tmp_path):
+    """A --trained IDM scored with idm.project: the bounds of its own training split, and the
+    validation scores of the projected predictions."""
+    from v2w_policies.models.idm import val_accuracy
+    from v2w_policies.training.pipeline import load_idm, train_idm
+    from v2w_policies.training.synthetic import make_episodes, micro_config
+
+    eps = make_episodes(4, length=8)
+    for e in eps:
+        e.actions[:, -1] = np.where(np.arange(e.length) % 2 == 0, 1.0, -1.0)
+    cfg = micro_config(**{"idm.train.steps": 2, "idm.train.eval_every": 2})
+    train_idm(eps, cfg, str(tmp_path), "action")
+    model = load_idm(str(tmp_path), "action")
+    assert model.config.output_low is None
+    res = idm_study.project_trained(model, eps, cfg)
+    samples = IDMSamples(FramesCache(eps, tuple(cfg["view_size"])), "action", 1, 0)
+    assert model.config.binary_dims == [6]
+    assert model.config.output_high == pytest.approx(samples.train_targets.max(0).tolist())
+    x, y = samples.batch(samples.val)
+    p = model.predict(x)
+    assert set(p[:, 6].tolist()) <= {-1.0, 1.0}
+    assert res["val_acc"] == pytest.approx(val_accuracy(p, y)) and res["projected_after_training"]
