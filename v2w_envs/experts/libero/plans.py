@@ -49,8 +49,9 @@ def table_z(ex: Expert) -> float:
     return float(min(zs))
 
 
-def target_of(ex: Expert, obj: str, pred: str, ref: str):
-    """(xy callable, surface z) where ``obj`` should go to satisfy ``pred(obj, ref)``."""
+def target_of(ex: Expert, obj: str, pred: str, ref: str, skip_robot: bool = False):
+    """(xy callable, surface z) where ``obj`` should go to satisfy ``pred(obj, ref)``
+    (``skip_robot``: the region's surface is found below the hand where it hovers over it)."""
     scene = ex.scene
     if _is_object(ex, ref):
         def xy():
@@ -65,21 +66,21 @@ def target_of(ex: Expert, obj: str, pred: str, ref: str):
         return scene.region_box(ref)[0][:2]
 
     carried = scene.raw.env.obj_body_id[obj]
-    z = surface_z(scene, center[:2], center[2] + 0.4, exclude_body=carried)
+    z = surface_z(scene, center[:2], center[2] + 0.4, exclude_body=carried, skip_robot=skip_robot)
     return xy, z
 
 
 def pick_place(ex: Expert, obj: str, pred: str, ref: str, *, prefer=None, drop: float = 0.015,
                clearance: float = 0.06, offset=(0.0, 0.0), target=None, grasp=None,
-               aside_below: float | None = None) -> Skill:
+               aside_below: float | None = None, skip_robot: bool = False) -> Skill:
     """Pick ``obj`` and put it where ``pred(obj, ref)`` holds (``offset``: xy shift of the
     target; ``target``: a callable giving the target xy instead of the reference's centre;
     ``grasp``: a callable giving the grasp to use instead of the chosen one; ``aside_below``:
     a box's neighbour that its grasp's hand would overlap by more than ``-aside_below`` m
-    is first set aside, see :func:`set_aside_blocker`)."""
+    is first set aside, see :func:`set_aside_blocker`; ``skip_robot``: see :func:`target_of`)."""
     scene = ex.scene
     base = table_z(ex)
-    xy0, z_surf = target_of(ex, obj, pred, ref)
+    xy0, z_surf = target_of(ex, obj, pred, ref, skip_robot=skip_robot)
     if target is not None:
         xy0 = target
 
@@ -445,6 +446,35 @@ def spatial_bowl_from_drawer(ex: Expert) -> Skill:
     yield from pick_place(ex, bowl, "on", "plate_1", grasp=grasp, clearance=max(clearance, 0.06))
 
 
+BOWL_WALL_INSET = 0.008  # the bowl's wall flares: 2.8 cm under the rim it stands ~1 cm inside the rim's radius
+RAISED_LIFT = 0.08  # a bowl taken off a raised support is lifted (and carried) this far above that support
+
+
+def spatial_bowl_from_cabinet(ex: Expert) -> Skill:
+    """spatial 9: the bowl stands on the cabinet's top, 23 cm above the table. The rim pinch
+    is placed on the wall itself at the grasp height (pads closing on it together, so the
+    bowl is not dragged across the top), and the bowl is lifted 8 cm off the top and carried
+    there: a rim-held bowl hangs tilted with its far edge still on the top after the usual
+    6 cm lift (so the lift was judged failed and retried), and a carry planned from the
+    table's height dragged it across the top and over its edge."""
+    scene = ex.scene
+    bowl = "akita_black_bowl_1"
+
+    def grasp():
+        g, _ = best_rim_grasp(scene, bowl, yaw_of(scene.eef_mat()))
+        c = cup_center(scene, bowl)
+        lo, hi = scene.aabb(bowl)
+        u = g.pos[:2] - c[:2]
+        u /= np.linalg.norm(u)
+        g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - BOWL_WALL_INSET) * u
+        return g
+
+    bottom = float(scene.aabb(bowl)[0][2])
+    obstacles = max(target_of(ex, bowl, "on", "plate_1")[1], table_z(ex) + 0.12)  # as pick_place reckons them
+    clearance = max(0.06, bottom + RAISED_LIFT - obstacles)
+    yield from pick_place(ex, bowl, "on", "plate_1", grasp=grasp, clearance=clearance)
+
+
 def goal_drawer_then_bowl(ex: Expert) -> Skill:
     """goal 1: open the top drawer, then put the bowl inside it."""
     yield from drawer_then_bowl(ex, "akita_black_bowl_1", "wooden_cabinet_1_top_region")
@@ -601,13 +631,23 @@ def long_boxes_in_basket(ex: Expert) -> Skill:
     yield from generic_plan(ex, aside_below=ASIDE_BELOW)
 
 
+def long_cans_in_basket(ex: Expert) -> Skill:
+    """long 5: alphabet soup and tomato sauce into the basket. After the first can the hand
+    hovers 8 cm over the basket, where the second's target surface is sought: it is found
+    below the hand (a ray that stopped on the hand had the can carried 40 cm up and let go
+    from there, and it bounced out of the basket)."""
+    yield from generic_plan(ex, skip_robot=True)
+
+
 TASK_PLANS: dict = {
     ("spatial", 2): spatial_bowl_from_drawer,
+    ("spatial", 9): spatial_bowl_from_cabinet,
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
     ("goal", 7): goal_bottle_on_rack,
     ("long", 1): long_bowl_in_bottom_drawer,
     ("long", 2): long_mug_in_microwave,
     ("long", 3): long_two_moka_pots,
+    ("long", 5): long_cans_in_basket,
     ("long", 6): long_boxes_in_basket,
 }

@@ -145,9 +145,14 @@ class Scene:
 
 
 
-def surface_z(scene: Scene, xy, z_from: float, exclude_body: int = -1, radius: float = 0.0) -> float:
+ROBOT_ROOTS = ("robot", "gripper", "mount")  # root-body name prefixes of the arm's own geoms
+
+
+def surface_z(scene: Scene, xy, z_from: float, exclude_body: int = -1, radius: float = 0.0,
+              skip_robot: bool = False) -> float:
     """Height of the highest collision surface under ``xy`` (rays cast down from
-    ``z_from``; with ``radius``, also at 4 points around ``xy`` and the max kept)."""
+    ``z_from``; with ``radius``, also at 4 points around ``xy`` and the max kept).
+    With ``skip_robot``, a ray that hits the arm (the hand hovering over the spot) goes on below it."""
     import mujoco
 
     m, d = scene.env.model, scene.env.data
@@ -156,8 +161,16 @@ def surface_z(scene: Scene, xy, z_from: float, exclude_body: int = -1, radius: f
     best = -np.inf
     offsets = [(0.0, 0.0)] + ([(radius, 0), (-radius, 0), (0, radius), (0, -radius)] if radius else [])
     for dx, dy in offsets:
-        pnt = np.array([xy[0] + dx, xy[1] + dy, z_from], dtype=np.float64)
-        dist = mujoco.mj_ray(m, d, pnt, np.array([0.0, 0.0, -1.0]), groups, 1, exclude_body, gid)
-        if dist >= 0:
-            best = max(best, z_from - dist)
+        z = z_from
+        for _ in range(20):
+            pnt = np.array([xy[0] + dx, xy[1] + dy, z], dtype=np.float64)
+            dist = mujoco.mj_ray(m, d, pnt, np.array([0.0, 0.0, -1.0]), groups, 1, exclude_body, gid)
+            if dist < 0:
+                break
+            hit = m.body(m.body_rootid[m.geom_bodyid[gid[0]]]).name
+            if skip_robot and hit.startswith(ROBOT_ROOTS):
+                z = z - dist - 1e-4
+                continue
+            best = max(best, z - dist)
+            break
     return float(best)
