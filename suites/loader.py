@@ -186,7 +186,16 @@ class Suite:
 
     def fingerprint(self) -> str:
         """A short hash of the protocol, to tell two different files of the same name apart."""
-        d = {k: v for k, v in asdict(self).items() if k not in ("path", "description")}
+        return self._hash(("path", "description"))
+
+    def protocol_fingerprint(self) -> str:
+        """:meth:`fingerprint` without the episode selection (task suites, tasks, init states):
+        runs that take different episodes of one protocol (``--trials``, a ``--tasks`` subset)
+        share it, runs that would play an episode differently do not."""
+        return self._hash(("path", "description", "task_suites", "tasks", "trials", "trial_start"))
+
+    def _hash(self, leave_out: tuple[str, ...]) -> str:
+        d = {k: v for k, v in asdict(self).items() if k not in leave_out}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

@@ -254,10 +254,10 @@ class _Heartbeat:
 
 
 def _check_fingerprint(conn, suite: Suite) -> None:
-    from dataclasses import replace
-
-    fp = replace(suite, trials=0).fingerprint()  # --trials may legitimately change
-    recorded = results_db.remember_meta(conn, f"suite:{suite.name}", fp)
+    # Which episodes a run takes may change between runs of one suite; how they are played may not.
+    # (A new key: the earlier "suite:NAME" hashes included the selection.)
+    fp = suite.protocol_fingerprint()
+    recorded = results_db.remember_meta(conn, f"suite-protocol:{suite.name}", fp)
     if recorded != fp:
         warnings.warn(
             f"suite {suite.name!r} was recorded in this database with a different protocol "

@@ -199,3 +199,24 @@ def test_sb3_adapter_wraps_predict():
         SB3Policy(object())
     with pytest.raises(ValueError, match="needs algo"):
         SB3Policy(checkpoint="model.zip")
+
+
+def test_protocol_warning_ignores_the_episode_selection_but_not_the_protocol(tmp_path):
+    """Runs of one suite on other tasks or init states (a --tasks subset, --trials) share its
+    results database silently; a run that would play episodes differently is warned about."""
+    import warnings
+
+    from suites import db as results_db
+    from suites.runner import _check_fingerprint
+
+    base = {"name": "probe", "benchmark": "libero", "regime": "low-data", "task_suites": ["goal"], "tasks": [0],
+            "trials": 2}
+    conn = results_db.connect(tmp_path / "r.db")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _check_fingerprint(conn, parse_suite(base))
+        _check_fingerprint(conn, parse_suite({**base, "task_suites": ["spatial"], "tasks": {"spatial": [9]}}))
+        _check_fingerprint(conn, parse_suite({**base, "trials": 5, "trial_start": 10}))
+    with pytest.warns(UserWarning, match=r"suite 'probe' was recorded in this database with a different protocol"):
+        _check_fingerprint(conn, parse_suite({**base, "image_size": 64}))
+    conn.close()
