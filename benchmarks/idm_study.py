@@ -87,15 +87,17 @@ def score(pred, true, mask, tol: float = 0.05) -> dict:
     return {"val_acc": val_accuracy(p, t, tol), "l1": float(np.abs(p - t).mean()), "n": int(len(t))}
 
 
-def task_step_mean(episodes):
-    """{(task_id, t): mean action at step t over that task's demos} and the overall mean."""
+def task_step_mean(episodes, rows=None):
+    """{(task_id, t): mean action at step t over that task's demos} and the overall mean, over the
+    ``(episode, t)`` ``rows`` (default: every step of every episode)."""
     import numpy as np
 
+    if rows is None:
+        rows = [(i, t) for i, e in enumerate(episodes) for t in range(len(e.actions))]
     acc: dict = {}
-    for e in episodes:
-        for t, a in enumerate(e.actions):
-            acc.setdefault((int(e.task_id), t), []).append(a)
-    return {k: np.mean(v, 0) for k, v in acc.items()}, np.mean(np.concatenate([e.actions for e in episodes]), 0)
+    for i, t in rows:
+        acc.setdefault((int(episodes[i].task_id), int(t)), []).append(episodes[i].actions[t])
+    return {k: np.mean(v, 0) for k, v in acc.items()}, np.mean([episodes[i].actions[t] for i, t in rows], 0)
 
 
 def val_baselines(episodes, seed: int, tol: float = 0.05) -> dict:
@@ -112,16 +114,13 @@ def val_baselines(episodes, seed: int, tol: float = 0.05) -> dict:
     from v2w_policies.training.data import idm_split
 
     _, val, train, _ = idm_split(episodes, seed)
-    acc: dict = {}
-    for i, t in train:
-        acc.setdefault((int(episodes[i].task_id), int(t)), []).append(episodes[i].actions[t])
-    overall = np.mean([episodes[i].actions[t] for i, t in train], 0)
+    means, overall = task_step_mean(episodes, train)
 
     def at(i, t):
         return episodes[i].actions[int(np.clip(t, 0, episodes[i].length - 1))]
 
     truth = np.stack([episodes[i].actions[t] for i, t in val])
-    step = np.stack([np.mean(acc.get((int(episodes[i].task_id), int(t)), [overall]), 0) for i, t in val])
+    step = np.stack([means.get((int(episodes[i].task_id), int(t)), overall) for i, t in val])
     prev = np.stack([at(i, t - 1) for i, t in val])
     nxt = np.stack([at(i, t + 1) for i, t in val])
     return {"step_average": val_accuracy(step, truth, tol), "previous": val_accuracy(prev, truth, tol),
