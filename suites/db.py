@@ -78,6 +78,8 @@ def _tables(conn: sqlite3.Connection, path: Path) -> set[str]:
     try:
         return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     except sqlite3.DatabaseError as err:  # "file is not a database", "database disk image is malformed"
+        if isinstance(err, sqlite3.OperationalError) and "locked" in str(err):
+            raise  # busy, not foreign: the caller retries
         conn.close()
         raise _problem(path, f"not a SQLite database ({err})") from None
 
@@ -95,13 +97,6 @@ def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connecti
         raise _problem(path, "is a directory; give a file name such as results.db")
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists() and path.stat().st_size > 0:
-        peek = open_readonly(path, require_episodes=False)
-        tables = _tables(peek, path)
-        peek.close()
-        if tables and "episodes" not in tables:
-            raise _problem(path, f"is a SQLite database of something else (tables: {', '.join(sorted(tables))}, "
-                                 "no 'episodes'); use a new file")
     try:
         # URI mode, so merge() can ATTACH its sources read-only.
         conn = sqlite3.connect(path.resolve().as_uri(), uri=True, timeout=BUSY_TIMEOUT_MS / 1000)
@@ -109,6 +104,15 @@ def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connecti
         raise _problem(path, f"cannot be opened ({err})") from None
     conn.row_factory = sqlite3.Row
     conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+    # Look before writing, through SQLite itself: a file of something else is refused untouched.
+    # (Never open the database file with a plain open() here: closing any descriptor of it drops
+    # every POSIX lock this process holds on it, so another process closing last would delete
+    # the write-ahead log under this process's live connections and lose their commits.)
+    tables = _retry(lambda: _tables(conn, path))
+    if tables and "episodes" not in tables:
+        conn.close()
+        raise _problem(path, f"is a SQLite database of something else (tables: {', '.join(sorted(tables))}, "
+                             "no 'episodes'); use a new file")
     try:
         _retry(lambda: conn.execute("PRAGMA journal_mode=WAL"))
         conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL is durable against process kills
@@ -158,14 +162,17 @@ def readonly_uri(path: str | os.PathLike) -> str:
     """
     path = Path(path).resolve()
     uri = path.as_uri() + "?mode=ro"
+    if any(Path(f"{path}{s}").exists() for s in ("-wal", "-shm")):
+        # Live WAL connections: share them, and leave the file's descriptors to SQLite (closing a
+        # plain open() of it would drop this process's locks on it, see connect()).
+        return uri
     try:
         with open(path, "rb") as f:
             header = f.read(20)
     except OSError:
         return uri  # let sqlite3 say what is wrong
     wal_mode = len(header) == 20 and header[:16] == b"SQLite format 3\x00" and header[18] == 2
-    side_files = any(Path(f"{path}{s}").exists() for s in ("-wal", "-shm"))
-    return uri + "&immutable=1" if wal_mode and not side_files else uri
+    return uri + "&immutable=1" if wal_mode else uri
 
 
 def _retry(fn, attempts: int = 20):

@@ -67,3 +67,27 @@ def test_claim_of_a_dead_run_is_taken_over_at_once(tmp_path):
         conn.execute("UPDATE runs SET heartbeat=? WHERE run_id='live'", (time.time() - 2 * results_db.STALE_S,))
     assert results_db.claim(conn, "new", other)
     conn.close()
+
+
+def test_a_second_connection_keeps_this_process_locks(tmp_path):
+    # The heartbeat thread opens its own connection beside the run's. Opening it once read the
+    # file's header with a plain open(); closing that descriptor dropped every POSIX lock the
+    # process held, so a concurrent run closing "last" deleted the write-ahead log under this
+    # run's live connection and its later commits were lost (CI: 23 of 24 episodes, claims left).
+    db = tmp_path / "r.db"
+    results_db.connect(db).close()
+    live = results_db.connect(db)
+    live.execute("SELECT COUNT(*) FROM episodes").fetchone()
+    results_db.connect(db).close()
+    results_db.open_readonly(db).close()
+    other = ("import sys; sys.path.insert(0, sys.argv[1]); from suites import db; "
+             "c = db.connect(sys.argv[2]); c.execute('SELECT 1 FROM runs').fetchall(); c.close()")
+    subprocess.run([sys.executable, "-c", other, str(REPO), str(db)], check=True, timeout=120)
+    assert Path(f"{db}-wal").exists(), "another process deleted the log while this one had the database open"
+    results_db.register_run(live, "still-here")
+    live.close()
+    conn = sqlite3.connect(db)
+    try:
+        assert conn.execute("SELECT run_id FROM runs").fetchall() == [("still-here",)]
+    finally:
+        conn.close()
