@@ -162,3 +162,32 @@ def test_long6_milk_carton_is_the_blocker_and_its_spot_clears_both_boxes():
         assert hand_gap(blo, bhi, g.pos, g.yaw) < -0.02  # where it stands now, the hand lands on it
     finally:
         env.close()
+
+
+def test_spatial4_pinch_sits_on_the_bowl_wall_not_outside_the_rim():
+    """spatial 4, init state 7: the bowl leans on the plate's rim; the usual rim pinch (5 mm
+    outside the rim) closed past the wall three times. Its plan pinches the wall itself."""
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import plans
+    from v2w_envs.experts.libero.manip import best_rim_grasp, cup_center
+    from v2w_envs.experts.libero.scene import Scene
+    from v2w_envs.experts.libero.skills import Expert, yaw_of
+
+    assert plans.TASK_PLANS[("spatial", 4)] is plans.spatial_bowl_next_to_plate
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="spatial", task_id=4, image_size=64, disable_env_checker=True)
+    try:
+        env.reset(options={"trial": 7})
+        ex = Expert(Scene(env))
+        sc, bowl = ex.scene, "akita_black_bowl_1"
+        lo, hi = sc.aabb(bowl)
+        r = min((hi - lo)[:2]) / 2
+        c = cup_center(sc, bowl)
+        rim, _ = best_rim_grasp(sc, bowl, yaw_of(sc.eef_mat()))
+        wall = plans.wall_pinch(ex, bowl)
+        assert np.linalg.norm(rim.pos[:2] - c[:2]) == pytest.approx(r + 0.005, abs=1e-6)
+        assert np.linalg.norm(wall.pos[:2] - c[:2]) == pytest.approx(r - plans.BOWL_WALL_INSET, abs=1e-6)
+        assert wall.yaw == pytest.approx(rim.yaw) and wall.pos[2] == pytest.approx(rim.pos[2])
+    finally:
+        env.close()

@@ -450,6 +450,25 @@ BOWL_WALL_INSET = 0.008  # the bowl's wall flares: 2.8 cm under the rim it stand
 RAISED_LIFT = 0.08  # a bowl taken off a raised support is lifted (and carried) this far above that support
 
 
+def wall_pinch(ex: Expert, bowl: str) -> Grasp:
+    """The best rim side's pinch placed on the bowl's wall at the grasp height (the pads
+    closing on it together) rather than 5 mm outside the rim."""
+    scene = ex.scene
+    g, _ = best_rim_grasp(scene, bowl, yaw_of(scene.eef_mat()))
+    c = cup_center(scene, bowl)
+    lo, hi = scene.aabb(bowl)
+    u = g.pos[:2] - c[:2]
+    u /= np.linalg.norm(u)
+    g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - BOWL_WALL_INSET) * u
+    return g
+
+
+def spatial_bowl_next_to_plate(ex: Expert) -> Skill:
+    """spatial 4: the bowl next to the plate onto the plate (wall pinch)."""
+    bowl = "akita_black_bowl_1"
+    yield from pick_place(ex, bowl, "on", "plate_1", grasp=lambda: wall_pinch(ex, bowl))
+
+
 def spatial_bowl_from_cabinet(ex: Expert) -> Skill:
     """spatial 9: the bowl stands on the cabinet's top, 23 cm above the table. The rim pinch
     is placed on the wall itself at the grasp height (pads closing on it together, so the
@@ -461,13 +480,7 @@ def spatial_bowl_from_cabinet(ex: Expert) -> Skill:
     bowl = "akita_black_bowl_1"
 
     def grasp():
-        g, _ = best_rim_grasp(scene, bowl, yaw_of(scene.eef_mat()))
-        c = cup_center(scene, bowl)
-        lo, hi = scene.aabb(bowl)
-        u = g.pos[:2] - c[:2]
-        u /= np.linalg.norm(u)
-        g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - BOWL_WALL_INSET) * u
-        return g
+        return wall_pinch(ex, bowl)
 
     bottom = float(scene.aabb(bowl)[0][2])
     obstacles = max(target_of(ex, bowl, "on", "plate_1")[1], table_z(ex) + 0.12)  # as pick_place reckons them
@@ -641,6 +654,7 @@ def long_cans_in_basket(ex: Expert) -> Skill:
 
 TASK_PLANS: dict = {
     ("spatial", 2): spatial_bowl_from_drawer,
+    ("spatial", 4): spatial_bowl_next_to_plate,
     ("spatial", 9): spatial_bowl_from_cabinet,
     ("goal", 1): goal_drawer_then_bowl,
     ("goal", 2): goal_push_plate,
