@@ -191,3 +191,36 @@ def test_spatial4_pinch_sits_on_the_bowl_wall_not_outside_the_rim():
         assert wall.yaw == pytest.approx(rim.yaw) and wall.pos[2] == pytest.approx(rim.pos[2])
     finally:
         env.close()
+
+
+def test_long4_second_target_is_found_below_the_hand_over_the_basket():
+    """long 4, init state 25: after the soup can the hand hovers over the basket; the cream
+    cheese's target surface must be the basket's floor, not the hand (found below it)."""
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import LiberoExpert, plans
+
+    assert plans.TASK_PLANS[("long", 4)] is plans.long_soup_and_cheese_in_basket
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="long", task_id=4, image_size=64, disable_env_checker=True)
+    try:
+        obs, _ = env.reset(options={"trial": 25})
+        expert = LiberoExpert()
+        expert.bind(env)
+        expert.reset(env.unwrapped.task)
+        for _ in range(200):
+            obs, *_ = env.step(expert.act(obs)[0])
+            if "alphabet_soup_1" in expert.expert.placed:
+                break
+        ex = expert.expert
+        assert ex.placed == {"alphabet_soup_1"}
+        region = "basket_1_contain_region"
+        _, hi = ex.scene.aabb("basket_1")
+        hand = ex.scene.eef_pos()
+        assert abs(hand[:2] - ex.scene.region_box(region)[0][:2]).max() < 0.03  # hovering over the basket
+        _, z_hand = plans.target_of(ex, "cream_cheese_1", "in", region)
+        _, z_floor = plans.target_of(ex, "cream_cheese_1", "in", region, skip_robot=True)
+        assert z_hand > hi[2]  # the ray stops on the hand
+        assert z_floor < hi[2] - 0.05  # below the hand: inside the basket
+    finally:
+        env.close()

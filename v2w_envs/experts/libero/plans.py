@@ -652,6 +652,14 @@ def long_cans_in_basket(ex: Expert) -> Skill:
     yield from generic_plan(ex, skip_robot=True)
 
 
+def long_soup_and_cheese_in_basket(ex: Expert) -> Skill:
+    """long 4: alphabet soup and cream cheese box into the basket. As in long 5, the second
+    object's target surface is sought below the hand hovering over the basket (a ray that
+    stopped on the hand had the box lifted 50 cm and dropped from 45 cm over the basket's
+    floor: it bounced out)."""
+    yield from generic_plan(ex, skip_robot=True)
+
+
 TASK_PLANS: dict = {
     ("spatial", 2): spatial_bowl_from_drawer,
     ("spatial", 4): spatial_bowl_next_to_plate,
@@ -662,6 +670,7 @@ TASK_PLANS: dict = {
     ("long", 1): long_bowl_in_bottom_drawer,
     ("long", 2): long_mug_in_microwave,
     ("long", 3): long_two_moka_pots,
+    ("long", 4): long_soup_and_cheese_in_basket,
     ("long", 5): long_cans_in_basket,
     ("long", 6): long_boxes_in_basket,
 }
