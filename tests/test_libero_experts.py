@@ -224,3 +224,33 @@ def test_long4_second_target_is_found_below_the_hand_over_the_basket():
         assert z_floor < hi[2] - 0.05  # below the hand: inside the basket
     finally:
         env.close()
+
+
+def test_spatial2_drawer_pinch_sits_on_the_bowl_wall():
+    """spatial 2, init state 12: the bowl is wedged under the cabinet top's edge; a pinch 5 mm
+    outside its rim tilted it and slid off. The pads now close on the wall (5 mm inside the rim),
+    across the drawer, the hand above the drawer's walls."""
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import fixtures, plans
+    from v2w_envs.experts.libero.manip import cup_center
+    from v2w_envs.experts.libero.scene import Scene
+    from v2w_envs.experts.libero.skills import Expert
+
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="spatial", task_id=2, image_size=64, disable_env_checker=True)
+    try:
+        env.reset(options={"trial": 12})
+        ex = Expert(Scene(env))
+        sc, bowl, region = ex.scene, "akita_black_bowl_1", "wooden_cabinet_1_top_region"
+        g = plans.drawer_bowl_grasp(ex, bowl, region)
+        lo, hi = sc.aabb(bowl)
+        c = cup_center(sc, bowl)
+        d = g.pos[:2] - c[:2]
+        assert np.linalg.norm(d) == pytest.approx(min((hi - lo)[:2]) / 2 - plans.DRAWER_BOWL_WALL_INSET, abs=1e-6)
+        pull = fixtures._drawer(ex, region)[4]
+        assert abs(d @ pull[:2]) < 1e-6  # across the drawer
+        wall_top = fixtures.drawer_open_box(ex, region)[1][2]
+        assert g.pos[2] == pytest.approx(max(hi[2] - 0.028, wall_top - 0.022)) and g.width == 0.04
+    finally:
+        env.close()

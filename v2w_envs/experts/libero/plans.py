@@ -415,35 +415,51 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08)
 
 
-def spatial_bowl_from_drawer(ex: Expert) -> Skill:
-    """spatial 2: the bowl stands in the open top drawer, its rim just below the drawer's
-    walls, 1.5-2 cm from the front wall and under the cabinet top's edge at the back. The
-    rim is pinched on the side with the widest gap to a side wall (about 6 cm), fingers
-    closing across the drawer and pre-closed to 4 cm so the outer finger fits in that gap,
-    the grip site 2.2 cm under the walls' top: the 21 cm hand (underside 2.4 cm above the
-    site) then passes 2 mm above the walls, with the finger pads on the rim."""
+# At the drawer pinch's height (1.5 cm under the rim) the flaring wall stands ~5 mm inside the rim's
+# radius (8 mm at 2.8 cm, BOWL_WALL_INSET). A pinch 5 mm outside the rim left the inner pad to drag the
+# bowl 1-1.5 cm onto the outer one, and a bowl wedged under the cabinet top's edge tilts instead: the
+# pads slid off the rim.
+DRAWER_BOWL_WALL_INSET = 0.005
+
+
+def drawer_bowl_grasp(ex: Expert, bowl: str, region: str) -> Grasp:
+    """Pinch of a bowl standing in an open drawer: on the side with the widest gap to a side
+    wall, fingers closing across the drawer and pre-closed to 4 cm, the grip site 2.2 cm under
+    the walls' top, the pads on the wall itself (``DRAWER_BOWL_WALL_INSET`` inside the rim)."""
     scene = ex.scene
-    bowl, region = "akita_black_bowl_1", "wooden_cabinet_1_top_region"
     pull = fixtures._drawer(ex, region)[4]
     wall_top = float(fixtures.drawer_open_box(ex, region)[1][2])
     lateral = np.array([-pull[1], pull[0], 0.0])
     center, half = scene.region_box(region)
+    c = cup_center(scene, bowl)
+    # Room beside the bowl toward each side wall (the region spans the drawer's inside).
+    reach = float(abs(half[:2] @ np.abs(lateral[:2])))
+    off = float((c - center)[:2] @ lateral[:2])
+    side = lateral if reach - off >= reach + off else -lateral
+    g = rim_grasp(scene, bowl, side, yaw_of(scene.eef_mat()))
+    g.pos[2] = max(g.pos[2], wall_top - 0.022)
+    lo, hi = scene.aabb(bowl)
+    u = side[:2] / np.linalg.norm(side[:2])
+    g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - DRAWER_BOWL_WALL_INSET) * u
+    g.approach = 0.05
+    g.width = 0.04
+    return g
 
-    def grasp():
-        c = cup_center(scene, bowl)
-        # Room beside the bowl toward each side wall (the region spans the drawer's inside).
-        reach = float(abs(half[:2] @ np.abs(lateral[:2])))
-        off = float((c - center)[:2] @ lateral[:2])
-        side = lateral if reach - off >= reach + off else -lateral
-        g = rim_grasp(scene, bowl, side, yaw_of(scene.eef_mat()))
-        g.pos[2] = max(g.pos[2], wall_top - 0.022)
-        g.approach = 0.05
-        g.width = 0.04
-        return g
 
+def spatial_bowl_from_drawer(ex: Expert) -> Skill:
+    """spatial 2: the bowl stands in the open top drawer, its rim just below the drawer's
+    walls, 1.5-2 cm from the front wall and under the cabinet top's edge at the back. The
+    wall is pinched on the side with the widest gap to a side wall (about 6 cm), fingers
+    closing across the drawer and pre-closed to 4 cm so the outer finger fits in that gap,
+    the grip site 2.2 cm under the walls' top: the 21 cm hand (underside 2.4 cm above the
+    site) then passes 2 mm above the walls, with the finger pads on the wall
+    (:func:`drawer_bowl_grasp`)."""
+    bowl, region = "akita_black_bowl_1", "wooden_cabinet_1_top_region"
+    wall_top = float(fixtures.drawer_open_box(ex, region)[1][2])
     # Carried high enough for its bottom to clear the drawer's front wall.
     clearance = wall_top + 0.03 - max(target_of(ex, bowl, "on", "plate_1")[1], table_z(ex) + 0.12)
-    yield from pick_place(ex, bowl, "on", "plate_1", grasp=grasp, clearance=max(clearance, 0.06))
+    yield from pick_place(ex, bowl, "on", "plate_1", grasp=lambda: drawer_bowl_grasp(ex, bowl, region),
+                          clearance=max(clearance, 0.06))
 
 
 BOWL_WALL_INSET = 0.008  # the bowl's wall flares: 2.8 cm under the rim it stands ~1 cm inside the rim's radius
