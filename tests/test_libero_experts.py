@@ -254,3 +254,35 @@ def test_spatial2_drawer_pinch_sits_on_the_bowl_wall():
         assert g.pos[2] == pytest.approx(max(hi[2] - 0.028, wall_top - 0.022)) and g.width == 0.04
     finally:
         env.close()
+
+
+def test_goal1_bowl_is_pinched_on_its_wall_when_set_clear_of_the_drawer():
+    """goal 1, init state 14: no slide clears the drawer's open footprint, so the bowl is picked
+    and set down first; the fingers close on its wall (wall_pinch), not 5 mm outside its rim
+    (that pinch pushed the bowl and closed on nothing in 10 of 50 layouts)."""
+    import gymnasium as gym
+
+    import v2w_envs  # noqa: F401
+    from v2w_envs.experts.libero import LiberoExpert, plans
+    from v2w_envs.experts.libero.manip import cup_center
+    from v2w_envs.experts.libero.skills import CLOSE
+
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="goal", task_id=1, image_size=64, disable_env_checker=True)
+    try:
+        obs, _ = env.reset(options={"trial": 14})
+        expert = LiberoExpert()
+        expert.bind(env)
+        expert.reset(env.unwrapped.task)
+        bowl = "akita_black_bowl_1"
+        for _ in range(80):
+            obs, *_ = env.step(expert.act(obs)[0])
+            if expert.expert.grip == CLOSE:
+                break
+        sc = expert.expert.scene
+        assert expert.expert.grip == CLOSE
+        lo, hi = sc.aabb(bowl)
+        r = min((hi - lo)[:2]) / 2
+        d = np.linalg.norm(sc.eef_pos()[:2] - cup_center(sc, bowl)[:2])
+        assert abs(d - (r - plans.BOWL_WALL_INSET)) < 0.005  # the rim pinch would be at r + 0.005
+    finally:
+        env.close()

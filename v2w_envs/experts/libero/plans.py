@@ -404,7 +404,7 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
         if shift is not None:
             base = table_z(ex)
             target = scene.obj_pos(obj)[:2] + shift[:2]
-            ok = yield from pick(ex, obj, safe_z=base + 0.16, lift_z=base + 0.1)
+            ok = yield from pick(ex, obj, safe_z=base + 0.16, lift_z=base + 0.1, grasp=wall_pinch(ex, obj))
             if ok:
                 # Set down from 2 cm: a rim-held bowl hangs tilted, and lowering it onto the
                 # table edge-first stalls the descent.
@@ -412,7 +412,9 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
                                  lower_steps=15)
     yield from fixtures.open_drawer(ex, region)
     # Released a little high: the hand (below the rim-held bowl's top) must clear the drawer walls.
-    yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08)
+    # Pinched on the wall (see wall_pinch): a pinch 5 mm outside the rim pushed the bowl 1-1.5 cm
+    # and closed on nothing, three times, in 10 of 50 layouts (300-step timeouts).
+    yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08, grasp=lambda: wall_pinch(ex, obj))
 
 
 # At the drawer pinch's height (1.5 cm under the rim) the flaring wall stands ~5 mm inside the rim's
@@ -466,16 +468,21 @@ BOWL_WALL_INSET = 0.008  # the bowl's wall flares: 2.8 cm under the rim it stand
 RAISED_LIFT = 0.08  # a bowl taken off a raised support is lifted (and carried) this far above that support
 
 
-def wall_pinch(ex: Expert, bowl: str) -> Grasp:
+BOWL_WALL_LEAN = 0.25  # the wall's panels lean out ~15 deg: its radius shrinks 2.5 mm per cm further down
+
+
+def wall_pinch(ex: Expert, bowl: str, deeper: float = 0.0) -> Grasp:
     """The best rim side's pinch placed on the bowl's wall at the grasp height (the pads
-    closing on it together) rather than 5 mm outside the rim."""
+    closing on it together) rather than 5 mm outside the rim; ``deeper``: that much
+    below the usual grasp height (the wall followed inward)."""
     scene = ex.scene
     g, _ = best_rim_grasp(scene, bowl, yaw_of(scene.eef_mat()))
     c = cup_center(scene, bowl)
     lo, hi = scene.aabb(bowl)
     u = g.pos[:2] - c[:2]
     u /= np.linalg.norm(u)
-    g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - BOWL_WALL_INSET) * u
+    g.pos[:2] = c[:2] + (min((hi - lo)[:2]) / 2 - BOWL_WALL_INSET - BOWL_WALL_LEAN * deeper) * u
+    g.pos[2] -= deeper
     return g
 
 
