@@ -385,6 +385,9 @@ def drag(ex: Expert, obj: str, shift, max_steps: int = 40) -> Skill:
     return bool(np.linalg.norm(goal - scene.obj_pos(obj)[:2]) < 0.02)
 
 
+DRAWER_REPICK_DEEPER = 0.005  # goal 1's second pick of the bowl (after the drawer is opened) is this much lower
+
+
 def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     """Open a drawer, then put a bowl in it. The open drawer overhangs the table in
     front of the cabinet: a bowl standing there could no longer be grasped from above,
@@ -413,8 +416,11 @@ def drawer_then_bowl(ex: Expert, obj: str, region: str) -> Skill:
     yield from fixtures.open_drawer(ex, region)
     # Released a little high: the hand (below the rim-held bowl's top) must clear the drawer walls.
     # Pinched on the wall (see wall_pinch): a pinch 5 mm outside the rim pushed the bowl 1-1.5 cm
-    # and closed on nothing, three times, in 10 of 50 layouts (300-step timeouts).
-    yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08, grasp=lambda: wall_pinch(ex, obj))
+    # and closed on nothing, three times, in 10 of 50 layouts (300-step timeouts). 5 mm deeper than
+    # the first pick: the arm, coming from the drawer's handle, rises ~4.5 mm while the fingers
+    # close, and pads that high on the leaning wall slid off it (init states 3 and 34).
+    yield from pick_place(ex, obj, "in", region, drop=0.03, clearance=0.08,
+                          grasp=lambda: wall_pinch(ex, obj, deeper=DRAWER_REPICK_DEEPER))
 
 
 # At the drawer pinch's height (1.5 cm under the rim) the flaring wall stands ~5 mm inside the rim's
