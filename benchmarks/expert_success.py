@@ -346,6 +346,21 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
 CAUSES_FILE = ROOT / "leaderboards/experts_libero_causes.md"
 
 
+def read_causes(path: Path) -> dict[str, str]:
+    """The hand-written notes kept under the table: one ``- **task**: cause`` line each, in file order.
+
+    A ``- **`` line whose key is not closed by ``**:`` is an error (it would render as a stray ``**:``)."""
+    causes = {}
+    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
+        if line.startswith("- **"):
+            key, sep, text = line[4:].partition("**:")
+            if not sep or "**" in key:
+                raise ValueError(f"{path}:{n}: a note line must read '- **task**: cause' (the key closed by "
+                                 f"'**:'), got {line[:80]!r}")
+            causes[key] = text.strip()
+    return causes
+
+
 def run_libero_db(args) -> int:
     from suites.runner import run_suite
 
@@ -357,13 +372,7 @@ def run_libero_db(args) -> int:
             print(f"--rerun: deleted {n} recorded episodes of {' '.join(args.tasks or ['all tasks'])}")
         run_suite(suite, "expert", db_path=args.db, workers=args.workers, progress=False)
     episodes = db_episodes(args.db)
-    causes = None
-    if CAUSES_FILE.exists():  # hand-written, one "- **suite id**: cause" per line; kept under the table
-        causes = {}
-        for line in CAUSES_FILE.read_text().splitlines():
-            if line.startswith("- **"):
-                key, _, text = line[4:].partition("**:")
-                causes[key] = text.strip()
+    causes = read_causes(CAUSES_FILE) if CAUSES_FILE.exists() else None
     out = Path(args.out or ROOT / "leaderboards/experts_libero.md")
     out.write_text(libero_db_table(episodes, command, causes))
     print(f"wrote {out} from {len(episodes)} episodes in {args.db}")

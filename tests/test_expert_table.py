@@ -71,3 +71,20 @@ def test_rerun_deletes_only_the_chosen_tasks_and_init_states(tmp_path):
     assert ("other-suite", "goal", 1, 0) in left
     assert sorted((s, i, t) for _, s, i, t in left if _ == mod.EXPERT_SUITE) == sorted(
         [("goal", 1, 2), ("goal", 1, 3), ("long", 1, 2), ("long", 1, 3)] + [("goal", 7, t) for t in range(4)])
+
+
+def test_causes_notes_need_a_closed_key_and_the_committed_table_has_no_stray_marker(tmp_path):
+    import pytest
+
+    mod = _module()
+    good = tmp_path / "good.md"
+    good.write_text("# title\n\n- **goal 1 (drawer)**: a cause\n- **the rest**: measured: 30 of them\ntext\n")
+    assert mod.read_causes(good) == {"goal 1 (drawer)": "a cause", "the rest": "measured: 30 of them"}
+    bad = tmp_path / "bad.md"
+    bad.write_text("- **ok**: fine\n- **the other tasks** (measured ...): 30 of them\n")
+    with pytest.raises(ValueError, match=r"bad\.md:2: .*'\*\*:'"):
+        mod.read_causes(bad)
+    notes = mod.read_causes(mod.CAUSES_FILE)  # the committed notes parse, and render as written
+    assert "the other 32 tasks" in notes
+    table = (ROOT / "leaderboards/experts_libero.md").read_text()
+    assert "**: \n" not in table and not any(line.rstrip().endswith("**:") for line in table.splitlines())
