@@ -167,3 +167,27 @@ def test_missing_pretrained_weights_name_the_path(tmp_path):
     idm = IDMResNet(out_dim=4, block="basic", layers=[1], width=8, num_keypoints=4, hidden_dim=16)
     with pytest.raises(FileNotFoundError, match="nowhere/resnet50.pth"):
         idm.load_torchvision_weights(str(tmp_path / "nowhere" / "resnet50.pth"))
+
+
+def test_saturated_loss_ignores_overshoot_of_a_clipped_target(tmp_path):
+    """idm.train.saturate: an output beyond the bound its target sits at costs nothing (project() clamps it
+    there); short of the bound, and for targets inside the range, the loss is the plain one."""
+    space = {"output_low": [-1.0, -1.0], "output_high": [1.0, 1.0], "binary_dims": [1]}
+    model = IDMResNet(out_dim=2, frame_offset=1, block="basic", layers=[1], width=4, num_keypoints=2,
+                      hidden_dim=4, image_size=[8, 16], **space)
+    model.target_mean.copy_(torch.tensor([0.0, 0.0]))
+    model.target_std.copy_(torch.tensor([0.5, 1.0]))  # bounds in normalised space: dim 0 +-2, dim 1 +-1
+    target = torch.tensor([[1.0, -1.0], [0.3, 1.0], [-1.0, 1.0]])
+    out = torch.tensor([[2.6, -1.7], [2.6, 0.4], [-1.5, 3.0]])
+    want = torch.tensor([[2.0, -1.0], [2.6, 0.4], [-1.5, 1.0]])  # overshoot cut to the bound; the rest kept
+    assert torch.allclose(model.saturated(out, target), want)
+    with pytest.raises(ValueError, match="idm.project"):
+        IDMResNet(out_dim=2).saturated(out, target)
+    eps = make_episodes(4, length=8)
+    cfg = micro_config(**{"idm.train.steps": 2, "idm.train.eval_every": 2, "idm.train.saturate": True})
+    with pytest.raises(ValueError, match="idm.project=true"):
+        train_idm(eps, cfg, str(tmp_path / "a"), "action")
+    cfg = micro_config(**{"idm.train.steps": 2, "idm.train.eval_every": 2, "idm.train.saturate": True,
+                          "idm.project": True})
+    res = train_idm(eps, cfg, str(tmp_path / "b"), "action")
+    assert np.isfinite(res["best"]["val_loss"]) and res["best"]["step"] == 2

@@ -190,8 +190,22 @@ class IDMResNet(ModelMixin, ConfigMixin):
     def denormalize(self, y):
         return y * self.target_std + self.target_mean
 
-    def loss(self, frames, target):
-        return F.smooth_l1_loss(self(frames), self.normalize(target))
+    def loss(self, frames, target, saturate: bool = False):
+        out = self(frames)
+        return F.smooth_l1_loss(self.saturated(out, target) if saturate else out, self.normalize(target))
+
+    def saturated(self, out: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Normalised outputs ``out`` as the loss sees them under ``idm.train.saturate``: where the target
+        sits at a bound of the target space (a clipped command, or a binary gripper), an output beyond
+        that bound counts as the bound, since :meth:`project` clamps it there anyway; so the loss only
+        pulls a saturated command's output up to the bound, never back from beyond it. Needs the bounds."""
+        if self.config.output_low is None:
+            raise ValueError("idm.train.saturate needs the target space's bounds: set idm.project=true")
+        lo = self.normalize(torch.tensor(self.config.output_low, dtype=out.dtype, device=out.device))
+        hi = self.normalize(torch.tensor(self.config.output_high, dtype=out.dtype, device=out.device))
+        t_lo = target <= torch.tensor(self.config.output_low, dtype=target.dtype, device=target.device)
+        t_hi = target >= torch.tensor(self.config.output_high, dtype=target.dtype, device=target.device)
+        return torch.where(t_hi, torch.minimum(out, hi), torch.where(t_lo, torch.maximum(out, lo), out))
 
     def project(self, y: torch.Tensor) -> torch.Tensor:
         """Denormalised predictions onto the target space (``output_low`` / ``output_high`` clamp, binary

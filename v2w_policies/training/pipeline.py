@@ -131,6 +131,9 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     best = json.load(open(best_path)) if (resume and os.path.exists(best_path)) else {"val_loss": math.inf}
 
     augment = float(tcfg.get("augment", 0.0))
+    saturate = bool(tcfg.get("saturate", False))  # clipped targets: no loss beyond the bound (IDMResNet.saturated)
+    if saturate and not space:
+        raise ValueError("idm.train.saturate needs idm.project=true and the action target (the bounds it saturates at)")
     reverse = reverse_sign(tcfg.get("reverse_prob", 0.0), target, model.config.out_dim)
 
     def sample_fn(g, bs):  # in a DataLoader worker
@@ -145,7 +148,7 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
 
     def step_fn(step, g, bs, batch):
         x, y = batch
-        loss = model.loss(x.to(env.device), y.to(env.device))
+        loss = model.loss(x.to(env.device), y.to(env.device), saturate=saturate)
         return loss, {"loss": loss.detach()}
 
     @torch.no_grad()
@@ -161,7 +164,9 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
         pa = model.project(model.denormalize(p.to(env.device))).cpu()  # what predict() returns
         metrics = {
             "step": step,
-            "val_loss": float(torch.nn.functional.smooth_l1_loss(p, yn)),
+            # the training loss's own form, so best-checkpoint selection matches what is optimised
+            "val_loss": float(torch.nn.functional.smooth_l1_loss(
+                model.saturated(p.to(env.device), y.to(env.device)).cpu() if saturate else p, yn)),
             "val_acc": val_accuracy(pa, y),
             "val_l1": float((pa - y).abs().mean()),
             "n_train": int(len(samples.train)),
