@@ -285,10 +285,12 @@ def test_goal1_bowl_is_pinched_on_its_wall_when_set_clear_of_the_drawer():
         d = np.linalg.norm(sc.eef_pos()[:2] - cup_center(sc, bowl)[:2])
         assert abs(d - (r - plans.BOWL_WALL_INSET)) < 0.005  # the rim pinch would be at r + 0.005
         # The second pick (after the drawer is opened) goes 5 mm deeper, following the leaning wall inward.
-        g0, g1 = plans.wall_pinch(expert.expert, bowl), plans.wall_pinch(expert.expert, bowl, plans.DRAWER_REPICK_DEEPER)
+        g0 = plans.wall_pinch(expert.expert, bowl)
+        g1 = plans.wall_pinch(expert.expert, bowl, plans.DRAWER_REPICK_DEEPER)
         assert plans.DRAWER_REPICK_DEEPER == pytest.approx(0.005)
         assert g0.pos[2] - g1.pos[2] == pytest.approx(0.005)
         c = cup_center(sc, bowl)[:2]
-        assert np.linalg.norm(g0.pos[:2] - c) - np.linalg.norm(g1.pos[:2] - c) == pytest.approx(0.005 * plans.BOWL_WALL_LEAN)
+        inward = np.linalg.norm(g0.pos[:2] - c) - np.linalg.norm(g1.pos[:2] - c)
+        assert inward == pytest.approx(0.005 * plans.BOWL_WALL_LEAN)
     finally:
         env.close()
