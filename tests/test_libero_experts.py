@@ -54,14 +54,30 @@ def test_closing_yaw_aligns_the_finger_axis_and_picks_the_nearer_half_turn():
 
 
 # ------------------------------------------------------------------ real episodes
-def _run(suite: str, task_id: int, trial: int):
+def _libero_env(suite: str, task_id: int):
     import gymnasium as gym
 
     import v2w_envs  # noqa: F401
+
+    return gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id, image_size=64,
+                    disable_env_checker=True)
+
+
+def _bound_expert(env, trial: int):
+    """The public expert bound to ``env``, reset on init state ``trial``; returns (expert, first obs)."""
     from v2w_envs.experts.libero import LiberoExpert
 
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id, image_size=64,
-                   disable_env_checker=True)
+    obs, _ = env.reset(options={"trial": trial})
+    expert = LiberoExpert()
+    expert.bind(env)
+    expert.reset(env.unwrapped.task)
+    return expert, obs
+
+
+def _run(suite: str, task_id: int, trial: int):
+    from v2w_envs.experts.libero import LiberoExpert
+
+    env = _libero_env(suite, task_id)
     expert = LiberoExpert()
     try:
         expert.bind(env)
@@ -136,15 +152,12 @@ def test_hand_clearance_sees_what_hangs_over_the_grasp_and_the_hand_width():
 def test_long6_milk_carton_is_the_blocker_and_its_spot_clears_both_boxes():
     """long 6, init state 17: the hand of the cream cheese's grasp lands on the milk carton;
     the carton's aside spot leaves both boxes' grasp hands clear of it."""
-    import gymnasium as gym
-
-    import v2w_envs  # noqa: F401
     from v2w_envs.experts.libero import plans
     from v2w_envs.experts.libero.manip import grasp_for, hand_gap
     from v2w_envs.experts.libero.scene import Scene
     from v2w_envs.experts.libero.skills import Expert
 
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="long", task_id=6, image_size=64, disable_env_checker=True)
+    env = _libero_env("long", 6)
     try:
         env.reset(options={"trial": 17})
         ex = Expert(Scene(env))
@@ -167,16 +180,13 @@ def test_long6_milk_carton_is_the_blocker_and_its_spot_clears_both_boxes():
 def test_spatial4_pinch_sits_on_the_bowl_wall_not_outside_the_rim():
     """spatial 4, init state 7: the bowl leans on the plate's rim; the usual rim pinch (5 mm
     outside the rim) closed past the wall three times. Its plan pinches the wall itself."""
-    import gymnasium as gym
-
-    import v2w_envs  # noqa: F401
     from v2w_envs.experts.libero import plans
     from v2w_envs.experts.libero.manip import best_rim_grasp, cup_center
     from v2w_envs.experts.libero.scene import Scene
     from v2w_envs.experts.libero.skills import Expert, yaw_of
 
     assert plans.TASK_PLANS[("spatial", 4)] is plans.spatial_bowl_next_to_plate
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="spatial", task_id=4, image_size=64, disable_env_checker=True)
+    env = _libero_env("spatial", 4)
     try:
         env.reset(options={"trial": 7})
         ex = Expert(Scene(env))
@@ -196,18 +206,12 @@ def test_spatial4_pinch_sits_on_the_bowl_wall_not_outside_the_rim():
 def test_long4_second_target_is_found_below_the_hand_over_the_basket():
     """long 4, init state 25: after the soup can the hand hovers over the basket; the cream
     cheese's target surface must be the basket's floor, not the hand (found below it)."""
-    import gymnasium as gym
-
-    import v2w_envs  # noqa: F401
-    from v2w_envs.experts.libero import LiberoExpert, plans
+    from v2w_envs.experts.libero import plans
 
     assert plans.TASK_PLANS[("long", 4)] is plans.long_soup_and_cheese_in_basket
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="long", task_id=4, image_size=64, disable_env_checker=True)
+    env = _libero_env("long", 4)
     try:
-        obs, _ = env.reset(options={"trial": 25})
-        expert = LiberoExpert()
-        expert.bind(env)
-        expert.reset(env.unwrapped.task)
+        expert, obs = _bound_expert(env, 25)
         for _ in range(200):
             obs, *_ = env.step(expert.act(obs)[0])
             if "alphabet_soup_1" in expert.expert.placed:
@@ -230,15 +234,12 @@ def test_spatial2_drawer_pinch_sits_on_the_bowl_wall():
     """spatial 2, init state 12: the bowl is wedged under the cabinet top's edge; a pinch 5 mm
     outside its rim tilted it and slid off. The pads now close on the wall (5 mm inside the rim),
     across the drawer, the hand above the drawer's walls."""
-    import gymnasium as gym
-
-    import v2w_envs  # noqa: F401
     from v2w_envs.experts.libero import fixtures, plans
     from v2w_envs.experts.libero.manip import cup_center
     from v2w_envs.experts.libero.scene import Scene
     from v2w_envs.experts.libero.skills import Expert
 
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="spatial", task_id=2, image_size=64, disable_env_checker=True)
+    env = _libero_env("spatial", 2)
     try:
         env.reset(options={"trial": 12})
         ex = Expert(Scene(env))
@@ -260,19 +261,13 @@ def test_goal1_bowl_is_pinched_on_its_wall_when_set_clear_of_the_drawer():
     """goal 1, init state 14: no slide clears the drawer's open footprint, so the bowl is picked
     and set down first; the fingers close on its wall (wall_pinch), not 5 mm outside its rim
     (that pinch pushed the bowl and closed on nothing in 10 of 50 layouts)."""
-    import gymnasium as gym
-
-    import v2w_envs  # noqa: F401
-    from v2w_envs.experts.libero import LiberoExpert, plans
+    from v2w_envs.experts.libero import plans
     from v2w_envs.experts.libero.manip import cup_center
     from v2w_envs.experts.libero.skills import CLOSE
 
-    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="goal", task_id=1, image_size=64, disable_env_checker=True)
+    env = _libero_env("goal", 1)
     try:
-        obs, _ = env.reset(options={"trial": 14})
-        expert = LiberoExpert()
-        expert.bind(env)
-        expert.reset(env.unwrapped.task)
+        expert, obs = _bound_expert(env, 14)
         bowl = "akita_black_bowl_1"
         for _ in range(80):
             obs, *_ = env.step(expert.act(obs)[0])
