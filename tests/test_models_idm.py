@@ -191,3 +191,50 @@ def test_saturated_loss_ignores_overshoot_of_a_clipped_target(tmp_path):
                           "idm.project": True})
     res = train_idm(eps, cfg, str(tmp_path / "b"), "action")
     assert np.isfinite(res["best"]["val_loss"]) and res["best"]["step"] == 2
+
+
+def test_stem_without_max_pool_doubles_the_feature_map_and_keeps_torchvision_weights():
+    """``stem_pool=False`` (``idm.model.stem_pool``) drops the stem's max-pool: the stages see twice the
+    resolution; the parameters, and so the torchvision-named weights a pooled trunk loads, are the same."""
+    torch.manual_seed(0)
+    pooled = ResNetTrunk("basic", [1, 1], 8)
+    flat = ResNetTrunk("basic", [1, 1], 8, stem_pool=False)
+    assert isinstance(pooled.maxpool, torch.nn.MaxPool2d) and not isinstance(flat.maxpool, torch.nn.MaxPool2d)
+    x = torch.randn(2, 3, 32, 64)
+    assert pooled(x).shape == (2, 16, 4, 8)
+    assert flat(x).shape == (2, 16, 8, 16)
+    assert list(pooled.state_dict()) == list(flat.state_dict())
+    sd = {**pooled.state_dict(), "fc.weight": torch.zeros(10, 16), "fc.bias": torch.zeros(10)}
+    kw = dict(out_dim=7, block="basic", layers=[1, 1], width=8, num_keypoints=4, hidden_dim=16, image_size=[32, 64])
+    default, nopool = IDMResNet(**kw), IDMResNet(**kw, stem_pool=False)
+    assert default.config.stem_pool is True and nopool.config.stem_pool is False
+    for idm in (default, nopool):
+        info = idm.load_torchvision_weights(sd)
+        assert info["missing"] == [] and info["unexpected"] == []
+        for k, v in pooled.state_dict().items():
+            if k != "conv1.weight":
+                assert torch.equal(idm.backbone.state_dict()[k], v)
+    # same weights, different architecture: the keypoints read a finer map, so the outputs differ
+    nopool.load_state_dict(default.state_dict())
+    frames = torch.randint(0, 256, (2, 3, 32, 64, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        default.eval(), nopool.eval()
+        assert not torch.allclose(default(frames), nopool(frames))
+
+
+def test_stem_pool_round_trips_through_a_saved_idm(tmp_path):
+    """The knob is part of the saved config, so a loaded IDM rebuilds the trunk it was trained with; an IDM
+    saved before the knob existed (no ``stem_pool`` in its config) loads with the max-pool."""
+    import json
+
+    from v2w_policies.models.vae import load_diffusers_model
+
+    kw = dict(out_dim=7, block="basic", layers=[1, 1], width=8, num_keypoints=4, hidden_dim=16, image_size=[32, 64])
+    IDMResNet(**kw, stem_pool=False).save_pretrained(tmp_path / "nopool")
+    assert not isinstance(load_diffusers_model(IDMResNet, str(tmp_path / "nopool")).backbone.maxpool,
+                          torch.nn.MaxPool2d)
+    IDMResNet(**kw).save_pretrained(tmp_path / "old")
+    cfg = json.loads((tmp_path / "old" / "config.json").read_text())
+    cfg.pop("stem_pool")
+    (tmp_path / "old" / "config.json").write_text(json.dumps(cfg))
+    assert isinstance(load_diffusers_model(IDMResNet, str(tmp_path / "old")).backbone.maxpool, torch.nn.MaxPool2d)

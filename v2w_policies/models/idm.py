@@ -65,9 +65,13 @@ class Bottleneck(nn.Module):
 
 
 class ResNetTrunk(nn.Module):
-    """torchvision-compatible ResNet trunk (``conv1 bn1 layer1..layerN``), no pooling / fc."""
+    """torchvision-compatible ResNet trunk (``conv1 bn1 layer1..layerN``), no pooling / fc.
 
-    def __init__(self, block: str, layers, width: int = 64, in_channels: int = 3):
+    ``stem_pool=False`` drops the stem's 3x3 stride-2 max-pool (the max-pool has no parameters, so the
+    state dict and torchvision's weights are unchanged): the stages then see twice the resolution, which
+    matters for a small input (a 32 px view leaves a 4x4 map per view after a two-stage trunk with it)."""
+
+    def __init__(self, block: str, layers, width: int = 64, in_channels: int = 3, stem_pool: bool = True):
         super().__init__()
         if block not in BLOCKS:
             raise ValueError(f"unknown ResNet block {block!r}; valid: {', '.join(BLOCKS)}")
@@ -78,7 +82,7 @@ class ResNetTrunk(nn.Module):
         self.conv1 = nn.Conv2d(in_channels, width, 7, 2, 3, bias=False)
         self.bn1 = nn.BatchNorm2d(width)
         self.relu = nn.ReLU(inplace=True)
-        self.maxpool = nn.MaxPool2d(3, 2, 1)
+        self.maxpool = nn.MaxPool2d(3, 2, 1) if stem_pool else nn.Identity()
         for i, n in enumerate(layers):
             setattr(self, f"layer{i + 1}", self._make(blk, width * 2**i, n, 1 if i == 0 else 2))
         self.num_stages = len(layers)
@@ -132,6 +136,8 @@ class IDMResNet(ModelMixin, ConfigMixin):
         out_dim (`int`): action or state dimension. target (`str`): "action" or "state".
         frame_offset (`int`): the stride d between the three frames (in recorded steps).
         block (`str`), layers (`list[int]`), width (`int`): ResNet shape (bottleneck, [3,4,6,3], 64 = ResNet-50).
+        stem_pool (`bool`): keep the stem's max-pool (torchvision's layout, the default); False doubles the
+            resolution every stage sees (same parameters, about 4x the trunk's compute).
         output_low, output_high (`list[float]`, optional): per-dimension bounds of the target space; when set,
             :meth:`predict` clamps to them (:meth:`project`). binary_dims (`list[int]`): dimensions whose target
             takes only its two bounds (LIBERO's gripper command is -1 or +1): predicted as the nearer bound.
@@ -150,6 +156,7 @@ class IDMResNet(ModelMixin, ConfigMixin):
         num_keypoints: int = 32,
         hidden_dim: int = 512,
         dropout: float = 0.1,
+        stem_pool: bool = True,
         image_size: tuple = (224, 448),
         output_low: list | None = None,
         output_high: list | None = None,
@@ -164,7 +171,7 @@ class IDMResNet(ModelMixin, ConfigMixin):
             raise ValueError("binary_dims need output_low / output_high (the two values)")
         if target not in ("action", "state"):
             raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
-        self.backbone = ResNetTrunk(block, list(layers), width, in_channels=9)
+        self.backbone = ResNetTrunk(block, list(layers), width, in_channels=9, stem_pool=bool(stem_pool))
         self.pool = SpatialSoftmax(self.backbone.out_channels, num_keypoints)
         self.head = nn.Sequential(
             nn.Linear(2 * num_keypoints, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
