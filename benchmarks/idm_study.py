@@ -147,8 +147,9 @@ def project_trained(model, episodes, cfg: dict) -> dict:
 
 
 def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames: int, log=print,
-                trained: str | None = None) -> dict:
-    """Train an IDM (or, with ``trained``, score an IDM a pipeline already trained there) and score it."""
+                trained: str | None = None, resume: bool = False) -> dict:
+    """Train an IDM (or, with ``trained``, score an IDM a pipeline already trained there) and score it.
+    ``resume``: go on from ``<base>/idm-study/<name>``'s last checkpoint (a stopped run of the same variant)."""
     import numpy as np
     import torch
 
@@ -177,7 +178,7 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     else:
         out = base / "idm-study" / name
         t0 = time.time()
-        res = train_idm(episodes, cfg, str(out), "action", resume=False, play=play)
+        res = train_idm(episodes, cfg, str(out), "action", resume=resume, play=play)
         seconds = time.time() - t0
     model = load_idm(str(out), "action")
     if trained and cfg["idm"].get("project") and model.config.output_low is None:
@@ -327,6 +328,9 @@ def main() -> int:
     ap.add_argument("--trained", default=None, metavar="IDM_DIR",
                     help="score this already trained IDM (e.g. a study's --base/idm, trained with the config's "
                          "overrides) instead of training one; one --variant names it")
+    ap.add_argument("--resume", action="store_true",
+                    help="go on from the variant's last checkpoint under --base/idm-study/<name> (a stopped run); "
+                         "its train time then counts this invocation only")
     ap.add_argument("--report-from", nargs="+", default=None, metavar="JSON",
                     help="only render the table from earlier runs' JSON files (their rows, in order)")
     args = ap.parse_args()
@@ -351,11 +355,12 @@ def main() -> int:
         rows = []
         for v in args.variant or ["config:"]:
             row = run_variant(*parse_variant(v), cfg_study, base, args.withheld_trials, args.num_frames,
-                              trained=args.trained)
+                              trained=args.trained, resume=args.resume)
             row["command"] = (f'python benchmarks/idm_study.py --config {config_rel} --variant "{v}" '
                               f"--withheld-trials {args.withheld_trials} --num-frames {args.num_frames}"
                               + (f" --base {args.base}" if args.base != ap.get_default("base") else "")
-                              + (f" --trained {args.trained}" if args.trained else ""))
+                              + (f" --trained {args.trained}" if args.trained else "")
+                              + (" --resume" if args.resume else ""))
             rows.append(row)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))  # first: the numbers survive
