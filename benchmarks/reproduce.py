@@ -81,7 +81,9 @@ def main() -> int:
     base = Path(args.base or ("runs/quickstart" if cfg["name"] == "quickstart" else f"runs/{cfg['name']}"))
     stages = dict(plan(cfg, base))
     (base / ".stages").mkdir(parents=True, exist_ok=True)
-    for name in ("data", "idm", "teacher"):  # shared stages: resume or reuse the quickstart's
+    for name in ("data", "idm", "idm-state", "teacher"):  # shared stages: resume or reuse the quickstart's
+        if name not in stages:  # idm-state: only with the config's idm_config
+            continue
         if not (base / ".stages" / f"{name}.json").exists():
             print(f"[reproduce] running shared stage {name}", flush=True)
             t0 = time.time()

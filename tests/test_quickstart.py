@@ -114,3 +114,25 @@ def test_low_data_config_rejects_withheld_tasks(tmp_path):
     path.write_text(yaml.safe_dump(cfg))
     with pytest.raises(ValueError, match="valid: novel, low-data"):
         quickstart.load_config(path)
+
+
+def test_idm_config_trains_the_action_idm_with_its_own_config(tmp_path):
+    from pathlib import Path
+
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "studies" / "metaworld-novel-idm.yaml")
+    stages = quickstart.plan(cfg, tmp_path)
+    names = [n for n, _ in stages]
+    assert names[:4] == ["data", "idm", "idm-state", "teacher"]
+    byname = dict(stages)
+    action, state = byname["idm"], byname["idm-state"]
+    assert action[action.index("--config") + 1] == "tiny-idm" and action[action.index("--target") + 1] == "action"
+    assert state[state.index("--config") + 1] == "tiny" and state[state.index("--target") + 1] == "state"
+    assert action[action.index("--out") + 1] == state[state.index("--out") + 1] == str(tmp_path / "idm")
+    # everything else keeps model_config, and distill reads the IDM folder both stages wrote
+    for name in ("teacher", "distill", "fastwam", "vid2wam"):
+        assert byname[name][byname[name].index("--config") + 1] == "tiny"
+    assert byname["distill"][byname["distill"].index("--idm") + 1] == str(tmp_path / "idm")
+    # without idm_config (the embedded default) one stage trains both IDMs with model_config
+    default = dict(quickstart.plan(quickstart.load_config(), tmp_path))
+    assert "idm-state" not in default and "--target" not in default["idm"]
+    assert default["idm"][default["idm"].index("--config") + 1] == "tiny"

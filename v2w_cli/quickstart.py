@@ -33,9 +33,11 @@ CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "d
 # Optional keys and their defaults. The low-data regime has no withheld task: the
 # teacher rolls out from `first_frame_trials` init states starting at
 # `first_frame_trial_start` (none of them a demo's), and evaluation can start at
-# `eval_trial_start` so it is held out from both.
+# `eval_trial_start` so it is held out from both. `idm_config` (default: `model_config`) is the
+# action IDM's config, e.g. `tiny-idm` (the recipe at the paper's ValAcc bar, leaderboards/idm.md);
+# when set, the state IDM trains in its own stage (`idm-state`) with `model_config`.
 OPTIONAL_KEYS = {"name": "quickstart", "regime": "novel", "first_frame_trial_start": 0, "eval_trial_start": 0,
-                 "student_overrides": [], "seen_first_frames": None}
+                 "student_overrides": [], "seen_first_frames": None, "idm_config": None}
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
@@ -83,7 +85,7 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
         ("data", ["data", "collect", "--benchmark", cfg["benchmark"], "--suite", cfg["suite"],
                   "--tasks", ",".join(map(str, seen)), "--demos-per-task", str(cfg["demos_per_task"]),
                   "--image-size", str(cfg["image_size"]), "--out", data]),
-        ("idm", ["train", "idm", *regime, "--out", str(out / "idm")]),
+        *idm_stages(cfg, regime, out / "idm"),
         ("teacher", ["train", "teacher", *regime, "--out", str(out / "teacher")]),
         ("distill", ["distill", *regime, "--teacher", str(out / "teacher"), "--idm", str(out / "idm"),
                      *first_frames, "--out", str(out / "buffer")]),
@@ -130,6 +132,17 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
     stages.append(("leaderboard", ["leaderboard", "--db", db, "--out", str(out / "leaderboard"), "--print",
                                    get_benchmark(cfg["benchmark"]).leaderboard_table + ",paired"]))
     return stages
+
+
+def idm_stages(cfg: dict, regime: list[str], out: Path) -> list[tuple[str, list[str]]]:
+    """The IDM stages: one ``train idm`` of both targets with ``model_config``; with ``idm_config``,
+    the action IDM with that config and the state IDM with ``model_config`` (same folder)."""
+    if not cfg["idm_config"] or cfg["idm_config"] == cfg["model_config"]:
+        return [("idm", ["train", "idm", *regime, "--out", str(out)])]
+    action = list(regime)
+    action[action.index("--config") + 1] = cfg["idm_config"]
+    return [("idm", ["train", "idm", *action, "--target", "action", "--out", str(out)]),
+            ("idm-state", ["train", "idm", *regime, "--target", "state", "--out", str(out)])]
 
 
 def write_suite(cfg: dict, out: Path) -> Path:
