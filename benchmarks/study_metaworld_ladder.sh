@@ -6,7 +6,8 @@
 # leaderboards/teacher_ladder-metaworld-novel-idm.{md,png}. The first call runs the shared
 # stages (demos, action IDM, state IDM, learned teacher). Every call resumes: finished
 # buffers, checkpoints and episodes are skipped, so a rerun after an interruption only does
-# what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker.
+# what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: the
+# three seeds took about 110 min on one core of a shared 2-core x86_64 CPU (no GPU).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -21,5 +22,6 @@ L --teachers oracle-idm,oracle --variants fastwam,vid2wam --tag "text tokens"
 for s in 1 2; do
   L --teachers oracle-idm,oracle --variants fastwam,vid2wam --set seed=$s --tag "text tokens,seed $s"
 done
-# the learned teacher and two degraded rungs, IDM labels, seed 0
-L --teachers learned,degraded:blur=1.0,degraded:speckle=0.5 --variants vid2wam --tag "text tokens"
+# Not run on 2026-12-17 (one shared core, 2 h; REPRODUCTION.md section 7): the learned teacher
+# and two degraded rungs, IDM labels, seed 0. Uncomment to extend the ladder; the run resumes.
+# L --teachers learned,degraded:blur=1.0,degraded:speckle=0.5 --variants vid2wam --tag "text tokens"
