@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One entry point for a fresh clone: installs what is missing, then runs.
 #   bash run.sh quickstart   the main job (v2w quickstart)
-#   bash run.sh test         the test suite
+#   bash run.sh test         the test suite (prints its 25 slowest tests)
 #   bash run.sh v2w ARGS...  any v2w command inside the project's .venv
 # Creates or reuses .venv/ at the repo root; installs Debian's headless-GL packages
 # (EGL, OSMesa, ImageMagick) when they are missing, and the package with everything: the
@@ -50,7 +50,7 @@ export PYOPENGL_PLATFORM=${PYOPENGL_PLATFORM:-$MUJOCO_GL}
 cmd=${1:-quickstart}; shift || true
 case "$cmd" in
   quickstart) exec .venv/bin/v2w quickstart "$@" ;;
-  test) exec .venv/bin/python -m pytest -q -p no:cacheprovider "$@" ;;
+  test) exec .venv/bin/python -m pytest -q -p no:cacheprovider --durations=25 "$@" ;;
   v2w) exec .venv/bin/v2w "$@" ;;
   *) echo "usage: bash run.sh quickstart|test|v2w ARGS..." >&2; exit 2 ;;
 esac
