@@ -58,3 +58,17 @@ def test_both_references_use_the_shared_helper(monkeypatch):
         (libero_reference.run_episode, ["e"], {"timeout": 1800, "what": "LIBERO reference"}),
         (metaworld_reference.run_episode, ["f"], {"timeout": 5, "what": "Meta-World reference"}),
     ]
+
+
+def test_in_background_keeps_the_submission_order_and_raises_a_childs_error(monkeypatch):
+    monkeypatch.setenv("PYTHONPATH", TESTS)
+    work = isolated.InBackground(child_facts, timeout=120, what="test")
+    for name in ["MUJOCO_GL", "PYTHONPATH"]:
+        work.submit(name)
+    out = work.results()
+    assert [o[1] for o in out] == [os.environ.get("MUJOCO_GL", "egl"), os.pathsep.join((isolated.ROOT, TESTS))]
+    assert len({o[0] for o in out}) == 2 and os.getpid() not in {o[0] for o in out}  # a fresh child for each
+    failing = isolated.InBackground(fail, timeout=120, what="LIBERO reference")
+    failing.submit(7)
+    with pytest.raises(RuntimeError, match=r"(?s)LIBERO reference process failed \(rc 1\).*ValueError: no episode 7"):
+        failing.results()

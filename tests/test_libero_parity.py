@@ -59,14 +59,13 @@ def _our_episode(suite, task_id, size, actions, render_quality="libero"):
 
 @pytest.fixture(scope="module")
 def episodes():
-    ours, requests = [], []
+    ours, theirs = [], reference.in_background()  # LIBERO replays each episode while we build the next
     for k, (suite, task_id, size) in enumerate([(s, t, SIZE) for s, t in CASES] + [OTHER_SIZE]):
         actions = _actions(k)
         frames, (body_pos, body_quat), moved = _our_episode(suite, task_id, size, actions)
         ours.append((suite, task_id, size, frames, moved, actions))
-        requests.append(reference.Episode(suite, task_id, TRIAL, actions, size, body_pos, body_quat, record=RECORD))
-    theirs = reference.run_in_subprocess(requests)
-    return ours, theirs
+        theirs.submit(reference.Episode(suite, task_id, TRIAL, actions, size, body_pos, body_quat, record=RECORD))
+    return ours, theirs.results()
 
 
 def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

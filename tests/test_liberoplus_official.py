@@ -350,7 +350,7 @@ def _parity_variant(suite: str, case: str) -> int:
 def parity():
     from v2w_envs.libero import reference
 
-    ours, requests = [], []
+    ours, theirs = [], reference.in_background()  # LIBERO-Plus replays each episode while we build the next
     for k, (suite, case) in enumerate(PARITY_CASES):
         vid = _parity_variant(suite, case)
         rng = np.random.default_rng(k)
@@ -366,9 +366,9 @@ def parity():
                 frames[i + 1] = {c: obs[c] for c in ("agentview", "wrist")}
         env.close()
         ours.append((suite, case, vid, frames))
-        requests.append(reference.Episode(suite, u.task_id, 0, actions, SIZE, body[0], body[1], record=PARITY_RECORD,
-                                          extra={"liberoplus_variant": vid}))
-    return ours, reference.run_in_subprocess(requests)
+        theirs.submit(reference.Episode(suite, u.task_id, 0, actions, SIZE, body[0], body[1], record=PARITY_RECORD,
+                                        extra={"liberoplus_variant": vid}))
+    return ours, theirs.results()
 
 
 def test_frames_equal_libero_plus_per_category(parity):
@@ -424,7 +424,7 @@ def test_fog_and_glass_blur_equal_libero_plus_at_256_px():
     """LIBERO-Plus defines these two corruptions on 256 px frames only (its evaluation size)."""
     from v2w_envs.libero import reference
 
-    ours, requests = [], []
+    ours, theirs = [], reference.in_background()
     for suite, kind in [("goal", "fog"), ("object", "glass_blur")]:
         ids = [i for i in official.runnable(suite, category="noise")
                if official.lookup(suite, i)["params"]["kind"] == kind]
@@ -438,10 +438,10 @@ def test_fog_and_glass_blur_equal_libero_plus_at_256_px():
             obs, *_ = env.step(a)
         frames.append(obs["agentview"])
         ours.append(frames)
-        requests.append(reference.Episode(suite, u.task_id, 0, actions, 256, u.model.body_pos.copy(),
-                                          u.model.body_quat.copy(), record=[0, 2], extra={"liberoplus_variant": vid}))
+        theirs.submit(reference.Episode(suite, u.task_id, 0, actions, 256, u.model.body_pos.copy(),
+                                        u.model.body_quat.copy(), record=[0, 2], extra={"liberoplus_variant": vid}))
         env.close()
-    for frames, ref in zip(ours, reference.run_in_subprocess(requests)):
+    for frames, ref in zip(ours, theirs.results()):
         for mine, step in zip(frames, (0, 2)):
             assert float(np.abs(mine.astype(np.int16) - ref["agentview"][step].astype(np.int16)).mean()) <= MAE_MAX
 

@@ -392,6 +392,9 @@ def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
     rng = np.random.default_rng(1)
     acts = rng.uniform(-1, 1, size=(5, 4)).astype(np.float32)
     tasks, ours, fast = ["door-open-v3", "pick-place-v3"], [], None
+    refs = reference.in_background()  # Meta-World renders its episodes while we render ours
+    for task in tasks:
+        refs.submit(reference.Episode(task, 2, acts, SIZE))
     for task in tasks:
         env = make(task, render_quality="metaworld")
         obs, _ = env.reset(options={"trial": 2})
@@ -406,8 +409,7 @@ def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
     assert env.unwrapped.render_quality == "fast"
     fast = env.reset(options={"trial": 2})[0]["agentview"]
     env.close()
-    refs = reference.run_in_subprocess([reference.Episode(t, 2, acts, SIZE) for t in tasks])
-    for task, mine, theirs in zip(tasks, ours, refs):
+    for task, mine, theirs in zip(tasks, ours, refs.results()):
         for view in ("agentview", "wrist"):
             for step in range(len(acts) + 1):
                 diff = np.abs(mine[view][step].astype(int) - theirs[view][step])

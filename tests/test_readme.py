@@ -40,7 +40,8 @@ MARKER = "# not run in CI:"
 # for the plugin example (the "works with 2 workers").
 SMALL = [
     ("image_size=224", "image_size=64"),
-    ("--demos-per-task 10 --out data/libero", "--demos-per-task 1 --max-trials 5 --image-size 64 --out data/libero"),
+    ("--demos-per-task 10 --out data/libero",
+     "--demos-per-task 1 --max-trials 5 --image-size 64 --workers 2 --out data/libero"),
     ("--demos-per-task 10 --out data/metaworld", "--demos-per-task 1 --image-size 64 --out data/metaworld"),
     ("v2w plus sheet --out plus_sheet.png", "v2w plus sheet --out plus_sheet.png --suite goal --size 48"),
     ("v2w train idm     $D", "v2w train idm $D --set idm.train.steps=4 --set idm.train.save_every=4"),
@@ -145,18 +146,29 @@ def test_readme_runs_as_written(tmp_path_factory):
         else:
             bash_blocks.append((line, code))
 
-    def run(cmd, line, code):
-        out = subprocess.run(cmd, cwd=scratch, env=env, capture_output=True, text=True, timeout=1500)
-        assert out.returncode == 0, (
-            f"README block at line {line} failed:\n{code}\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}")
+    def start(cmd):
+        return subprocess.Popen(cmd, cwd=scratch, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    # The python blocks build on each other (a session the reader keeps open): one interpreter.
+    def finish(proc, line, code):
+        try:
+            stdout, stderr = proc.communicate(timeout=1500)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+        assert proc.returncode == 0, (
+            f"README block at line {line} failed:\n{code}\n{stdout[-3000:]}\n{stderr[-3000:]}")
+
+    # The python blocks build on each other (a session the reader keeps open): one interpreter. It
+    # reads and writes nothing the bash blocks touch, so it runs beside them (2 cores).
     script = "".join(f"print('README block at line {line}', flush=True)\n" + literal_checks(code)
                      for line, code in python_blocks)
     (scratch / "readme_session.py").write_text(script)
-    run([sys.executable, "readme_session.py"], [line for line, _ in python_blocks], script)
-    for line, code in bash_blocks:
-        run(["bash", "-e", "-c", code], line, code)
+    session = start([sys.executable, "readme_session.py"])
+    try:
+        for line, code in bash_blocks:
+            finish(start(["bash", "-e", "-c", code]), line, code)
+    finally:
+        finish(session, [line for line, _ in python_blocks], script)
     ran = [line for line, _ in python_blocks + bash_blocks]
     assert len(ran) >= 8, ran
     # What the README promises these commands leave behind.

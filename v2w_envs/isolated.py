@@ -16,6 +16,7 @@ import pickle
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -49,6 +50,32 @@ def run_in_subprocess(fn: Callable, items: Sequence, *, timeout: float, what: st
             raise RuntimeError(f"{what} process failed (rc {proc.returncode}):\n{proc.stderr[-4000:]}")
         with open(result, "rb") as f:
             return pickle.load(f)
+
+
+class InBackground:
+    """``fn`` over items handed in one at a time, each in a fresh process, while the caller goes on.
+
+    The parity tests build our frames in this process and the reference's in another. A
+    request handed over as soon as it is known (``submit``) runs on a background thread in
+    its own child process, so the two simulators work side by side on two cores instead of
+    one after the other. :meth:`results` returns ``[fn(x) for x in submitted]`` in
+    submission order and raises the first child's error the way ``run_in_subprocess`` does.
+    """
+
+    def __init__(self, fn: Callable, *, timeout: float, what: str):
+        self._fn, self._timeout, self._what = fn, timeout, what
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="v2w-isolated")  # one child at a time
+        self._futures = []
+
+    def submit(self, item) -> None:
+        self._futures.append(self._pool.submit(run_in_subprocess, self._fn, [item], timeout=self._timeout,
+                                               what=self._what))
+
+    def results(self) -> list:
+        try:
+            return [future.result()[0] for future in self._futures]
+        finally:
+            self._pool.shutdown(cancel_futures=True)
 
 
 def serve(request: str, result: str) -> None:

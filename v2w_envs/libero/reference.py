@@ -117,3 +117,8 @@ def run_episode(ep: Episode) -> dict:
 def run_in_subprocess(episodes: list[Episode], timeout: float = 1800) -> list[dict]:
     """Run the episodes in a fresh Python process (see :mod:`v2w_envs.isolated`)."""
     return isolated.run_in_subprocess(run_episode, episodes, timeout=timeout, what="LIBERO reference")
+
+
+def in_background(timeout: float = 1800) -> isolated.InBackground:
+    """Episodes handed over one at a time (``submit``), each run in its own fresh process beside the caller."""
+    return isolated.InBackground(run_episode, timeout=timeout, what="LIBERO reference")

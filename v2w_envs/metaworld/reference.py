@@ -57,3 +57,8 @@ def run_episode(ep: Episode) -> dict:
 def run_in_subprocess(episodes: list[Episode], timeout: float = 900) -> list[dict]:
     """Run the episodes in a fresh Python process (see :mod:`v2w_envs.isolated`)."""
     return isolated.run_in_subprocess(run_episode, episodes, timeout=timeout, what="Meta-World reference")
+
+
+def in_background(timeout: float = 900) -> isolated.InBackground:
+    """Episodes handed over one at a time (``submit``), each run in its own fresh process beside the caller."""
+    return isolated.InBackground(run_episode, timeout=timeout, what="Meta-World reference")
