@@ -409,7 +409,8 @@ def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
     assert env.unwrapped.render_quality == "fast"
     fast = env.reset(options={"trial": 2})[0]["agentview"]
     env.close()
-    for task, mine, theirs in zip(tasks, ours, refs.results()):
+    refs = refs.results()
+    for task, mine, theirs in zip(tasks, ours, refs):
         for view in ("agentview", "wrist"):
             for step in range(len(acts) + 1):
                 diff = np.abs(mine[view][step].astype(int) - theirs[view][step])
