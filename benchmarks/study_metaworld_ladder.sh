@@ -7,7 +7,7 @@
 # stages (demos, action IDM, state IDM, learned teacher). Every call resumes: finished
 # buffers, checkpoints and episodes are skipped, so a rerun after an interruption only does
 # what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: the
-# three seeds took about 110 min on one core of a shared 2-core x86_64 CPU (no GPU).
+# three seeds took 98 min on one core of a shared 2-core x86_64 CPU (no GPU).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
