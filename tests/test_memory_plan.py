@@ -81,3 +81,31 @@ def test_tiny_config_counts_match_the_models():
     zt = 3 * cfg["teacher"]["vae"]["patch"] ** 2
     assert wan_params(cfg["teacher"]["transformer"], zt, 384)["transformer"] == sum(p.numel() for p in t.parameters())
     assert len(plan(cfg, 1, 16)) == 5
+
+
+def test_idm_estimate_follows_the_stem_pool_as_the_real_trunk_does():
+    """``idm.model.stem_pool: false`` grows the IDM's activations by what the real ResNet-50 trunk shows."""
+    import copy
+
+    import torch
+
+    from v2w_policies.models.idm import ResNetTrunk
+
+    cfg = load_config("paper")
+    no_pool = copy.deepcopy(cfg)
+    no_pool["idm"]["model"]["stem_pool"] = False
+    idm_act = [{s.name.split(" (")[0]: s for s in plan(c, 8, 80)}["IDM training"].act_per_sample
+               for c in (cfg, no_pool)]
+
+    def activation_elements(stem_pool):  # every module output of the trunk on one 9-channel sample
+        trunk, total = ResNetTrunk("bottleneck", [3, 4, 6, 3], 64, in_channels=9, stem_pool=stem_pool), []
+        for m in trunk.modules():
+            if not list(m.children()):
+                m.register_forward_hook(lambda _m, _i, out: total.append(out.numel()))
+        with torch.no_grad():
+            trunk(torch.zeros(1, 9, 112, 224))  # half the paper's 224 x 448: the ratio does not depend on it
+        return sum(total)
+
+    real = activation_elements(False) / activation_elements(True)
+    assert 3.0 < real < 4.0
+    assert idm_act[1] / idm_act[0] == pytest.approx(real, rel=0.25)

@@ -235,6 +235,8 @@ def plan(cfg: dict, gpus: int, gpu_mem_gb: float, cpu_offload: bool = False, act
     width = int(cfg["idm"]["model"]["width"])
     stem = width * (h // 2) * w  # (H/2) x (2W/2) after the stride-2 stem
     act = 2 * 40 * stem * (0.5 if activation_checkpointing else 1.0)
+    if not cfg["idm"]["model"].get("stem_pool", True):
+        act *= 4  # no stem max-pool: every stage's maps are twice as large each way (the stages dominate)
     p, g, o, working, host = state(n, len(cfg["idm"]["model"]["layers"]))
     out.append(StagePlan("IDM training (x2: action, state)", n, 0, p, g, o, working, 0, act, host))
 
