@@ -107,5 +107,5 @@ def test_idm_estimate_follows_the_stem_pool_as_the_real_trunk_does():
         return sum(total)
 
     real = activation_elements(False) / activation_elements(True)
-    assert 3.0 < real < 4.0
+    assert 3.0 < real < 4.0  # 3.75 (the plan says 4: the stages dominate)
     assert idm_act[1] / idm_act[0] == pytest.approx(real, rel=0.25)
