@@ -148,10 +148,23 @@ def main() -> int:
     return 0
 
 
-def teacher_quality(base: Path, spec: str) -> dict | None:
-    """The distill quality gate of a teacher's buffer (all rollouts), or None."""
+def teacher_quality(base: Path, spec: str, part: str = "all") -> dict | None:
+    """The distill quality gate of a teacher's buffer (``part``: all, seen or withheld rollouts), or None."""
     q = base / "study" / f"buffer-{teacher_slug(spec)}" / "quality.json"
-    return json.loads(q.read_text())["summary"]["all"] if q.exists() else None
+    if not q.exists():
+        return None
+    s = json.loads(q.read_text())["summary"].get(part)
+    return s if s and s.get("n") else None
+
+
+def withheld_idm_cell(q: dict | None) -> str:
+    """The IDM's L1 (ValAcc) on the withheld tasks' rollouts beside the seen demos' per-step average
+    action on the same frames: the labels the withheld part of the buffer gets, against a blind prior."""
+    if not q or q.get("idm_l1") is None:
+        return "–"
+    cell = f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None else "")
+    blind = q.get("task_step_mean_l1")
+    return cell + (f" vs {blind:.3f}" if blind is not None else "")
 
 
 def paired_cell(c: PairedCounts | None) -> str:
@@ -268,10 +281,13 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
         "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
         "(distill's quality gate); IDM L1: the IDM's action error on those frames (in brackets its ValAcc there: "
-        "the share of steps with every action dimension within 0.05). `[...]` marks runs with "
-        "student overrides.",
+        "the share of steps with every action dimension within 0.05)"
+        + ("; IDM L1 withheld: the same on the withheld tasks' rollouts only, beside (vs) the seen demos' per-step "
+           "average action on those frames, a blind label" if novel else "")
+        + ". `[...]` marks runs with student overrides.",
         "",
-        *table_head(("policy", "teacher MSE", "IDM L1"), "|---|---:|---:|", parts, "success [95% CI] (n)",
+        *table_head(("policy", "teacher MSE", "IDM L1", *(("IDM L1 withheld",) if novel else ())),
+                    "|---|---:|---:|" + ("---:|" if novel else ""), parts, "success [95% CI] (n)",
                     ": Δ pts (only policy/only Fast-WAM of matched), McNemar p"),
     ]
     references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
@@ -297,6 +313,8 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
                   (f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None
                                            else "")) if q and q.get("idm_l1") is not None else "–"]
+        if novel:
+            qcells.append(withheld_idm_cell(teacher_quality(base, spec, "withheld") if spec else None))
         ref = reference_label(label, references) if variant != REFERENCE_POLICY else None
         pcell = paired_cell(pair_outcomes(outcome_maps.get((label, parts[-1]), {}),
                                           outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"

@@ -415,3 +415,25 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
     reader.close()
     writer.close()
     assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["committed.db", "wal.db"]
+
+
+def test_ladder_idm_cell_reads_the_withheld_rollouts_of_the_quality_gate(tmp_path):
+    """The ladder's "IDM L1 withheld" column reads the withheld part of distill's quality gate,
+    not the pooled one, and sets the blind per-step average beside it."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    gate = tmp_path / "study" / f"buffer-{reproduce.teacher_slug('oracle/120f')}"
+    gate.mkdir(parents=True)
+    summary = {"all": {"n": 30, "idm_l1": 0.207, "idm_val_acc": 0.478, "task_step_mean_l1": 0.239},
+               "seen": {"n": 20, "idm_l1": 0.108, "idm_val_acc": 0.717, "task_step_mean_l1": 0.161},
+               "withheld": {"n": 10, "idm_l1": 0.404, "idm_val_acc": 0.0, "task_step_mean_l1": 0.395}}
+    (gate / "quality.json").write_text(json.dumps({"teacher": "oracle", "summary": summary, "rollouts": []}))
+    assert reproduce.teacher_quality(tmp_path, "oracle/120f")["idm_l1"] == 0.207
+    withheld = reproduce.teacher_quality(tmp_path, "oracle/120f", "withheld")
+    assert reproduce.withheld_idm_cell(withheld) == "0.404 (0.0%) vs 0.395"
+    summary["withheld"] = {"n": 0, "idm_l1": None}  # a low-data study has no withheld rollouts
+    (gate / "quality.json").write_text(json.dumps({"teacher": "oracle", "summary": summary, "rollouts": []}))
+    assert reproduce.teacher_quality(tmp_path, "oracle/120f", "withheld") is None
+    assert reproduce.withheld_idm_cell(None) == "–"
+    assert reproduce.teacher_quality(tmp_path, "learned") is None  # no gate for that teacher
