@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -23,6 +24,13 @@ def child_facts(name: str) -> tuple:
 
 def fail(x):
     raise ValueError(f"no episode {x}")
+
+
+def mark(path: str) -> str:
+    """Runs in the child: leaves a file behind, after a pause long enough for the caller to fail."""
+    time.sleep(1.0)
+    Path(path).write_text("ran")
+    return path
 
 
 def test_runs_in_a_fresh_process_with_headless_gl_and_this_checkout(monkeypatch):
@@ -72,3 +80,20 @@ def test_in_background_keeps_the_submission_order_and_raises_a_childs_error(monk
     failing.submit(7)
     with pytest.raises(RuntimeError, match=r"(?s)LIBERO reference process failed \(rc 1\).*ValueError: no episode 7"):
         failing.results()
+
+
+def test_leaving_the_block_on_an_error_cancels_the_queued_children(monkeypatch, tmp_path):
+    """A fixture that fails before results(): only the child already running finishes; the queued ones never start."""
+    monkeypatch.setenv("PYTHONPATH", TESTS)
+    marks = [tmp_path / f"episode{i}" for i in range(4)]
+    with pytest.raises(KeyError):
+        with isolated.InBackground(mark, timeout=120, what="test") as work:
+            for m in marks:
+                work.submit(str(m))
+            raise KeyError("our side failed")
+    time.sleep(8)  # time for the queued children to run, had they not been cancelled
+    ran = [m.exists() for m in marks]
+    assert sum(ran) <= 1 and not any(ran[1:])  # at most the first, already started
+    with isolated.InBackground(mark, timeout=120, what="test") as work:  # the normal path is unchanged
+        work.submit(str(marks[3]))
+        assert work.results() == [str(marks[3])] and marks[3].exists()

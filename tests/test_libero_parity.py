@@ -59,13 +59,15 @@ def _our_episode(suite, task_id, size, actions, render_quality="libero"):
 
 @pytest.fixture(scope="module")
 def episodes():
-    ours, theirs = [], reference.in_background()  # LIBERO replays each episode while we build the next
-    for k, (suite, task_id, size) in enumerate([(s, t, SIZE) for s, t in CASES] + [OTHER_SIZE]):
-        actions = _actions(k)
-        frames, (body_pos, body_quat), moved = _our_episode(suite, task_id, size, actions)
-        ours.append((suite, task_id, size, frames, moved, actions))
-        theirs.submit(reference.Episode(suite, task_id, TRIAL, actions, size, body_pos, body_quat, record=RECORD))
-    return ours, theirs.results()
+    ours = []
+    with reference.in_background() as theirs:  # LIBERO replays each episode while we build the next
+        for k, (suite, task_id, size) in enumerate([(s, t, SIZE) for s, t in CASES] + [OTHER_SIZE]):
+            actions = _actions(k)
+            frames, (body_pos, body_quat), moved = _our_episode(suite, task_id, size, actions)
+            ours.append((suite, task_id, size, frames, moved, actions))
+            theirs.submit(reference.Episode(suite, task_id, TRIAL, actions, size, body_pos, body_quat,
+                                            record=RECORD))
+        return ours, theirs.results()
 
 
 def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

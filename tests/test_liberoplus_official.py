@@ -350,25 +350,26 @@ def _parity_variant(suite: str, case: str) -> int:
 def parity():
     from v2w_envs.libero import reference
 
-    ours, theirs = [], reference.in_background()  # LIBERO-Plus replays each episode while we build the next
-    for k, (suite, case) in enumerate(PARITY_CASES):
-        vid = _parity_variant(suite, case)
-        rng = np.random.default_rng(k)
-        actions = rng.uniform(-0.6, 0.6, size=(PARITY_STEPS, 7))
-        env = make(suite, vid)
-        u = env.unwrapped
-        obs, _ = env.reset(options={"trial": 0})
-        frames = {0: {c: obs[c] for c in ("agentview", "wrist")}}
-        body = u.model.body_pos.copy(), u.model.body_quat.copy()
-        for i, a in enumerate(actions):
-            obs, *_ = env.step(a)
-            if i + 1 in PARITY_RECORD:
-                frames[i + 1] = {c: obs[c] for c in ("agentview", "wrist")}
-        env.close()
-        ours.append((suite, case, vid, frames))
-        theirs.submit(reference.Episode(suite, u.task_id, 0, actions, SIZE, body[0], body[1], record=PARITY_RECORD,
-                                        extra={"liberoplus_variant": vid}))
-    return ours, theirs.results()
+    ours = []
+    with reference.in_background() as theirs:  # LIBERO-Plus replays each episode while we build the next
+        for k, (suite, case) in enumerate(PARITY_CASES):
+            vid = _parity_variant(suite, case)
+            rng = np.random.default_rng(k)
+            actions = rng.uniform(-0.6, 0.6, size=(PARITY_STEPS, 7))
+            env = make(suite, vid)
+            u = env.unwrapped
+            obs, _ = env.reset(options={"trial": 0})
+            frames = {0: {c: obs[c] for c in ("agentview", "wrist")}}
+            body = u.model.body_pos.copy(), u.model.body_quat.copy()
+            for i, a in enumerate(actions):
+                obs, *_ = env.step(a)
+                if i + 1 in PARITY_RECORD:
+                    frames[i + 1] = {c: obs[c] for c in ("agentview", "wrist")}
+            env.close()
+            ours.append((suite, case, vid, frames))
+            theirs.submit(reference.Episode(suite, u.task_id, 0, actions, SIZE, body[0], body[1], record=PARITY_RECORD,
+                                            extra={"liberoplus_variant": vid}))
+        return ours, theirs.results()
 
 
 def test_frames_equal_libero_plus_per_category(parity):
@@ -424,24 +425,26 @@ def test_fog_and_glass_blur_equal_libero_plus_at_256_px():
     """LIBERO-Plus defines these two corruptions on 256 px frames only (its evaluation size)."""
     from v2w_envs.libero import reference
 
-    ours, theirs = [], reference.in_background()
-    for suite, kind in [("goal", "fog"), ("object", "glass_blur")]:
-        ids = [i for i in official.runnable(suite, category="noise")
-               if official.lookup(suite, i)["params"]["kind"] == kind]
-        vid = ids[len(ids) // 2]
-        env = gym.make("Vid2WAM/LiberoPlus-v0", suite=suite, variant=vid, image_size=256, disable_env_checker=True)
-        u = env.unwrapped
-        obs, _ = env.reset(options={"trial": 0})
-        frames = [obs["agentview"]]
-        actions = np.random.default_rng(0).uniform(-0.5, 0.5, (2, 7))
-        for a in actions:
-            obs, *_ = env.step(a)
-        frames.append(obs["agentview"])
-        ours.append(frames)
-        theirs.submit(reference.Episode(suite, u.task_id, 0, actions, 256, u.model.body_pos.copy(),
-                                        u.model.body_quat.copy(), record=[0, 2], extra={"liberoplus_variant": vid}))
-        env.close()
-    for frames, ref in zip(ours, theirs.results()):
+    ours = []
+    with reference.in_background() as theirs:
+        for suite, kind in [("goal", "fog"), ("object", "glass_blur")]:
+            ids = [i for i in official.runnable(suite, category="noise")
+                   if official.lookup(suite, i)["params"]["kind"] == kind]
+            vid = ids[len(ids) // 2]
+            env = gym.make("Vid2WAM/LiberoPlus-v0", suite=suite, variant=vid, image_size=256, disable_env_checker=True)
+            u = env.unwrapped
+            obs, _ = env.reset(options={"trial": 0})
+            frames = [obs["agentview"]]
+            actions = np.random.default_rng(0).uniform(-0.5, 0.5, (2, 7))
+            for a in actions:
+                obs, *_ = env.step(a)
+            frames.append(obs["agentview"])
+            ours.append(frames)
+            theirs.submit(reference.Episode(suite, u.task_id, 0, actions, 256, u.model.body_pos.copy(),
+                                            u.model.body_quat.copy(), record=[0, 2], extra={"liberoplus_variant": vid}))
+            env.close()
+        refs = theirs.results()
+    for frames, ref in zip(ours, refs):
         for mine, step in zip(frames, (0, 2)):
             assert float(np.abs(mine.astype(np.int16) - ref["agentview"][step].astype(np.int16)).mean()) <= MAE_MAX
 

@@ -392,24 +392,24 @@ def test_frames_equal_metaworld_own_renderer_in_a_separate_process():
     rng = np.random.default_rng(1)
     acts = rng.uniform(-1, 1, size=(5, 4)).astype(np.float32)
     tasks, ours, fast = ["door-open-v3", "pick-place-v3"], [], None
-    refs = reference.in_background()  # Meta-World renders its episodes while we render ours
-    for task in tasks:
-        refs.submit(reference.Episode(task, 2, acts, SIZE))
-    for task in tasks:
-        env = make(task, render_quality="metaworld")
-        obs, _ = env.reset(options={"trial": 2})
-        kept = {0: obs}
-        for i, a in enumerate(acts):
-            obs, *_ = env.step(a)
-            kept[i + 1] = obs
-        env.reset(options={"trial": 9})  # moves the objects: late reads must not follow
-        ours.append({view: {k: o[view] for k, o in kept.items()} for view in ("agentview", "wrist")})
+    with reference.in_background() as background:  # Meta-World renders its episodes while we render ours
+        for task in tasks:
+            background.submit(reference.Episode(task, 2, acts, SIZE))
+        for task in tasks:
+            env = make(task, render_quality="metaworld")
+            obs, _ = env.reset(options={"trial": 2})
+            kept = {0: obs}
+            for i, a in enumerate(acts):
+                obs, *_ = env.step(a)
+                kept[i + 1] = obs
+            env.reset(options={"trial": 9})  # moves the objects: late reads must not follow
+            ours.append({view: {k: o[view] for k, o in kept.items()} for view in ("agentview", "wrist")})
+            env.close()
+        env = make("door-open-v3")  # the default: fast
+        assert env.unwrapped.render_quality == "fast"
+        fast = env.reset(options={"trial": 2})[0]["agentview"]
         env.close()
-    env = make("door-open-v3")  # the default: fast
-    assert env.unwrapped.render_quality == "fast"
-    fast = env.reset(options={"trial": 2})[0]["agentview"]
-    env.close()
-    refs = refs.results()
+        refs = background.results()
     for task, mine, theirs in zip(tasks, ours, refs):
         for view in ("agentview", "wrist"):
             for step in range(len(acts) + 1):

@@ -60,6 +60,10 @@ class InBackground:
     its own child process, so the two simulators work side by side on two cores instead of
     one after the other. :meth:`results` returns ``[fn(x) for x in submitted]`` in
     submission order and raises the first child's error the way ``run_in_subprocess`` does.
+
+    Use it as a context manager: leaving the block on an error (a fixture that fails before
+    :meth:`results`) cancels the requests still queued, so only the one child already running
+    finishes instead of every queued episode running on at interpreter exit.
     """
 
     def __init__(self, fn: Callable, *, timeout: float, what: str):
@@ -76,6 +80,12 @@ class InBackground:
             return [future.result()[0] for future in self._futures]
         finally:
             self._pool.shutdown(cancel_futures=True)
+
+    def __enter__(self) -> "InBackground":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._pool.shutdown(cancel_futures=True)  # waits for the running child only
 
 
 def serve(request: str, result: str) -> None:

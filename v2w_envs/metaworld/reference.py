@@ -54,11 +54,16 @@ def run_episode(ep: Episode) -> dict:
     return out
 
 
-def run_in_subprocess(episodes: list[Episode], timeout: float = 900) -> list[dict]:
+TIMEOUT_S = 900  # a whole reference process: its episodes and its simulator's start
+WHAT = "Meta-World reference"  # how a failing child is named in the error
+
+
+def run_in_subprocess(episodes: list[Episode], timeout: float = TIMEOUT_S) -> list[dict]:
     """Run the episodes in a fresh Python process (see :mod:`v2w_envs.isolated`)."""
-    return isolated.run_in_subprocess(run_episode, episodes, timeout=timeout, what="Meta-World reference")
+    return isolated.run_in_subprocess(run_episode, episodes, timeout=timeout, what=WHAT)
 
 
-def in_background(timeout: float = 900) -> isolated.InBackground:
-    """Episodes handed over one at a time (``submit``), each run in its own fresh process beside the caller."""
-    return isolated.InBackground(run_episode, timeout=timeout, what="Meta-World reference")
+def in_background(timeout: float = TIMEOUT_S) -> isolated.InBackground:
+    """Episodes handed over one at a time (``submit``), each run in its own fresh process beside the caller.
+    Use it as a context manager, so a caller that fails cancels the episodes still queued."""
+    return isolated.InBackground(run_episode, timeout=timeout, what=WHAT)
