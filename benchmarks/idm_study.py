@@ -313,6 +313,20 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
     path.write_text("\n".join(lines))
 
 
+def report_path(cfg_study: dict) -> Path:
+    """The study's report: Meta-World's is ``idm.md`` (the first), the others ``idm_<benchmark>.md``."""
+    bench = cfg_study["benchmark"]
+    return ROOT / "leaderboards" / ("idm.md" if bench == "metaworld" else f"idm_{bench}.md")
+
+
+def merge_rows(earlier: list[dict], new: list[dict]) -> list[dict]:
+    """The report's rows after a run: the earlier rows in their order, a row of the same variant name
+    replaced by the new one in its place, the other new rows appended."""
+    by_name = {r["name"]: r for r in new}
+    merged = [by_name.pop(r["name"], r) for r in earlier]
+    return merged + [r for r in new if r["name"] in by_name]
+
+
 def main() -> int:
     from v2w_cli.quickstart import DEFAULT_CONFIG, load_config
 
@@ -323,7 +337,9 @@ def main() -> int:
                     help="an IDM to train: a name and config overrides (repeatable; default: the config as is)")
     ap.add_argument("--withheld-trials", type=int, default=10, help="withheld first frames (init states) per task")
     ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
-    ap.add_argument("--out", default=str(ROOT / "leaderboards" / "idm.md"))
+    ap.add_argument("--out", default=None,
+                    help="report path (default: leaderboards/idm.md for a Meta-World study, "
+                         "leaderboards/idm_<benchmark>.md otherwise)")
     ap.add_argument("--note", default="", help="a paragraph added to the report under the table")
     ap.add_argument("--trained", default=None, metavar="IDM_DIR",
                     help="score this already trained IDM (e.g. a study's --base/idm, trained with the config's "
@@ -333,10 +349,13 @@ def main() -> int:
                          "its train time then counts this invocation only")
     ap.add_argument("--report-from", nargs="+", default=None, metavar="JSON",
                     help="only render the table from earlier runs' JSON files (their rows, in order)")
+    ap.add_argument("--fresh", action="store_true",
+                    help="a table of this run's rows only (default: add them to the rows already in --out's JSON, "
+                         "replacing a row of the same variant name)")
     args = ap.parse_args()
     cfg_study = load_config(args.config)
     config_rel = os.path.relpath(args.config, ROOT)
-    out = Path(args.out)
+    out = Path(args.out) if args.out else report_path(cfg_study)
     if args.report_from:
         rows = [r for p in args.report_from for r in json.loads(Path(p).read_text())]
         if Path(args.base, "data").is_dir() and any("val_baselines" not in r for r in rows):
@@ -362,6 +381,11 @@ def main() -> int:
                               + (f" --trained {args.trained}" if args.trained else "")
                               + (" --resume" if args.resume else ""))
             rows.append(row)
+        earlier = out.with_suffix(".json")
+        if earlier.exists() and not args.fresh:
+            kept = json.loads(earlier.read_text())
+            rows = merge_rows(kept, rows)
+            print(f"{earlier}: kept its {len(kept)} earlier row(s) beside this run's (--fresh: this run's only)")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))  # first: the numbers survive
     write_report(rows, out, cfg_study, config_rel, args.note)

@@ -128,3 +128,13 @@ def test_project_trained_sets_the_bounds_training_would_have(tmp_path):
     p = model.predict(x)
     assert set(p[:, 6].tolist()) <= {-1.0, 1.0}
     assert res["val_acc"] == pytest.approx(val_accuracy(p, y)) and res["projected_after_training"]
+
+
+def test_a_run_adds_its_rows_to_the_report_instead_of_dropping_the_earlier_ones():
+    earlier = [{"name": "a", "v": 1}, {"name": "b", "v": 1}, {"name": "c", "v": 1}]
+    new = [{"name": "d", "v": 2}, {"name": "b", "v": 2}]
+    merged = idm_study.merge_rows(earlier, new)
+    assert [(r["name"], r["v"]) for r in merged] == [("a", 1), ("b", 2), ("c", 1), ("d", 2)]
+    assert idm_study.merge_rows([], new) == new
+    assert idm_study.report_path({"benchmark": "libero"}).name == "idm_libero.md"  # never over Meta-World's
+    assert idm_study.report_path({"benchmark": "metaworld"}).name == "idm.md"
