@@ -3,6 +3,9 @@ the IDM), its actions, and that play steps only ever add training samples, never
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -122,3 +125,20 @@ def test_tiny_idm_config_is_tiny_with_the_idm_recipe():
     assert play_mod.play_config(rec["idm"])["episodes_per_task"] == 0  # no play data in the recipe
     rest = {k: v for k, v in rec.items() if k not in ("idm", "name")}
     assert rest == {k: v for k, v in tiny.items() if k not in ("idm", "name")}  # only the IDM differs
+
+
+def test_play_idm_config_is_the_measured_idm_study_row():
+    """`play-idm` must be exactly what row w32-play-20k of leaderboards/idm.md trained: `tiny` with
+    that row's overrides (its command), nothing else."""
+    from v2w_policies.configs import apply_overrides, load_config
+
+    row = ("idm.train.lr=1.0e-3,idm.model.width=32,idm.model.layers=[2,2],idm.play.episodes_per_task=10,"
+           "idm.train.steps=20000,idm.train.eval_every=500,idm.train.save_every=1000")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import idm_study
+
+    measured = apply_overrides(load_config("tiny"), idm_study.parse_variant("w32-play-20k:" + row)[1])
+    bundled = load_config("play-idm")
+    assert bundled["name"] == "play-idm"
+    assert {k: v for k, v in bundled.items() if k != "name"} == {k: v for k, v in measured.items() if k != "name"}
+    assert play_mod.play_config(bundled["idm"])["episodes_per_task"] == 10

@@ -13,7 +13,7 @@ import os
 import yaml
 
 HERE = os.path.dirname(__file__)
-BUNDLED = ("tiny", "tiny-idm", "paper")
+BUNDLED = ("tiny", "tiny-idm", "play-idm", "paper")
 
 
 def load_config(name_or_path: str) -> dict:
