@@ -1,5 +1,7 @@
 """Run configs as data files: ``tiny`` (CPU, minutes), ``tiny-idm`` (``tiny`` with the IDM recipe that
-meets the paper's ValAcc bar on the quickstart's data, leaderboards/idm.md) and ``paper`` (the paper's sizes).
+meets the paper's ValAcc bar on the quickstart's data, leaderboards/idm.md), ``play-idm`` (``tiny`` with a larger
+IDM trunk trained on play data too: ValAcc at the bar, 80.6% with ``idm.project=true``, and better than a blind
+label on the withheld tasks' frames, leaderboards/idm.md) and ``paper`` (the paper's sizes).
 
 ``load_config("tiny")`` reads the bundled YAML; any other string is a path.
 ``apply_overrides(cfg, ["student.train.steps=10", ...])`` edits dotted keys.
