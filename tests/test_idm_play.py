@@ -142,3 +142,43 @@ def test_play_idm_config_is_the_measured_idm_study_row():
     assert bundled["name"] == "play-idm"
     assert {k: v for k, v in bundled.items() if k != "name"} == {k: v for k, v in measured.items() if k != "name"}
     assert play_mod.play_config(bundled["idm"])["episodes_per_task"] == 10
+
+
+def test_libero_idm_config_is_tiny_with_the_measured_libero_recipe():
+    import torch
+
+    from v2w_policies.configs import BUNDLED, apply_overrides, load_config
+    from v2w_policies.models.idm import IDMResNet
+
+    assert "libero-idm" in BUNDLED
+    tiny, rec = load_config("tiny"), load_config("libero-idm")
+    idm = rec["idm"]
+    assert rec["name"] == "libero-idm" and idm["project"] is True and tiny["idm"].get("project") is None
+    assert idm["frame_offset"] == tiny["idm"]["frame_offset"] == 3 and idm["view_size"] is None
+    assert idm["model"] == {**tiny["idm"]["model"], "width": 32, "layers": [2, 2]}  # only the trunk's size
+    assert idm["train"] == {**tiny["idm"]["train"], "lr": 1.0e-3, "steps": 20000, "eval_every": 500,
+                            "save_every": 1000}
+    assert play_mod.play_config(idm)["episodes_per_task"] == 0  # the measured recipe has no play data
+    assert rec["seed"] == tiny["seed"] == 0
+    rest = {k: v for k, v in rec.items() if k not in ("idm", "name")}
+    assert rest == {k: v for k, v in tiny.items() if k not in ("idm", "name")}  # only the IDM differs
+    # exactly what rows w32l22-20k (seed 0) and w32l22-20k-s1 (plus seed=1) of idm_libero.md trained
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import idm_study
+
+    row = ("idm.project=true,idm.model.width=32,idm.model.layers=[2,2],idm.train.lr=1.0e-3,idm.train.steps=20000,"
+           "idm.train.eval_every=500,idm.train.save_every=1000")
+    measured = apply_overrides(load_config("tiny"), idm_study.parse_variant("w32l22-20k:" + row)[1])
+    assert {k: v for k, v in rec.items() if k != "name"} == {k: v for k, v in measured.items() if k != "name"}
+    # it builds as the pipeline builds it (LIBERO: 7-d actions, two 32 px views side by side)
+    view = tuple(rec["view_size"])
+    model = IDMResNet(out_dim=7, target="action", frame_offset=idm["frame_offset"],
+                      image_size=[view[0], 2 * view[1]], **idm["model"])
+    assert 185_000 < sum(p.numel() for p in model.parameters()) < 195_000  # 189k (tiny's trunk: 32k)
+    small = IDMResNet(out_dim=7, target="action", frame_offset=3, image_size=[view[0], 2 * view[1]],
+                      **tiny["idm"]["model"])
+    assert sum(p.numel() for p in small.parameters()) < 40_000
+    model.eval()
+    with torch.no_grad():
+        x = torch.zeros(2, 3, view[0], 2 * view[1], 3, dtype=torch.uint8)  # (t-d, t, t+d) frames
+        assert model(x).shape == (2, 7)
