@@ -157,14 +157,18 @@ def teacher_quality(base: Path, spec: str, part: str = "all") -> dict | None:
     return s if s and s.get("n") else None
 
 
-def withheld_idm_cell(q: dict | None) -> str:
-    """The IDM's L1 (ValAcc) on the withheld tasks' rollouts beside the seen demos' per-step average
-    action on the same frames: the labels the withheld part of the buffer gets, against a blind prior."""
+def idm_cell(q: dict | None) -> str:
+    """The IDM's L1 on a quality gate's rollouts, its ValAcc there in brackets."""
     if not q or q.get("idm_l1") is None:
         return "–"
-    cell = f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None else "")
-    blind = q.get("task_step_mean_l1")
-    return cell + (f" vs {blind:.3f}" if blind is not None else "")
+    return f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None else "")
+
+
+def withheld_idm_cell(q: dict | None) -> str:
+    """:func:`idm_cell` on the withheld tasks' rollouts beside the seen demos' per-step average
+    action on the same frames: the labels the withheld part of the buffer gets, against a blind prior."""
+    blind = q.get("task_step_mean_l1") if q else None
+    return idm_cell(q) + (f" vs {blind:.3f}" if blind is not None and q.get("idm_l1") is not None else "")
 
 
 def paired_cell(c: PairedCounts | None) -> str:
@@ -310,9 +314,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                 pt[1] += k
                 pt[2] += n
                 pt[3].add(seed)
-        qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–",
-                  (f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None
-                                           else "")) if q and q.get("idm_l1") is not None else "–"]
+        qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–", idm_cell(q)]
         if novel:
             qcells.append(withheld_idm_cell(teacher_quality(base, spec, "withheld") if spec else None))
         ref = reference_label(label, references) if variant != REFERENCE_POLICY else None

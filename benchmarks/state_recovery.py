@@ -57,8 +57,8 @@ class StateToAction:
         y = np.concatenate([np.asarray(a, np.float64)[:-1] for a in actions])
         self.weights, *_ = np.linalg.lstsq(x, y, rcond=None)
         self.low, self.high = y.min(0), y.max(0)
-        self.binary = [sorted(set(np.round(y[:, d], 6))) if len(set(np.round(y[:, d], 6))) == 2 else None
-                       for d in range(y.shape[1])]
+        values = [np.unique(np.round(y[:, d], 6)).tolist() for d in range(y.shape[1])]
+        self.binary = [v if len(v) == 2 else None for v in values]
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
         a = np.clip(state_features(states) @ self.weights, self.low, self.high)
