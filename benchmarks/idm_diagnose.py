@@ -1,0 +1,120 @@
+"""Where a trained action IDM's error on the withheld tasks' oracle frames lies.
+
+Rolls the scripted expert out on the withheld tasks from their first frames (the frames the
+ladder's `oracle` rung labels, ``idm_study.oracle_rollouts``), labels them with a trained IDM
+(``--trained <dir>`` holding ``action/``) and breaks the error down by action dimension, by task,
+by phase of the episode (thirds of the labelled steps) and by whether the true value is saturated
+(``|a| >= 0.99``, the scripted expert's command clipped to the action box) or not. For every cell:
+the mean L1, the share within 0.05 (the paper's tolerance, per dimension) and the share with the
+right sign. Writes JSON (``--out``) and prints a Markdown table.
+
+    python benchmarks/idm_diagnose.py --config v2w_cli/quickstart.yaml --base /work/runs/h17-mwplay/base \
+        --trained /work/runs/h17-mwplay/base/idm-study/w32-play-20k --withheld-trials 5 --num-frames 120
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+SAT = 0.99
+
+
+def cell(pred: np.ndarray, true: np.ndarray, tol: float = 0.05) -> dict:
+    """L1, share within ``tol`` and share with the true sign (zero counts as either) of flat arrays."""
+    pred, true = np.asarray(pred, float).ravel(), np.asarray(true, float).ravel()
+    if len(true) == 0:
+        return {"n": 0, "l1": float("nan"), "within": float("nan"), "sign": float("nan")}
+    err = np.abs(pred - true)
+    sign = (np.sign(pred) == np.sign(true)) | (true == 0)
+    return {"n": int(len(true)), "l1": float(err.mean()), "within": float((err <= tol).mean()),
+            "sign": float(sign.mean())}
+
+
+def breakdown(P: np.ndarray, Y: np.ndarray, task: np.ndarray, phase: np.ndarray, motion_dims: int) -> dict:
+    """The error of predictions ``P`` against ``Y`` (rows of labelled steps) per dimension, per task
+    and dimension, per phase and dimension, and saturated against unsaturated truth (motion dims)."""
+    out = {"dims": [cell(P[:, j], Y[:, j]) for j in range(Y.shape[1])],
+           "all_within": float((np.abs(P - Y) <= 0.05).all(1).mean()), "n": int(len(Y))}
+    out["by_task"] = {int(t): [cell(P[task == t, j], Y[task == t, j]) for j in range(Y.shape[1])]
+                      for t in np.unique(task)}
+    out["by_phase"] = {int(k): [cell(P[phase == k, j], Y[phase == k, j]) for j in range(Y.shape[1])]
+                       for k in np.unique(phase)}
+    m = slice(0, motion_dims)
+    sat = np.abs(Y[:, m]) >= SAT
+    out["saturated"] = {"share": float(sat.mean()), "sat": cell(P[:, m][sat], Y[:, m][sat]),
+                        "unsat": cell(P[:, m][~sat], Y[:, m][~sat])}
+    return out
+
+
+def fmt(c: dict) -> str:
+    return f"{c['l1']:.3f} / {100 * c['within']:.0f}% / {100 * c['sign']:.0f}%"
+
+
+def table(d: dict, names: list[str]) -> list[str]:
+    lines = ["| rows | n | " + " | ".join(names) + " |", "|---|---:|" + "---|" * len(names)]
+    lines.append(f"| all | {d['n']} | " + " | ".join(fmt(c) for c in d["dims"]) + " |")
+    for t, cs in d["by_task"].items():
+        lines.append(f"| task {t} | {cs[0]['n']} | " + " | ".join(fmt(c) for c in cs) + " |")
+    for k, cs in d["by_phase"].items():
+        lines.append(f"| phase {k + 1}/3 | {cs[0]['n']} | " + " | ".join(fmt(c) for c in cs) + " |")
+    s = d["saturated"]
+    lines += ["", f"Every dimension within 0.05: {100 * d['all_within']:.1f}%. Motion-dimension truth saturated "
+              f"(|a| >= {SAT}): {100 * s['share']:.0f}% of values; L1 / within 0.05 / right sign there "
+              f"{fmt(s['sat'])}, elsewhere {fmt(s['unsat'])}."]
+    return lines
+
+
+def main() -> int:
+    import torch
+    from idm_study import oracle_rollouts, selection
+
+    from v2w_cli.quickstart import load_config as study_config
+
+    from v2w_policies.configs import apply_overrides, load_config
+    from v2w_policies.training.pipeline import idm_view_size, load_idm
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", required=True, help="study yaml (e.g. v2w_cli/quickstart.yaml)")
+    ap.add_argument("--base", required=True, help="folder whose data/ holds the study's demos")
+    ap.add_argument("--trained", required=True, help="folder holding a trained action/ IDM")
+    ap.add_argument("--set", action="append", default=[], help="model-config override the IDM was trained with")
+    ap.add_argument("--withheld-trials", type=int, default=5)
+    ap.add_argument("--num-frames", type=int, default=120)
+    ap.add_argument("--out", default=None, help="JSON output (default <trained>/diagnose.json)")
+    args = ap.parse_args()
+    cfg_study = study_config(args.config)
+    if not (Path(args.trained) / "action").is_dir():
+        raise SystemExit(f"--trained {args.trained!r} has no action/ folder (a trained IDM's output dir)")
+    cfg = apply_overrides(load_config(cfg_study["model_config"]), args.set)
+    model = load_idm(args.trained, "action")
+    d = int(model.config.frame_offset)
+    rolls = oracle_rollouts(cfg_study, selection(cfg_study, Path(args.base)), idm_view_size(cfg),
+                            args.withheld_trials, args.num_frames)
+    P, Y, task, phase = [], [], [], []
+    with torch.no_grad():
+        for r in rolls:
+            T = len(r["frames"])
+            keep = np.arange(T) + d < T
+            P.append(model.label_video(r["frames"])[keep])
+            Y.append(np.asarray(r["actions"])[keep])
+            task.append(np.full(keep.sum(), r["task_id"]))
+            phase.append(np.minimum(3 * np.arange(keep.sum()) // keep.sum(), 2))
+    P, Y, task, phase = (np.concatenate(x) for x in (P, Y, task, phase))
+    d_out = breakdown(P, Y, task, phase, Y.shape[1] - 1)
+    names = [f"{n} (L1 / within 0.05 / sign)" for n in ("x", "y", "z", "gripper")[: Y.shape[1]]]
+    print("\n".join(table(d_out, names)))
+    out = Path(args.out or Path(args.trained) / "diagnose.json")
+    out.write_text(json.dumps({"trained": args.trained, "frame_offset": d, "rollouts": len(rolls), **d_out}, indent=1))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
