@@ -71,6 +71,27 @@ def table(d: dict, names: list[str]) -> list[str]:
     return lines
 
 
+def reversed_labels(model, video: np.ndarray, batch_size: int = 64) -> np.ndarray:
+    """The IDM's labels from the time-reversed windows ``(t+d, t, t-d)`` with the motion dimensions
+    negated back (``pipeline.reverse_sign``): a second reading of each step's motion, which an IDM
+    trained with ``idm.train.reverse_prob`` has seen. ``(T, out_dim)``."""
+    import torch
+
+    from v2w_policies.models.idm import window_indices
+
+    idx = window_indices(len(video), int(model.config.frame_offset))[:, ::-1].copy()
+    was = model.training
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for s in range(0, len(video), batch_size):
+            out.append(model.predict(torch.from_numpy(video[idx[s : s + batch_size]])).float().cpu())
+    model.train(was)
+    pred = torch.cat(out).numpy()
+    pred[:, :-1] *= -1.0
+    return pred
+
+
 def main() -> int:
     import torch
     from idm_study import oracle_rollouts, selection
@@ -97,19 +118,25 @@ def main() -> int:
     d = int(model.config.frame_offset)
     rolls = oracle_rollouts(cfg_study, selection(cfg_study, Path(args.base)), idm_view_size(cfg),
                             args.withheld_trials, args.num_frames)
-    P, Y, task, phase = [], [], [], []
+    P, R, Y, task, phase = [], [], [], [], []
     with torch.no_grad():
         for r in rolls:
             T = len(r["frames"])
             keep = np.arange(T) + d < T
             P.append(model.label_video(r["frames"])[keep])
+            R.append(reversed_labels(model, r["frames"])[keep])
             Y.append(np.asarray(r["actions"])[keep])
             task.append(np.full(keep.sum(), r["task_id"]))
             phase.append(np.minimum(3 * np.arange(keep.sum()) // keep.sum(), 2))
-    P, Y, task, phase = (np.concatenate(x) for x in (P, Y, task, phase))
+    P, R, Y, task, phase = (np.concatenate(x) for x in (P, R, Y, task, phase))
     d_out = breakdown(P, Y, task, phase, Y.shape[1] - 1)
+    d_out["reversed"] = {"reversed": cell(R, Y), "average": cell((P + R) / 2, Y),
+                         "average_all_within": float((np.abs((P + R) / 2 - Y) <= 0.05).all(1).mean())}
     names = [f"{n} (L1 / within 0.05 / sign)" for n in ("x", "y", "z", "gripper")[: Y.shape[1]]]
     print("\n".join(table(d_out, names)))
+    rv = d_out["reversed"]
+    print(f"Reversed windows (motion negated back), all dimensions: {fmt(rv['reversed'])}; mean of the two "
+          f"readings: {fmt(rv['average'])}, every dimension within 0.05 {100 * rv['average_all_within']:.1f}%.")
     out = Path(args.out or Path(args.trained) / "diagnose.json")
     out.write_text(json.dumps({"trained": args.trained, "frame_offset": d, "rollouts": len(rolls), **d_out}, indent=1))
     print(f"wrote {out}")

@@ -41,3 +41,23 @@ def test_breakdown_splits_tasks_phases_and_saturation():
     assert s["unsat"]["n"] == 6 and s["unsat"]["l1"] == pytest.approx(0.3 / 6)
     lines = idm_diagnose.table(d, ["x", "y", "g"])
     assert lines[2].startswith("| all | 4 | 0.500 / 75% / 75%")
+
+
+def test_reversed_labels_read_the_backward_window_and_negate_motion():
+    import torch
+
+    class Motion(torch.nn.Module):  # a "perfect IDM" of a 1-D scene: label = (last - first frame, 1)
+        config = type("C", (), {"frame_offset": 1})()
+
+        def predict(self, w):
+            m = (w[:, 2].float() - w[:, 0].float()).mean(dim=(1, 2, 3))
+            return torch.stack([m, torch.ones_like(m)], 1)
+
+    video = (np.arange(6, dtype=np.uint8)[:, None, None, None] * np.ones((1, 2, 2, 3), np.uint8)) ** 2
+    fwd = Motion().predict(torch.from_numpy(video[np.stack([np.clip(np.arange(6) - 1, 0, 5), np.arange(6),
+                                                            np.clip(np.arange(6) + 1, 0, 5)], 1)]))
+    rev = idm_diagnose.reversed_labels(Motion(), video)
+    # backwards the motion is the opposite; negated back it equals the forward reading; gripper kept
+    np.testing.assert_allclose(rev[:, 0], fwd[:, 0].numpy())
+    np.testing.assert_allclose(rev[:, 1], 1.0)
+    assert rev[2, 0] == pytest.approx(9 - 1)  # frames 3 and 1: 9 - 1
