@@ -92,6 +92,30 @@ def reversed_labels(model, video: np.ndarray, batch_size: int = 64) -> np.ndarra
     return pred
 
 
+def seen_holdout(model, cfg: dict, sel: dict, image_size: int, view_size, episodes: int, trial_start: int,
+                 play: dict) -> dict:
+    """Score the IDM on fresh rollouts in the SEEN tasks' envs from init states no training episode
+    used (``trial_start`` on; play seed 1, training's is 0): ``play`` gives ``idm.play``'s motion
+    parameters (noise 0 and random_prob 0 = the scripted expert). Tells reading motion in a seen
+    scene apart from reading it in a withheld one."""
+    from v2w_policies.training.data import episode_frames, regime_dataset
+    from v2w_policies.training.play import play_episodes
+
+    p = {**(cfg["idm"].get("play") or {}), **play, "episodes_per_task": int(episodes),
+         "trial_start": int(trial_start), "seed": 1}
+    eps = play_episodes(regime_dataset(**sel), {"play": p}, int(image_size))
+    d = int(model.config.frame_offset)
+    P, Y, task, phase = [], [], [], []
+    for e in eps:
+        keep = np.arange(e.length) + d < e.length
+        P.append(model.label_video(episode_frames(e, tuple(view_size)))[keep])
+        Y.append(np.asarray(e.actions)[keep])
+        task.append(np.full(keep.sum(), e.task_id))
+        phase.append(np.minimum(3 * np.arange(keep.sum()) // keep.sum(), 2))
+    P, Y, task, phase = (np.concatenate(x) for x in (P, Y, task, phase))
+    return {"play": p, **breakdown(P, Y, task, phase, Y.shape[1] - 1)}
+
+
 def main() -> int:
     import torch
     from idm_study import oracle_rollouts, selection
@@ -108,6 +132,10 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], help="model-config override the IDM was trained with")
     ap.add_argument("--withheld-trials", type=int, default=5)
     ap.add_argument("--num-frames", type=int, default=120)
+    ap.add_argument("--seen-holdout", type=int, default=0, metavar="N",
+                    help="also score N fresh rollouts per seen task from unused init states: the expert's and "
+                         "the config's play motion (0: off)")
+    ap.add_argument("--holdout-trial-start", type=int, default=40)
     ap.add_argument("--out", default=None, help="JSON output (default <trained>/diagnose.json)")
     args = ap.parse_args()
     cfg_study = study_config(args.config)
@@ -137,6 +165,13 @@ def main() -> int:
     rv = d_out["reversed"]
     print(f"Reversed windows (motion negated back), all dimensions: {fmt(rv['reversed'])}; mean of the two "
           f"readings: {fmt(rv['average'])}, every dimension within 0.05 {100 * rv['average_all_within']:.1f}%.")
+    if args.seen_holdout:
+        sel = selection(cfg_study, Path(args.base))
+        for name, play in (("seen_expert", {"noise": 0.0, "random_prob": 0.0}), ("seen_play", {})):
+            d_out[name] = seen_holdout(model, cfg, sel, int(cfg_study["image_size"]), idm_view_size(cfg),
+                                       args.seen_holdout, args.holdout_trial_start, play)
+            print(f"\n{name} (fresh init states from {args.holdout_trial_start}, {args.seen_holdout} per seen task):")
+            print("\n".join(table(d_out[name], names)))
     out = Path(args.out or Path(args.trained) / "diagnose.json")
     out.write_text(json.dumps({"trained": args.trained, "frame_offset": d, "rollouts": len(rolls), **d_out}, indent=1))
     print(f"wrote {out}")
