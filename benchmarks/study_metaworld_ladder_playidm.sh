@@ -15,18 +15,12 @@
 # benchmarks/idm_study.py row w32-play-20k, same recipe and data) is not given. Only the IDM
 # rung then runs: distill with the new labels, train, evaluate. That is how the table was made
 # on 2026-12-17 (REPRODUCTION.md section 2).
-#
-# STUDY=<name> runs the same rung for another study yaml of v2w_cli/studies/ that differs from
-# metaworld-novel-playidm only in its idm_config (e.g. STUDY=metaworld-novel-rplayidm with
-# IDM_WEIGHTS of its idm_study row); its table is leaderboards/teacher_ladder-<STUDY>.{md,png}.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-STUDY=${STUDY:-metaworld-novel-playidm}
-[ -f "v2w_cli/studies/$STUDY.yaml" ] || { echo "STUDY=$STUDY: no v2w_cli/studies/$STUDY.yaml" >&2; exit 2; }
-BASE=${BASE:-runs/$STUDY}
+BASE=${BASE:-runs/metaworld-novel-playidm}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1} MUJOCO_GL=${MUJOCO_GL:-egl}
-L() { "$PY" benchmarks/reproduce.py --config "v2w_cli/studies/$STUDY.yaml" --base "$BASE" \
+L() { "$PY" benchmarks/reproduce.py --config v2w_cli/studies/metaworld-novel-playidm.yaml --base "$BASE" \
         --trials 10 --num-frames 120 --set text_encoder.tokens=16 "$@"; }
 SEEDS=${SEEDS:-"0 1 2"}
 tag() { if [ "$1" = 0 ]; then echo "text tokens"; else echo "text tokens,seed $1"; fi; }
@@ -39,18 +33,18 @@ if [ -n "${REUSE:-}" ] && [ ! -e "$BASE/study/results.db" ]; then
   cp "$REUSE/.stages/data.json" "$REUSE/.stages/teacher.json" "$REUSE/.stages/idm-state.json" "$BASE/.stages/"
   if [ -n "${IDM_WEIGHTS:-}" ]; then
     cp -r "$IDM_WEIGHTS" "$BASE/idm/action"
-    echo "{\"argv\": \"not run: idm/action copied from $IDM_WEIGHTS (the $STUDY idm_config recipe, same data)\"}" \
+    echo "{\"argv\": \"not run: idm/action copied from $IDM_WEIGHTS (the play-idm recipe, same data)\"}" \
       > "$BASE/.stages/idm.json"
   fi
   for d in "$REUSE"/study/fastwam-* "$REUSE"/study/vid2wam-oracle-idm-* "$REUSE"/study/buffer-oracle-idm-*; do
     ln -sfn "$(realpath "$d")" "$BASE/study/$(basename "$d")"
   done
-  "$PY" - "$REUSE/study/results.db" "$BASE/study/results.db" "$STUDY" <<'EOF'
+  "$PY" - "$REUSE/study/results.db" "$BASE/study/results.db" <<'EOF'
 import shutil, sqlite3, sys
 shutil.copy(sys.argv[1], sys.argv[2])
 con = sqlite3.connect(sys.argv[2])
 con.execute("DELETE FROM episodes WHERE policy LIKE 'vid2wam@oracle/%'")  # the old IDM's labels: rerun here
-con.execute("UPDATE episodes SET suite = ?", (sys.argv[3],))  # same tasks and trials, this suite's name
+con.execute("UPDATE episodes SET suite = 'metaworld-novel-playidm'")  # same tasks and trials, this suite's name
 con.commit()
 EOF
 fi
