@@ -6,8 +6,10 @@
 # leaderboards/teacher_ladder-metaworld-novel-idm.{md,png}. The first call runs the shared
 # stages (demos, action IDM, state IDM, learned teacher). Every call resumes: finished
 # buffers, checkpoints and episodes are skipped, so a rerun after an interruption only does
-# what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: the
-# three seeds took 98 min on one core of a shared 2-core x86_64 CPU (no GPU).
+# what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: on one
+# core of a shared 2-core x86_64 CPU (no GPU) the claim rows' seeds 0-2 took 98 min, the
+# learned rung's three seeds and the six degraded rungs 64 min, seeds 3 and 4 of every claim
+# row 48 min (a resumed run skips what is recorded).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -16,12 +18,21 @@ export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-
 L() { "$PY" benchmarks/reproduce.py --config v2w_cli/studies/metaworld-novel-idm.yaml --base "$BASE" \
         --trials 10 --num-frames 120 --set text_encoder.tokens=16 "$@"; }
 
-# the rows that carry the claim, seeds 0, 1, 2: Fast-WAM (same text and seed), the top rung
-# (simulator frames + the expert's true actions) and the IDM rung (the same frames, IDM labels)
+# the rows that carry the claim, seeds 0-4: Fast-WAM (same text and seed), the top rung
+# (simulator frames + the expert's true actions) and the IDM rung (the same frames, IDM labels).
+# Seeds 3 and 4 were added after seeds 0-2 had given the top rung p = 0.0625 (REPRODUCTION.md).
 L --teachers oracle-idm,oracle --variants fastwam,vid2wam --tag "text tokens"
-for s in 1 2; do
+for s in 1 2 3 4; do
   L --teachers oracle-idm,oracle --variants fastwam,vid2wam --set seed=$s --tag "text tokens,seed $s"
 done
-# Not run on 2026-12-17 (one shared core, 2 h; REPRODUCTION.md section 7): the learned teacher
-# and two degraded rungs, IDM labels, seed 0. Uncomment to extend the ladder; the run resumes.
-# L --teachers learned,degraded:blur=1.0,degraded:speckle=0.5 --variants vid2wam --tag "text tokens"
+# The learned teacher (IDM labels), seeds 0-4: the rung the method deploys with. Then the
+# degraded rungs (the oracle with a controlled generation error, IDM labels) at seed 0, one row
+# each, blur at two strengths: descriptive rows between the oracle and the learned teacher.
+# Run 2026-12-17 (REPRODUCTION.md section 2).
+L --teachers learned --variants vid2wam --tag "text tokens"
+for s in 1 2 3 4; do
+  L --teachers learned --variants vid2wam --set seed=$s --tag "text tokens,seed $s"
+done
+for d in blur=0.5 blur=1.0 speckle=0.5 jitter=0.5 drift=0.5 stop=0.5; do  # one call each: evaluated as it goes
+  L --teachers "degraded:$d" --variants vid2wam --tag "text tokens"
+done
