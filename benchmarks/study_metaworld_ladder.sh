@@ -9,7 +9,7 @@
 # what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: on one
 # core of a shared 2-core x86_64 CPU (no GPU) the claim rows' seeds 0-2 took 98 min, the
 # learned rung's three seeds and the six degraded rungs 64 min, seeds 3 and 4 of every claim
-# row 48 min (a resumed run skips what is recorded).
+# row 48 min, the blurred true-action rung 30 min (a resumed run skips what is recorded).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -35,4 +35,10 @@ for s in 1 2 3 4; do
 done
 for d in blur=0.5 blur=1.0 speckle=0.5 jitter=0.5 drift=0.5 stop=0.5; do  # one call each: evaluated as it goes
   L --teachers "degraded:$d" --variants vid2wam --tag "text tokens"
+done
+# The true-action rung on blurred frames (blur 1.0, the expert's true actions), seeds 0-4: the
+# frame error's effect with exact labels, which the IDM-labelled degraded rungs cannot show.
+L --teachers oracle-idm:blur=1.0 --variants vid2wam --tag "text tokens"
+for s in 1 2 3 4; do
+  L --teachers oracle-idm:blur=1.0 --variants vid2wam --set seed=$s --tag "text tokens,seed $s"
 done
