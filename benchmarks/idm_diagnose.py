@@ -71,25 +71,33 @@ def table(d: dict, names: list[str]) -> list[str]:
     return lines
 
 
-def reversed_labels(model, video: np.ndarray, batch_size: int = 64) -> np.ndarray:
+def reversed_labels(model, video: np.ndarray) -> np.ndarray:
     """The IDM's labels from the time-reversed windows ``(t+d, t, t-d)`` with the motion dimensions
     negated back (``pipeline.reverse_sign``): a second reading of each step's motion, which an IDM
-    trained with ``idm.train.reverse_prob`` has seen. ``(T, out_dim)``."""
-    import torch
-
-    from v2w_policies.models.idm import window_indices
-
-    idx = window_indices(len(video), int(model.config.frame_offset))[:, ::-1].copy()
-    was = model.training
-    model.eval()
-    out = []
-    with torch.no_grad():
-        for s in range(0, len(video), batch_size):
-            out.append(model.predict(torch.from_numpy(video[idx[s : s + batch_size]])).float().cpu())
-    model.train(was)
-    pred = torch.cat(out).numpy()
+    trained with ``idm.train.reverse_prob`` has seen. ``(T, out_dim)``. The window of step ``t`` in
+    the reversed video is the reversed window of step ``t`` here (the clamping at the ends is
+    symmetric), so ``label_video`` on the reversed video, read backwards, gives them."""
+    pred = model.label_video(np.ascontiguousarray(video[::-1]))[::-1].copy()
     pred[:, :-1] *= -1.0
     return pred
+
+
+def labelled_steps(model, rollouts, reverse: bool = False) -> list[np.ndarray]:
+    """The IDM's labels ``P`` (and with ``reverse`` its reversed reading ``R``, else an empty
+    column), the true actions ``Y``, the task id and the phase (thirds) of every step that has a
+    ``t+d`` frame, over ``rollouts`` of ``(frames, actions, task_id)``: ``[P, R, Y, task, phase]``."""
+    import torch
+
+    d = int(model.config.frame_offset)
+    rows = []
+    with torch.no_grad():
+        for frames, actions, task_id in rollouts:
+            keep = np.arange(len(frames)) + d < len(frames)
+            n = int(keep.sum())
+            P = model.label_video(frames)[keep]
+            R = reversed_labels(model, frames)[keep] if reverse else np.zeros((n, 0), np.float32)
+            rows.append((P, R, np.asarray(actions)[keep], np.full(n, task_id), np.minimum(3 * np.arange(n) // n, 2)))
+    return [np.concatenate(c) for c in zip(*rows)]
 
 
 def seen_holdout(model, cfg: dict, sel: dict, image_size: int, view_size, episodes: int, trial_start: int,
@@ -104,20 +112,12 @@ def seen_holdout(model, cfg: dict, sel: dict, image_size: int, view_size, episod
     p = {**(cfg["idm"].get("play") or {}), **play, "episodes_per_task": int(episodes),
          "trial_start": int(trial_start), "seed": 1}
     eps = play_episodes(regime_dataset(**sel), {"play": p}, int(image_size))
-    d = int(model.config.frame_offset)
-    P, Y, task, phase = [], [], [], []
-    for e in eps:
-        keep = np.arange(e.length) + d < e.length
-        P.append(model.label_video(episode_frames(e, tuple(view_size)))[keep])
-        Y.append(np.asarray(e.actions)[keep])
-        task.append(np.full(keep.sum(), e.task_id))
-        phase.append(np.minimum(3 * np.arange(keep.sum()) // keep.sum(), 2))
-    P, Y, task, phase = (np.concatenate(x) for x in (P, Y, task, phase))
+    P, _, Y, task, phase = labelled_steps(model, ((episode_frames(e, tuple(view_size)), e.actions, e.task_id)
+                                                  for e in eps))
     return {"play": p, **breakdown(P, Y, task, phase, Y.shape[1] - 1)}
 
 
 def main() -> int:
-    import torch
     from idm_study import oracle_rollouts, selection
 
     from v2w_cli.quickstart import load_config as study_config
@@ -144,19 +144,10 @@ def main() -> int:
     cfg = apply_overrides(load_config(cfg_study["model_config"]), args.set)
     model = load_idm(args.trained, "action")
     d = int(model.config.frame_offset)
-    rolls = oracle_rollouts(cfg_study, selection(cfg_study, Path(args.base)), idm_view_size(cfg),
-                            args.withheld_trials, args.num_frames)
-    P, R, Y, task, phase = [], [], [], [], []
-    with torch.no_grad():
-        for r in rolls:
-            T = len(r["frames"])
-            keep = np.arange(T) + d < T
-            P.append(model.label_video(r["frames"])[keep])
-            R.append(reversed_labels(model, r["frames"])[keep])
-            Y.append(np.asarray(r["actions"])[keep])
-            task.append(np.full(keep.sum(), r["task_id"]))
-            phase.append(np.minimum(3 * np.arange(keep.sum()) // keep.sum(), 2))
-    P, R, Y, task, phase = (np.concatenate(x) for x in (P, R, Y, task, phase))
+    sel = selection(cfg_study, Path(args.base))
+    rolls = oracle_rollouts(cfg_study, sel, idm_view_size(cfg), args.withheld_trials, args.num_frames)
+    P, R, Y, task, phase = labelled_steps(model, ((r["frames"], r["actions"], r["task_id"]) for r in rolls),
+                                          reverse=True)
     d_out = breakdown(P, Y, task, phase, Y.shape[1] - 1)
     d_out["reversed"] = {"reversed": cell(R, Y), "average": cell((P + R) / 2, Y),
                          "average_all_within": float((np.abs((P + R) / 2 - Y) <= 0.05).all(1).mean())}
@@ -166,7 +157,6 @@ def main() -> int:
     print(f"Reversed windows (motion negated back), all dimensions: {fmt(rv['reversed'])}; mean of the two "
           f"readings: {fmt(rv['average'])}, every dimension within 0.05 {100 * rv['average_all_within']:.1f}%.")
     if args.seen_holdout:
-        sel = selection(cfg_study, Path(args.base))
         for name, play in (("seen_expert", {"noise": 0.0, "random_prob": 0.0}), ("seen_play", {})):
             d_out[name] = seen_holdout(model, cfg, sel, int(cfg_study["image_size"]), idm_view_size(cfg),
                                        args.seen_holdout, args.holdout_trial_start, play)

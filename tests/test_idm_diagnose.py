@@ -46,8 +46,15 @@ def test_breakdown_splits_tasks_phases_and_saturation():
 def test_reversed_labels_read_the_backward_window_and_negate_motion():
     import torch
 
+    from v2w_policies.models.idm import IDMResNet
+
     class Motion(torch.nn.Module):  # a "perfect IDM" of a 1-D scene: label = (last - first frame, 1)
         config = type("C", (), {"frame_offset": 1})()
+        label_video = IDMResNet.label_video  # the real windowing and batching
+
+        def __init__(self):
+            super().__init__()
+            self.unused = torch.nn.Parameter(torch.zeros(1))  # label_video reads the device from it
 
         def predict(self, w):
             m = (w[:, 2].float() - w[:, 0].float()).mean(dim=(1, 2, 3))
