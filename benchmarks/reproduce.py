@@ -235,6 +235,55 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
     ]
 
 
+def per_seed_table(stats: dict, parts: tuple, outcome_maps: dict, task_names: dict | None = None) -> list[str]:
+    """One row per training seed of every run :func:`seed_table` pools: the parts' counts, the
+    last part (withheld in the novel regime) per task, and that part paired episode by episode
+    with Fast-WAM trained with the same text and seed (exact McNemar). What the pooled row is made of.
+    ``task_names`` maps task keys to the names the header shows."""
+    groups: dict[tuple, dict[int, str]] = {}
+    for label in stats:
+        variant, spec, tag = parse_label(label)
+        base_tag, seed = split_seed(tag)
+        groups.setdefault((variant, spec, base_tag), {})[seed] = label
+    last = parts[-1]
+    tasks = sorted({key[0] for (lab, part), m in outcome_maps.items() if part == last and lab in stats for key in m})
+
+    def count(label: str, part: str, task: str | None = None) -> str:
+        m = outcome_maps.get((label, part), {})
+        oks = [ok for key, ok in m.items() if task is None or key[0] == task]
+        return f"{sum(oks)}/{len(oks)}" if oks else "–"
+
+    rows = []
+    for (variant, spec, base_tag), by_seed in sorted(
+        groups.items(), key=lambda kv: (kv[0][0] != REFERENCE_POLICY, kv[0][0], kv[0][1] or "", kv[0][2])
+    ):
+        if len(by_seed) < 2:
+            continue
+        ref = groups.get((REFERENCE_POLICY, None, base_tag), {})
+        name = (f"{variant}@{spec}" if spec else variant) + (f"[{base_tag}]" if base_tag else "")
+        for seed in sorted(by_seed):
+            label = by_seed[seed]
+            p_cell = "–"
+            if variant != REFERENCE_POLICY and seed in ref:
+                c = pair_outcomes(outcome_maps.get((label, last), {}), outcome_maps.get((ref[seed], last), {}))
+                p_cell = f"{c.only_policy} / {c.only_reference} of {c.n}, p = {c.p_value:.4f}" if c.n else "–"
+            rows.append(f"| {name} | {seed} | " + " | ".join(count(label, p) for p in parts) + " | "
+                        + "".join(f"{count(label, last, t)} | " for t in tasks) + f"{p_cell} |")
+    if not rows:
+        return []
+    return [
+        "",
+        f"Per training seed (the rows pooled above; {last} episodes also per task), paired with Fast-WAM of the "
+        f"same text and seed on the same {last}-task episodes (only policy / only Fast-WAM of the matched ones, "
+        "two-sided exact McNemar p):",
+        "",
+        "| " + " | ".join(("policy", "seed", *parts, *(f"{last} {(task_names or {}).get(t, t)}" for t in tasks),
+                          f"{last} vs Fast-WAM (same seed), paired")) + " |",
+        "|---|---:|" + "---:|" * (len(parts) + len(tasks)) + "---|",
+        *rows,
+    ]
+
+
 def load_outcomes(con: sqlite3.Connection) -> dict:
     """``{(label, part): {episode key: success}}`` of the counted episodes, part in
     all/seen/withheld (a label evaluated twice keeps its latest episode per key)."""
@@ -266,6 +315,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     for label, novel, k, n in rows:
         stats.setdefault(label, {})["withheld" if novel else "seen"] = (int(k), int(n))
     outcome_maps = load_outcomes(con)
+    task_names = dict(con.execute("SELECT DISTINCT task_key, task_name FROM episodes"))
     con.close()
     novel = cfg["regime"] == "novel"
     parts = ("seen", "withheld") if novel else ("seen",)
@@ -322,6 +372,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                                           outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"
         lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} | {pcell} |")
     lines += seed_table(stats, parts, outcome_maps)
+    lines += per_seed_table(stats, parts, outcome_maps, task_names)
     any_q = next((teacher_quality(base, parse_label(label)[1]) for label in stats if parse_label(label)[1]), None)
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "

@@ -78,6 +78,21 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
     assert "| 0, 1 |" in v and "51/80" in v and "6/40 = 15.0%" in v and "+15.0 (6/0 of 40), p = 0.0312" in v
     assert reproduce.split_seed("tt,seed 12") == ("tt", 12) and reproduce.split_seed("tt") == ("tt", 0)
 
+    # the pooled row's parts, one row per seed: 5 and 1 of 20 withheld, each paired with its own seed's Fast-WAM
+    maps.update({(lab, "seen"): {k: i < stats[lab]["seen"][0] for i, k in enumerate(
+        [("drawer-close-v3", i, "", -1, 2000 + i) for i in range(40)])} for lab in wins})
+    per = [r for r in reproduce.per_seed_table(stats, ("seen", "withheld"), maps, {"bin-picking-v3": "bin picking"})
+           if r.startswith("|")]
+    assert per[0] == ("| policy | seed | seen | withheld | withheld bin picking | withheld vs Fast-WAM "
+                      "(same seed), paired |")
+    assert {r.count(" | ") for r in per[2:]} == {per[0].count(" | ")}
+    assert per[2:] == [
+        "| fastwam[tt] | 0 | 29/40 | 0/20 | 0/20 | – |",
+        "| fastwam[tt] | 1 | 21/40 | 0/20 | 0/20 | – |",
+        "| vid2wam@oracle-idm/120f[tt] | 0 | 30/40 | 5/20 | 5/20 | 5 / 0 of 20, p = 0.0625 |",
+        "| vid2wam@oracle-idm/120f[tt] | 1 | 21/40 | 1/20 | 1/20 | 1 / 0 of 20, p = 1.0000 |",
+    ]  # no-adapter has one seed: not a pooled run, so no per-seed rows
+
 
 # --------------------------------------------------------------------------- a synthetic database
 def _row(suite, benchmark, policy, task_suite, task_id, trial, success, *, regime="low-data", split="",
