@@ -83,13 +83,15 @@ def test_low_data_study_config_holds_out_pseudo_and_eval_init_states(tmp_path):
     assert suite.name == "study-metaworld-lowdata"
 
 
-def test_libero_study_config_passes_student_overrides(tmp_path):
+@pytest.mark.parametrize("study, action_idm", [("libero-goal-novel", "tiny"), ("libero-goal-novel-idm", "libero-idm")])
+def test_libero_study_config_passes_student_overrides(tmp_path, study, action_idm):
     from pathlib import Path
 
     from suites.loader import load_suite
 
-    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "studies" / "libero-goal-novel.yaml")
+    cfg = quickstart.load_config(Path(quickstart.__file__).parent / "studies" / f"{study}.yaml")
     stages = dict(quickstart.plan(cfg, tmp_path))
+    assert stages["idm"][stages["idm"].index("--config") + 1] == action_idm
     for name in ("fastwam", "vid2wam"):
         argv = stages[name]
         assert argv[argv.index("--set") + 1] == "student.train.steps=2000"
