@@ -13,7 +13,9 @@ idm:
   frame_offset: 3            # d in (t-d, t, t+d), recorded steps; at 32 px a Meta-World hand moves under a
                              # pixel per step: d=3 lifts ValAcc 6.9% -> 22.2% (leaderboards/idm.md)
   model: {block: basic, layers: [1, 1], width: 16, num_keypoints: 16, hidden_dim: 128, dropout: 0.1,
-          stem_pool: true}         # false: no stem max-pool, the stages see twice the resolution
+          stem_pool: true,         # false: no stem max-pool, the stages see twice the resolution
+          fusion: early}           # early: 9-channel stack (paper); late: trunk per frame, head reads keypoint
+                                   # displacements + centre keypoints; motion: displacements only
   pretrained: null           # torchvision ResNet state dict (.pth / .safetensors) to initialise the trunk
   # Play data (v2w_policies/training/play.py): noisy-expert rollouts in the SEEN tasks' envs, training-only
   # samples (never validated on, never a withheld task); episodes_per_task 0 = off.

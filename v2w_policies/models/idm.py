@@ -3,8 +3,12 @@
 Three RGB frames stacked to 9 channels go through a ResNet (written here with
 torchvision's parameter names, so a real torchvision ResNet state dict loads;
 ResNet-50 at paper scale, width/depth configurable), a learnable spatial
-softmax and an MLP head. Targets are normalised with training-split mean/std
-(buffers saved with the weights); the loss is Smooth L1 in normalised space.
+softmax and an MLP head (``fusion="early"``, the paper's architecture). With
+``fusion="late"`` the same trunk (a 3-channel stem) reads each frame on its own
+and the head reads the keypoints' displacements between the frames (plus the
+centre frame's keypoints); ``fusion="motion"`` reads the displacements only.
+Targets are normalised with training-split mean/std (buffers saved with the
+weights); the loss is Smooth L1 in normalised space.
 One model per target (``target="action"`` or ``"state"``).
 """
 
@@ -22,6 +26,9 @@ from torch import nn
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 BLOCKS = ("basic", "bottleneck")
+# early: 9-channel stack -> trunk -> keypoints -> MLP (the paper's IDM). late: trunk + keypoints per frame, the
+# MLP reads kp_t - kp_{t-d}, kp_{t+d} - kp_t and kp_t. motion: the two displacements only.
+FUSIONS = ("early", "late", "motion")
 
 
 class BasicBlock(nn.Module):
@@ -142,6 +149,12 @@ class IDMResNet(ModelMixin, ConfigMixin):
             :meth:`predict` clamps to them (:meth:`project`). binary_dims (`list[int]`): dimensions whose target
             takes only its two bounds (LIBERO's gripper command is -1 or +1): predicted as the nearer bound.
             :func:`target_space` finds all three in the training targets (``idm.project``).
+        fusion (`str`): where the three frames meet (``idm.model.fusion``). ``"early"`` (the default, the
+            paper's IDM): stacked to 9 channels before the trunk. ``"late"``: the trunk (3-channel stem, the
+            torchvision layout) and the spatial softmax run on each frame alone; the head reads the keypoints'
+            displacements ``kp_t - kp_{t-d}`` and ``kp_{t+d} - kp_t`` in input pixels (so a sub-pixel move is
+            not lost at the MLP's init) and the centre frame's keypoints. ``"motion"``: the displacements only.
+            Late fusion cannot recognise a trajectory from the stacked channels: the head sees what moved.
     """
 
     @register_to_config
@@ -161,8 +174,11 @@ class IDMResNet(ModelMixin, ConfigMixin):
         output_low: list | None = None,
         output_high: list | None = None,
         binary_dims: tuple = (),
+        fusion: str = "early",
     ):
         super().__init__()
+        if fusion not in FUSIONS:
+            raise ValueError(f"unknown IDM fusion {fusion!r} (idm.model.fusion); valid: {', '.join(FUSIONS)}")
         if (output_low is None) != (output_high is None):
             raise ValueError("output_low and output_high must be given together")
         if output_low is not None and not len(output_low) == len(output_high) == out_dim:
@@ -171,10 +187,13 @@ class IDMResNet(ModelMixin, ConfigMixin):
             raise ValueError("binary_dims need output_low / output_high (the two values)")
         if target not in ("action", "state"):
             raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
-        self.backbone = ResNetTrunk(block, list(layers), width, in_channels=9, stem_pool=bool(stem_pool))
+        self.fusion = fusion
+        in_channels = 9 if fusion == "early" else 3
+        self.backbone = ResNetTrunk(block, list(layers), width, in_channels=in_channels, stem_pool=bool(stem_pool))
         self.pool = SpatialSoftmax(self.backbone.out_channels, num_keypoints)
+        head_in = 2 * num_keypoints * {"early": 1, "late": 3, "motion": 2}[fusion]
         self.head = nn.Sequential(
-            nn.Linear(2 * num_keypoints, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
+            nn.Linear(head_in, hidden_dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(hidden_dim, out_dim)
         )
         self.register_buffer("target_mean", torch.zeros(out_dim))
         self.register_buffer("target_std", torch.ones(out_dim))
@@ -189,7 +208,26 @@ class IDMResNet(ModelMixin, ConfigMixin):
         return ((x - self.pixel_mean) / self.pixel_std).to(self.dtype)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.head(self.pool(self.backbone(self._prep(frames))))
+        x = self._prep(frames)
+        if self.fusion == "early":
+            return self.head(self.pool(self.backbone(x)))
+        return self.head(self.motion_features(x))
+
+    def frame_keypoints(self, x: torch.Tensor) -> torch.Tensor:
+        """Late fusion: normalised ``(B, 9, H, W)`` -> each frame's keypoints ``(B, 3, K, 2)``, ``(x, y)`` in
+        the spatial softmax's [-1, 1] coordinates; the trunk reads the three frames as one batch of 3B."""
+        b, _, h, w = x.shape
+        return self.pool(self.backbone(x.reshape(b * 3, 3, h, w))).view(b, 3, -1, 2)
+
+    def motion_features(self, x: torch.Tensor) -> torch.Tensor:
+        """The late-fusion head's input: ``kp_t - kp_{t-d}`` and ``kp_{t+d} - kp_t`` in input pixels ([-1, 1]
+        times half the input's width / height: a one-pixel move is 1), then ``kp_t`` for ``fusion="late"``."""
+        kp = self.frame_keypoints(x)
+        px = torch.tensor([x.shape[-1] / 2.0, x.shape[-2] / 2.0], dtype=kp.dtype, device=kp.device)
+        parts = [(kp[:, 1] - kp[:, 0]) * px, (kp[:, 2] - kp[:, 1]) * px]
+        if self.fusion == "late":
+            parts.append(kp[:, 1])
+        return torch.cat([p.flatten(1) for p in parts], 1)
 
     def normalize(self, y):
         return (y - self.target_mean) / self.target_std
@@ -248,8 +286,10 @@ class IDMResNet(ModelMixin, ConfigMixin):
         """Load an ImageNet torchvision ResNet state dict (or a transformers ``ResNetModel`` one,
         renamed by :func:`torchvision_layout_from_transformers`) into the trunk.
 
-        The first conv's pretrained 3-channel filters are repeated over the three frames and divided by 3
-        (so a static clip gives the pretrained response); ``fc.*`` is dropped. Returns missing/unexpected keys.
+        With ``fusion="early"`` the first conv's pretrained 3-channel filters are repeated over the three
+        frames and divided by 3 (so a static clip gives the pretrained response); with ``"late"`` / ``"motion"``
+        the trunk reads one RGB frame, so the 3-channel conv1 loads as it is. ``fc.*`` is dropped. Returns
+        missing/unexpected keys.
         """
         sd = state_dict_or_path
         if isinstance(sd, (str, os.PathLike)):
@@ -269,7 +309,7 @@ class IDMResNet(ModelMixin, ConfigMixin):
             sd = torchvision_layout_from_transformers(sd)
         sd = {k: v for k, v in sd.items() if not k.startswith("fc.")}
         w = sd.get("conv1.weight")
-        if w is not None and w.shape[1] == 3:
+        if w is not None and w.shape[1] == 3 and self.backbone.conv1.in_channels == 9:
             sd["conv1.weight"] = w.repeat(1, 3, 1, 1) / 3.0
         res = self.backbone.load_state_dict(sd, strict=False)
         return {"missing": list(res.missing_keys), "unexpected": list(res.unexpected_keys)}

@@ -237,6 +237,8 @@ def plan(cfg: dict, gpus: int, gpu_mem_gb: float, cpu_offload: bool = False, act
     act = 2 * 40 * stem * (0.5 if activation_checkpointing else 1.0)
     if not cfg["idm"]["model"].get("stem_pool", True):
         act *= 4  # no stem max-pool: every stage's maps are twice as large each way (the stages dominate)
+    if cfg["idm"]["model"].get("fusion", "early") != "early":
+        act *= 3  # late fusion: the trunk runs on each of the three frames (3-channel stem, same map sizes)
     p, g, o, working, host = state(n, len(cfg["idm"]["model"]["layers"]))
     out.append(StagePlan("IDM training (x2: action, state)", n, 0, p, g, o, working, 0, act, host))
 
