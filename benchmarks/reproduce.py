@@ -185,6 +185,16 @@ def table_head(lead: tuple[str, ...], align: str, parts: tuple, part_header: str
             align + "---|" * len(parts) + "---|"]
 
 
+def seed_groups(stats: dict) -> dict[tuple, dict[int, str]]:
+    """``{(variant, teacher, tag without the seed): {seed: label}}``: the runs that differ only in the seed."""
+    groups: dict[tuple, dict[int, str]] = {}
+    for label in stats:
+        variant, spec, tag = parse_label(label)
+        base_tag, seed = split_seed(tag)
+        groups.setdefault((variant, spec, base_tag), {})[seed] = label
+    return groups
+
+
 def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
     """Runs that differ only in the training seed, pooled, each paired episode by episode
     with Fast-WAM trained with the same seed and text (exact McNemar test on the pooled
@@ -192,11 +202,7 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
     ``{(label, part): {episode key: success}}``."""
     from leaderboards.build import wilson_interval
 
-    groups: dict[tuple, dict[int, str]] = {}
-    for label in stats:
-        variant, spec, tag = parse_label(label)
-        base_tag, seed = split_seed(tag)
-        groups.setdefault((variant, spec, base_tag), {})[seed] = label
+    groups = seed_groups(stats)
     rows = []
     for (variant, spec, base_tag), by_seed in sorted(
         groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])
@@ -240,11 +246,7 @@ def per_seed_table(stats: dict, parts: tuple, outcome_maps: dict, task_names: di
     last part (withheld in the novel regime) per task, and that part paired episode by episode
     with Fast-WAM trained with the same text and seed (exact McNemar). What the pooled row is made of.
     ``task_names`` maps task keys to the names the header shows."""
-    groups: dict[tuple, dict[int, str]] = {}
-    for label in stats:
-        variant, spec, tag = parse_label(label)
-        base_tag, seed = split_seed(tag)
-        groups.setdefault((variant, spec, base_tag), {})[seed] = label
+    groups = seed_groups(stats)
     last = parts[-1]
     tasks = sorted({key[0] for (lab, part), m in outcome_maps.items() if part == last and lab in stats for key in m})
 
