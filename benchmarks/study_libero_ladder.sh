@@ -23,3 +23,5 @@ L() { "$PY" benchmarks/reproduce.py --config v2w_cli/studies/libero-goal-novel-i
         --trials 5 --num-frames 160 --variants vid2wam "$@"; }
 L --teachers oracle-idm,oracle
 L --teachers learned
+# The true-action rung at twice the student steps (REPRODUCTION.md section 4c)
+L --teachers oracle-idm --set student.train.steps=4000 --tag "4000 steps"
