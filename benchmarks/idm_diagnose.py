@@ -109,7 +109,7 @@ def seen_holdout(model, cfg: dict, sel: dict, image_size: int, view_size, episod
     from v2w_policies.training.data import episode_frames, regime_dataset
     from v2w_policies.training.play import play_episodes
 
-    p = {**(cfg["idm"].get("play") or {}), **play, "episodes_per_task": int(episodes),
+    p = {**(cfg["idm"].get("play") or {}), **play, "episodes_per_task": int(episodes), "other_tasks": [],
          "trial_start": int(trial_start), "seed": 1}
     eps = play_episodes(regime_dataset(**sel), {"play": p}, int(image_size))
     P, _, Y, task, phase = labelled_steps(model, ((episode_frames(e, tuple(view_size)), e.actions, e.task_id)

@@ -8,6 +8,10 @@
 # From scratch: BASE=runs/metaworld-novel-playidm bash benchmarks/study_metaworld_ladder_playidm.sh
 # runs every row (the shared stages, Fast-WAM, both rungs, three seeds).
 #
+# STUDY=metaworld-novel-broadplayidm runs the same rung with that study's action IDM
+# (v2w_cli/studies/$STUDY.yaml; the table is leaderboards/teacher_ladder-$STUDY.{md,png}); how
+# its table was made is in REPRODUCTION.md section 2.
+#
 # REUSE=<the first study's BASE> instead takes from that study what does not depend on the
 # action IDM: its demos, state IDM and teacher, the Fast-WAM checkpoints and the true-action
 # rung (checkpoints, buffer and their recorded episodes, renamed to this suite), and trains the
@@ -18,9 +22,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-BASE=${BASE:-runs/metaworld-novel-playidm}
+STUDY=${STUDY:-metaworld-novel-playidm}
+BASE=${BASE:-runs/$STUDY}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1} MUJOCO_GL=${MUJOCO_GL:-egl}
-L() { "$PY" benchmarks/reproduce.py --config v2w_cli/studies/metaworld-novel-playidm.yaml --base "$BASE" \
+L() { "$PY" benchmarks/reproduce.py --config "v2w_cli/studies/$STUDY.yaml" --base "$BASE" \
         --trials 10 --num-frames 120 --set text_encoder.tokens=16 "$@"; }
 SEEDS=${SEEDS:-"0 1 2"}
 tag() { if [ "$1" = 0 ]; then echo "text tokens"; else echo "text tokens,seed $1"; fi; }
@@ -33,18 +38,18 @@ if [ -n "${REUSE:-}" ] && [ ! -e "$BASE/study/results.db" ]; then
   cp "$REUSE/.stages/data.json" "$REUSE/.stages/teacher.json" "$REUSE/.stages/idm-state.json" "$BASE/.stages/"
   if [ -n "${IDM_WEIGHTS:-}" ]; then
     cp -r "$IDM_WEIGHTS" "$BASE/idm/action"
-    echo "{\"argv\": \"not run: idm/action copied from $IDM_WEIGHTS (the play-idm recipe, same data)\"}" \
+    echo "{\"argv\": \"not run: idm/action copied from $IDM_WEIGHTS (the $STUDY recipe, same data)\"}" \
       > "$BASE/.stages/idm.json"
   fi
   for d in "$REUSE"/study/fastwam-* "$REUSE"/study/vid2wam-oracle-idm-* "$REUSE"/study/buffer-oracle-idm-*; do
     ln -sfn "$(realpath "$d")" "$BASE/study/$(basename "$d")"
   done
-  "$PY" - "$REUSE/study/results.db" "$BASE/study/results.db" <<'EOF'
+  "$PY" - "$REUSE/study/results.db" "$BASE/study/results.db" "$STUDY" <<'EOF'
 import shutil, sqlite3, sys
 shutil.copy(sys.argv[1], sys.argv[2])
 con = sqlite3.connect(sys.argv[2])
 con.execute("DELETE FROM episodes WHERE policy LIKE 'vid2wam@oracle/%'")  # the old IDM's labels: rerun here
-con.execute("UPDATE episodes SET suite = 'metaworld-novel-playidm'")  # same tasks and trials, this suite's name
+con.execute("UPDATE episodes SET suite = ?", (sys.argv[3],))  # same tasks and trials, this suite's name
 con.commit()
 EOF
 fi

@@ -84,6 +84,56 @@ def test_play_episodes_never_open_a_withheld_task_env(quickstart_dataset, monkey
     assert play_mod.play_episodes(ds, {}, 64) == []  # off: nothing recorded
 
 
+def test_other_tasks_are_outside_the_study_and_never_withheld_by_the_regime(quickstart_dataset):
+    """``idm.play.other_tasks``: 'all' = the suite's tasks outside the study minus every task the
+    regime's split withholds (not only the study's withheld two); naming one of those raises."""
+    from v2w_envs.metaworld import tasks as T
+
+    ds, seen, withheld = quickstart_dataset
+    split_withheld = set(ds.regime.novel_task_ids)
+    assert set(withheld) < split_withheld and len(split_withheld) == 5  # the siblings split withholds five
+    others = play_mod.other_play_tasks(ds, "all")
+    assert len(others) == T.N_TASKS - len(seen) - len(split_withheld) == 41
+    assert not set(others) & (set(seen) | split_withheld)
+    named = play_mod.other_play_tasks(ds, ["door-open-v3", T.TASK_IDS["reach-v3"], "door-open-v3"])
+    assert named == [T.TASK_IDS["reach-v3"], T.TASK_IDS["door-open-v3"]]
+    outside_study = sorted(split_withheld - set(withheld))[0]  # withheld by the split, not in the study
+    for t in (withheld[0], outside_study, T.MT50_TASKS[outside_study]):
+        with pytest.raises(LeakError, match="withheld in the novel regime"):
+            play_mod.other_play_tasks(ds, [t])
+    with pytest.raises(ValueError, match="one of the study's tasks"):
+        play_mod.other_play_tasks(ds, [seen[0]])
+    with pytest.raises(ValueError, match="unknown Meta-World tasks"):
+        play_mod.other_play_tasks(ds, ["no-such-task-v3"])
+    with pytest.raises(ValueError, match="other_tasks must be 'all' or a list"):
+        play_mod.play_config({"play": {"other_tasks": "some"}})
+
+
+def test_play_episodes_add_other_tasks_with_their_own_count(quickstart_dataset, monkeypatch):
+    ds, seen, withheld = quickstart_dataset
+    opened = []
+
+    class _Env:
+        def close(self):
+            pass
+
+    def fake_make_env(benchmark, suite, task_id, image_size):
+        opened.append(task_id)
+        return _Env()
+
+    monkeypatch.setattr("v2w_envs.data.collect.make_env", fake_make_env)
+    monkeypatch.setattr(play_mod, "play_episode", lambda env, p, trial, rng: _episode(opened[-1], trial, source="play"))
+    cfg = {"play": {"episodes_per_task": 2, "other_tasks": "all", "episodes_per_other_task": 1}}
+    eps = play_mod.play_episodes(ds, cfg, 64)
+    others = play_mod.other_play_tasks(ds, "all")
+    assert opened == list(ds.seen_task_ids) + others and not set(opened) & set(ds.regime.novel_task_ids)
+    per_task = {t: sum(e.task_id == t for e in eps) for t in opened}
+    assert all(per_task[t] == 2 for t in seen) and all(per_task[t] == 1 for t in others)
+    opened.clear()
+    play_mod.play_episodes(ds, cfg, 64, tasks=[seen[0]])  # an explicit seen subset: no other tasks
+    assert opened == [seen[0]]
+
+
 def test_noisy_actions_stay_in_the_box_are_held_and_keep_the_gripper():
     rng = np.random.default_rng(0)
     a = np.array([0.9, -0.9, 0.0, 1.0], np.float32)
@@ -142,6 +192,27 @@ def test_play_idm_config_is_the_measured_idm_study_row():
     assert bundled["name"] == "play-idm"
     assert {k: v for k, v in bundled.items() if k != "name"} == {k: v for k, v in measured.items() if k != "name"}
     assert play_mod.play_config(bundled["idm"])["episodes_per_task"] == 10
+
+
+def test_broad_play_idm_config_is_the_measured_idm_study_row():
+    """`broad-play-idm` is row w32-mt41play-20k of leaderboards/idm.md: play-idm's recipe plus play
+    in every task outside the study that the regime does not withhold."""
+    from v2w_policies.configs import apply_overrides, load_config
+
+    row = ("idm.train.lr=1.0e-3,idm.model.width=32,idm.model.layers=[2,2],idm.play.episodes_per_task=10,"
+           "idm.play.other_tasks=all,idm.play.episodes_per_other_task=10,idm.train.steps=20000,"
+           "idm.train.eval_every=500,idm.train.save_every=1000")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import idm_study
+
+    measured = apply_overrides(load_config("tiny"), idm_study.parse_variant("w32-mt41play-20k:" + row)[1])
+    bundled = load_config("broad-play-idm")
+    assert bundled["name"] == "broad-play-idm"
+    assert {k: v for k, v in bundled.items() if k != "name"} == {k: v for k, v in measured.items() if k != "name"}
+    p = play_mod.play_config(bundled["idm"])
+    assert p["other_tasks"] == "all" and p["episodes_per_other_task"] == 10
+    play = {k: v for k, v in bundled["idm"].items() if k != "play"}
+    assert play == {k: v for k, v in load_config("play-idm")["idm"].items() if k != "play"}  # only play differs
 
 
 def test_libero_idm_config_is_tiny_with_the_measured_libero_recipe():

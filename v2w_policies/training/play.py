@@ -8,15 +8,22 @@ few steps, so the frames show it), and now and then a stretch of one uniformly r
 gripper stays the expert's), so the same scene and phase come with many motions.
 Every step's label is the action the env executed (clipped to the action box).
 
-Only seen tasks: :func:`play_episodes` takes its task list from the regime dataset's
+Never a withheld task: :func:`play_episodes` takes its task list from the regime dataset's
 ``seen_task_ids`` and raises :class:`~v2w_envs.data.builder.LeakError` when asked for a task the
 regime withholds, so no withheld-task trajectory can enter this path. The init states are
 official trials from ``trial_start`` on (by default past the ones the demos use).
 
+``other_tasks`` adds play in the scenes of the benchmark's tasks *outside* the study (neither seen
+nor in the study's split; ``"all"`` = every such task the regime does not withhold, or a list of
+task names / ids): the paper's IDM "can be trained using task-agnostic interaction data collected
+with the same robot embodiment", and four seen scenes are few enough for an IDM to recall them
+instead of reading the motion. Every task the regime withholds (all of its split, not only the
+study's withheld tasks) raises :class:`LeakError` there too.
+
 Config (``idm.play``; ``episodes_per_task: 0`` or no ``play`` key = off)::
 
     play: {episodes_per_task: 10, noise: 0.3, hold: 5, random_prob: 0.05, random_len: 10,
-           max_steps: 80, trial_start: 20, seed: 0}
+           max_steps: 80, trial_start: 20, seed: 0, other_tasks: [], episodes_per_other_task: 5}
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from v2w_envs.data.builder import LeakError
 from v2w_envs.data.episode import Episode
 
 DEFAULTS = {"episodes_per_task": 0, "noise": 0.3, "hold": 5, "random_prob": 0.05, "random_len": 10,
-            "max_steps": 80, "trial_start": 20, "seed": 0}
+            "max_steps": 80, "trial_start": 20, "seed": 0, "other_tasks": [], "episodes_per_other_task": 5}
 
 
 def play_config(cfg_idm: dict) -> dict:
@@ -37,7 +44,8 @@ def play_config(cfg_idm: dict) -> dict:
     if unknown:
         raise ValueError(f"unknown idm.play key(s) {unknown}; valid: {', '.join(DEFAULTS)}")
     p = {**DEFAULTS, **given}
-    for k in ("episodes_per_task", "hold", "random_len", "max_steps", "trial_start", "seed"):
+    for k in ("episodes_per_task", "hold", "random_len", "max_steps", "trial_start", "seed",
+              "episodes_per_other_task"):
         if isinstance(p[k], bool) or not isinstance(p[k], int) or p[k] < 0:
             raise ValueError(f"idm.play.{k} must be a non-negative integer, got {p[k]!r}")
     if p["max_steps"] < 2 or p["random_len"] < 1 or p["hold"] < 1:
@@ -46,6 +54,9 @@ def play_config(cfg_idm: dict) -> dict:
         raise ValueError(f"idm.play.noise must be >= 0, got {p['noise']!r}")
     if not 0.0 <= float(p["random_prob"]) <= 1.0:
         raise ValueError(f"idm.play.random_prob must be in [0, 1], got {p['random_prob']!r}")
+    other = p["other_tasks"]
+    if not (other == "all" or (isinstance(other, (list, tuple)) and all(isinstance(t, (str, int)) for t in other))):
+        raise ValueError(f"idm.play.other_tasks must be 'all' or a list of task names or ids, got {other!r}")
     return p
 
 
@@ -63,6 +74,36 @@ def play_tasks(dataset, tasks=None) -> list[int]:
         if t not in seen:
             raise ValueError(f"task {t} is not among the dataset's seen tasks {seen}")
         out.append(t)
+    return out
+
+
+def other_play_tasks(dataset, spec) -> list[int]:
+    """Task ids for ``idm.play.other_tasks``: tasks of the dataset's suite outside the study's task
+    list. A task the regime withholds raises :class:`LeakError`, a study task ``ValueError`` (its
+    play is ``episodes_per_task``'s)."""
+    from v2w_envs.benchmark import get_benchmark
+
+    bench = get_benchmark(dataset.benchmark)
+    study = set(dataset.task_ids)
+    if spec == "all":
+        return [t for t in bench.task_ids(dataset.suite) if t not in study and not dataset.regime.is_novel(t)]
+    names = [t for t in spec if isinstance(t, str)]
+    ids = [int(t) for t in spec if not isinstance(t, str)] + (bench.resolve_task_ids(dataset.suite, names)
+                                                               if names else [])
+    valid = set(bench.task_ids(dataset.suite))
+    out = []
+    for t in ids:
+        if t not in valid:
+            raise ValueError(f"idm.play.other_tasks: task {t} is not a task of {dataset.benchmark}/{dataset.suite}")
+        if dataset.regime.is_novel(t):
+            raise LeakError(f"idm.play.other_tasks: task {t} ({bench.task_name(dataset.suite, t)}) is withheld in "
+                            f"the novel regime (split {dataset.regime.split}): no play rollout may be recorded in "
+                            "its env for the IDM")
+        if t in study:
+            raise ValueError(f"idm.play.other_tasks: task {t} is one of the study's tasks {sorted(study)}; "
+                             "seen tasks get play through idm.play.episodes_per_task")
+        if t not in out:
+            out.append(t)
     return out
 
 
@@ -126,19 +167,25 @@ def play_episode(env, p: dict, trial: int, rng: np.random.Generator) -> Episode:
 
 def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None) -> list[Episode]:
     """``idm.play.episodes_per_task`` play rollouts in each seen task's env of `dataset` (a
-    :class:`~v2w_envs.data.builder.RegimeDataset`); [] when play is off."""
+    :class:`~v2w_envs.data.builder.RegimeDataset`), and ``episodes_per_other_task`` in each of
+    ``other_tasks``'; [] when play is off."""
+    from tqdm.auto import tqdm
+
     from v2w_envs.data.collect import make_env, num_trials
 
     p = play_config(cfg_idm)
     if p["episodes_per_task"] == 0:
         return []
+    plan = [(t, p["episodes_per_task"]) for t in play_tasks(dataset, tasks)]
+    if tasks is None:
+        plan += [(t, p["episodes_per_other_task"]) for t in other_play_tasks(dataset, p["other_tasks"])]
     out = []
-    for t in play_tasks(dataset, tasks):
+    for t, n in tqdm(plan, desc="idm play", unit="task", disable=len(plan) <= 8):
         rng = np.random.default_rng([int(p["seed"]), t])
         env = make_env(dataset.benchmark, dataset.suite, t, int(image_size))
         try:
             n_trials = num_trials(dataset.benchmark)
-            for k in range(p["episodes_per_task"]):
+            for k in range(n):
                 ep = play_episode(env, p, (p["trial_start"] + k) % n_trials, rng)
                 if dataset.regime.is_novel(ep.task_id):  # the env's own task, checked again
                     raise LeakError(f"play rollout of withheld task {ep.task_id}")
@@ -146,6 +193,6 @@ def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None)
         finally:
             env.close()
         if log:
-            log(f"[idm/play] task {t}: {p['episodes_per_task']} rollouts, "
+            log(f"[idm/play] task {t}: {n} rollouts, "
                 f"{sum(e.length for e in out if e.task_id == t)} steps")
     return out
