@@ -12,8 +12,8 @@ device; gloo on CPU)::
     v2w train student --data demos/ ... --variant fastwam --out runs/fastwam
     torchrun --nproc_per_node 2 -m v2w_cli train idm ...
 
-``--config tiny|tiny-idm|play-idm|broad-play-idm|libero-idm|paper|PATH`` picks the sizes, ``--set key.sub=value`` overrides
-entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an
+``--config tiny|tiny-idm|play-idm|broad-play-idm|libero-idm|paper|PATH`` picks the sizes,
+``--set key.sub=value`` overrides entries, ``--weights-root DIR`` points the paper config at local Wan checkpoints; an
 interrupted run resumes from ``OUT/checkpoint-last`` (``--no-resume`` starts over).
 """
 

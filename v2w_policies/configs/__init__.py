@@ -2,8 +2,8 @@
 meets the paper's ValAcc bar on the quickstart's data, leaderboards/idm.md), ``play-idm`` (``tiny`` with a larger
 IDM trunk trained on play data too: ValAcc at the bar, 80.6% with ``idm.project=true``, and better than a blind
 label on the withheld tasks' frames, leaderboards/idm.md), ``broad-play-idm`` (``play-idm`` with play in the
-scenes of the Meta-World tasks outside the study that the regime does not withhold too), ``libero-idm`` (``tiny`` with the LIBERO IDM recipe,
-leaderboards/idm_libero.md) and ``paper`` (the paper's sizes).
+scenes of the Meta-World tasks outside the study that the regime does not withhold too), ``libero-idm``
+(``tiny`` with the LIBERO IDM recipe, leaderboards/idm_libero.md) and ``paper`` (the paper's sizes).
 
 ``load_config("tiny")`` reads the bundled YAML; any other string is a path.
 ``apply_overrides(cfg, ["student.train.steps=10", ...])`` edits dotted keys.
