@@ -263,7 +263,11 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
                 "seen task with noise on its motion and stretches of random motion, in that seen task's env; never "
                 "a withheld task) as training samples only: their validation split is the demos' own, the same as "
                 "the other rows'. Play generation time is not in the train time." if any(
-                    r.get("play_steps") for r in rows) else ""),
+                    r.get("play_steps") for r in rows) else "")
+             + (" Rows with `idm.play.other_tasks` add play in the envs of the suite's tasks outside the study "
+                "(`all`: every one the regime's split does not withhold; the split's other withheld tasks are "
+                "excluded too, and naming one raises `LeakError`)." if any(
+                    "idm.play.other_tasks" in o for r in rows for o in r["overrides"]) else ""),
              "",
              "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
              "ValAcc | L1 | step-average L1 | train mean L1 | train time |",

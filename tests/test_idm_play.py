@@ -164,6 +164,24 @@ def test_play_steps_are_training_only_and_leave_the_validation_split_unchanged()
         IDMSamples(FramesCache(demos, (8, 8)), "action", 1, 0, split_episodes=0)
 
 
+def test_play_share_fixes_the_play_part_of_every_batch():
+    import torch
+
+    demos = [_episode(t, k, T=30) for t in (1, 2) for k in range(4)]
+    play = [_episode(3, k, T=30, fill=-7.0, source="play") for k in range(30)]  # 900 play steps, 5 times the demos
+    cache = FramesCache(demos + play, (8, 8))
+    g = torch.Generator().manual_seed(0)
+    for share, want in ((0.25, 16), (0.0, 0), (1.0, 64)):
+        s = IDMSamples(cache, "action", 1, 0, split_episodes=len(demos), play_share=share)
+        assert [int((s.sample(64, g)[1][:, 0] == -7.0).sum()) for _ in range(3)] == [want] * 3
+    alike = IDMSamples(cache, "action", 1, 0, split_episodes=len(demos))
+    assert alike.play_share is None and np.array_equal(alike.train, s.train)
+    drawn = np.mean([float((alike.sample(64, g)[1][:, 0] == -7.0).float().mean()) for _ in range(50)])
+    assert abs(drawn - alike.n_extra / len(alike.train)) < 0.05  # None: in proportion to the samples
+    with pytest.raises(ValueError, match="play_share must be in"):
+        IDMSamples(cache, "action", 1, 0, split_episodes=len(demos), play_share=1.5)
+
+
 def test_tiny_idm_config_is_tiny_with_the_idm_recipe():
     from v2w_policies.configs import load_config
 

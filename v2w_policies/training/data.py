@@ -119,9 +119,14 @@ class IDMSamples:
 
     ``split_episodes``: only the first that many episodes (the demonstrations) are split into
     train and validation; the rest (play data, :mod:`~v2w_policies.training.play`) only add
-    training samples, so the validation split is the one the demonstrations alone give."""
+    training samples, so the validation split is the one the demonstrations alone give.
 
-    def __init__(self, cache: FramesCache, target: str, offset: int, seed: int, split_episodes: int | None = None):
+    ``play_share``: the share of each training batch drawn from those extra episodes' samples
+    (the rest from the demonstrations' training samples); ``None`` draws every training sample
+    alike, so a large play set crowds out the demonstrations."""
+
+    def __init__(self, cache: FramesCache, target: str, offset: int, seed: int, split_episodes: int | None = None,
+                 play_share: float | None = None):
         if target not in ("action", "state"):
             raise ValueError(f"IDM target must be 'action' or 'state', got {target!r}")
         self.cache, self.target, self.offset = cache, target, offset
@@ -129,6 +134,11 @@ class IDMSamples:
         if not 0 < n_split <= len(cache.episodes):
             raise ValueError(f"split_episodes must be in [1, {len(cache.episodes)}], got {split_episodes!r}")
         self.index, self.val, self.train, self.n_extra = idm_split(cache.episodes, seed, n_split)
+        if play_share is not None and not 0.0 <= float(play_share) <= 1.0:
+            raise ValueError(f"idm.train.play_share must be in [0, 1] or null, got {play_share!r}")
+        self.play_share = None if play_share is None else float(play_share)
+        extra = self.train[:, 0] >= n_split
+        self.train_demo, self.train_extra = self.train[~extra], self.train[extra]
         y = np.concatenate([self._targets(self.cache.episodes[i])[[t]] for i, t in self.train])
         self.train_targets = y
         self.mean = y.mean(0).astype(np.float32)
@@ -147,7 +157,13 @@ class IDMSamples:
         return torch.from_numpy(np.stack(frames)), torch.from_numpy(np.stack(ys).astype(np.float32))
 
     def sample(self, batch_size, g):
-        rows = self.train[torch.randint(len(self.train), (batch_size,), generator=g).numpy()]
+        if self.play_share is None or not len(self.train_extra):
+            rows = self.train[torch.randint(len(self.train), (batch_size,), generator=g).numpy()]
+        else:
+            k = int(round(batch_size * self.play_share))
+            rows = np.concatenate([
+                self.train_extra[torch.randint(len(self.train_extra), (k,), generator=g).numpy()],
+                self.train_demo[torch.randint(len(self.train_demo), (batch_size - k,), generator=g).numpy()]])
         return self.batch(rows)
 
 

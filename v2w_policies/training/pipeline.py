@@ -114,7 +114,8 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     view = idm_view_size(cfg)
     play = list(play or ())
     cache = make_frames(list(episodes) + play, cfg, view)
-    samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed, split_episodes=len(episodes))
+    samples = IDMSamples(cache, target, int(icfg["frame_offset"]), seed, split_episodes=len(episodes),
+                         play_share=tcfg.get("play_share"))
     a_dim, s_dim = dims_of(episodes)
     # idm.project: predictions clamped to the training actions' range, binary dims (a +-1 gripper) snapped
     space = target_space(samples.train_targets) if (icfg.get("project") and target == "action") else {}
