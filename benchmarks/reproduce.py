@@ -203,6 +203,14 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
     from leaderboards.build import wilson_interval
 
     groups = seed_groups(stats)
+
+    def true_action_rung(variant: str, spec: str | None, base_tag: str) -> dict[int, str]:
+        """The same frames with the expert's true actions: an IDM-labelled rung's upper bound."""
+        if variant == REFERENCE_POLICY or not spec or spec.startswith("oracle-idm") or "/" not in spec:
+            return {}
+        return groups.get((variant, f"oracle-idm/{spec.rsplit('/', 1)[1]}", base_tag), {})
+
+    with_bound = any(len(b) >= 2 and true_action_rung(*k) for k, b in groups.items())
     rows = []
     for (variant, spec, base_tag), by_seed in sorted(
         groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])
@@ -225,18 +233,28 @@ def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
         if variant != REFERENCE_POLICY:
             maps = {lab: outcome_maps.get((lab, parts[-1]), {}) for lab in (*by_seed.values(), *ref.values())}
             p_cell = paired_cell(pooled_over_seeds(by_seed, ref, maps))
+        bound_cell = ""
+        if with_bound:
+            bound = true_action_rung(variant, spec, base_tag)
+            maps = {lab: outcome_maps.get((lab, parts[-1]), {}) for lab in (*by_seed.values(), *bound.values())}
+            bound_cell = f" {paired_cell(pooled_over_seeds(by_seed, bound, maps)) if bound else '–'} |"
         name = f"{variant}@{spec}" if spec else variant
         rows.append(f"| {name}" + (f"[{base_tag}]" if base_tag else "") + f" | {', '.join(map(str, seeds))} | "
-                    + " | ".join(cells) + f" | {p_cell} |")
+                    + " | ".join(cells) + f" | {p_cell} |" + bound_cell)
     if not rows:
         return []
+    head = table_head(("policy", "seeds"), "|---|---|", parts, "k/n [95% CI]", "")
+    if with_bound:
+        head = [head[0] + f" {parts[-1]} vs the same frames with true actions (oracle-idm), paired |", head[1] + "---|"]
     return [
         "",
         f"Pooled over training seeds, paired with Fast-WAM trained with the same text and seed on the same "
         f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
-        "solved, of the matched ones), two-sided exact McNemar p:",
+        "solved, of the matched ones), two-sided exact McNemar p"
+        + ("; an IDM-labelled rung is also paired, the same way, with the rung of the same frames labelled with "
+           "the expert's true actions (`oracle-idm`), its upper bound" if with_bound else "") + ":",
         "",
-        *table_head(("policy", "seeds"), "|---|---|", parts, "k/n [95% CI]", ""),
+        *head,
         *rows,
     ]
 

@@ -94,6 +94,28 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
     ]  # no-adapter has one seed: not a pooled run, so no per-seed rows
 
 
+def test_seed_table_pairs_an_idm_rung_with_its_true_action_rung():
+    """An IDM-labelled rung (oracle frames, IDM labels) is paired with Fast-WAM and with the same frames'
+    true-action rung (oracle-idm), seed by seed on matched episodes."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    keys = [("bin-picking-v3", i, "", -1, 1000 + i) for i in range(20)]
+    wins = {"fastwam[tt]": [], "fastwam[tt,seed 1]": [],
+            "vid2wam@oracle-idm/120f[tt]": [0, 1, 2, 3], "vid2wam@oracle-idm/120f[tt,seed 1]": [0, 1, 2],
+            "vid2wam@oracle/120f[tt]": [0, 9], "vid2wam@oracle/120f[tt,seed 1]": [1]}
+    stats = {lab: {"withheld": (len(w), 20)} for lab, w in wins.items()}
+    maps = {(lab, "withheld"): {k: i in w for i, k in enumerate(keys)} for lab, w in wins.items()}
+    table = [r for r in reproduce.seed_table(stats, ("withheld",), maps) if r.startswith("|")]
+    assert table[0].endswith("| withheld vs the same frames with true actions (oracle-idm), paired |")
+    assert {r.count(" | ") for r in table[2:]} == {table[0].count(" | ")} and table[1].count("---|") == 5
+    idm = next(r for r in table if r.startswith("| vid2wam@oracle/120f"))
+    # vs Fast-WAM: 3 only-policy of 40; vs true actions: seed 0 {0,9} vs {0,1,2,3} 1 vs 3, seed 1 {1} vs {0,1,2} 0 vs 2
+    assert "+7.5 (3/0 of 40), p = 0.2500" in idm and idm.endswith("| -10.0 (1/5 of 40), p = 0.2188 |")
+    top = next(r for r in table if r.startswith("| vid2wam@oracle-idm/120f"))
+    assert top.endswith("| – |")  # the upper bound itself has no upper bound
+
+
 # --------------------------------------------------------------------------- a synthetic database
 def _row(suite, benchmark, policy, task_suite, task_id, trial, success, *, regime="low-data", split="",
          is_novel=0, factor="", variant=-1, ckpt="none", error_type=None, task_name=None, act=(0, 0.0)):
