@@ -6,6 +6,8 @@
 # are reused: the run trains students and evaluates only). Seeds are tagged as the ladder pairs
 # them ("text tokens,2000 steps[,seed N]"), so each row is paired with the Fast-WAM of the same
 # steps and seed. The table is that study's (leaderboards/teacher_ladder-$STUDY.{md,png}).
+# TEACHERS and VARIANTS (reproduce.py's --teachers / --variants) pick other rungs, e.g.
+# TEACHERS=learned VARIANTS=vid2wam for the learned teacher's rung with the study's IDM labels.
 #   STUDY=metaworld-novel-broadplayidm BASE=... SEEDS="0 1 2" bash benchmarks/study_metaworld_student_steps.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,5 +20,5 @@ for s in ${SEEDS:-0 1 2}; do
   if [ "$s" = 0 ]; then seed=(); tag="text tokens,$STEPS steps"; else seed=(--set "seed=$s"); tag="text tokens,$STEPS steps,seed $s"; fi
   "$PY" benchmarks/reproduce.py --config "v2w_cli/studies/$STUDY.yaml" --base "$BASE" --trials 10 --num-frames 120 \
     --set text_encoder.tokens=16 --set "student.train.steps=$STEPS" "${seed[@]}" --tag "$tag" \
-    --teachers oracle-idm,oracle --variants fastwam,vid2wam
+    --teachers "${TEACHERS:-oracle-idm,oracle}" --variants "${VARIANTS:-fastwam,vid2wam}"
 done
