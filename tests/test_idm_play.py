@@ -38,6 +38,24 @@ def quickstart_dataset(tmp_path):
     return ds, seen, withheld
 
 
+@pytest.fixture
+def opened_envs(monkeypatch):
+    """The task ids play opens envs for, in order: a recording stub stands in for the simulator."""
+    opened = []
+
+    class _Env:
+        def close(self):
+            pass
+
+    def fake_make_env(benchmark, suite, task_id, image_size):
+        opened.append(task_id)
+        return _Env()
+
+    monkeypatch.setattr("v2w_envs.data.collect.make_env", fake_make_env)
+    monkeypatch.setattr(play_mod, "play_episode", lambda env, p, trial, rng: _episode(opened[-1], trial, source="play"))
+    return opened
+
+
 def test_play_config_defaults_and_checks():
     assert play_mod.play_config({})["episodes_per_task"] == 0  # off unless asked for
     p = play_mod.play_config({"play": {"episodes_per_task": 3, "noise": 0.1}})
@@ -63,21 +81,10 @@ def test_play_tasks_are_the_seen_tasks_and_a_withheld_one_raises(quickstart_data
         play_mod.play_tasks(ds, [0])
 
 
-def test_play_episodes_never_open_a_withheld_task_env(quickstart_dataset, monkeypatch):
+def test_play_episodes_never_open_a_withheld_task_env(quickstart_dataset, opened_envs):
     """The env factory sees seen task ids only (a recording stub stands in for the simulator)."""
     ds, seen, withheld = quickstart_dataset
-    opened = []
-
-    class _Env:
-        def close(self):
-            pass
-
-    def fake_make_env(benchmark, suite, task_id, image_size):
-        opened.append(task_id)
-        return _Env()
-
-    monkeypatch.setattr("v2w_envs.data.collect.make_env", fake_make_env)
-    monkeypatch.setattr(play_mod, "play_episode", lambda env, p, trial, rng: _episode(opened[-1], trial, source="play"))
+    opened = opened_envs
     eps = play_mod.play_episodes(ds, {"play": {"episodes_per_task": 2, "trial_start": 5}}, 64)
     assert sorted(set(opened)) == sorted(seen) and not set(opened) & set(withheld)
     assert len(eps) == 2 * len(seen) and {e.trial for e in eps} == {5, 6}
@@ -109,20 +116,9 @@ def test_other_tasks_are_outside_the_study_and_never_withheld_by_the_regime(quic
         play_mod.play_config({"play": {"other_tasks": "some"}})
 
 
-def test_play_episodes_add_other_tasks_with_their_own_count(quickstart_dataset, monkeypatch):
+def test_play_episodes_add_other_tasks_with_their_own_count(quickstart_dataset, opened_envs):
     ds, seen, withheld = quickstart_dataset
-    opened = []
-
-    class _Env:
-        def close(self):
-            pass
-
-    def fake_make_env(benchmark, suite, task_id, image_size):
-        opened.append(task_id)
-        return _Env()
-
-    monkeypatch.setattr("v2w_envs.data.collect.make_env", fake_make_env)
-    monkeypatch.setattr(play_mod, "play_episode", lambda env, p, trial, rng: _episode(opened[-1], trial, source="play"))
+    opened = opened_envs
     cfg = {"play": {"episodes_per_task": 2, "other_tasks": "all", "episodes_per_other_task": 1}}
     eps = play_mod.play_episodes(ds, cfg, 64)
     others = play_mod.other_play_tasks(ds, "all")

@@ -60,6 +60,13 @@ def play_config(cfg_idm: dict) -> dict:
     return p
 
 
+def refuse_withheld(dataset, task_id: int, what: str) -> None:
+    """:class:`LeakError` if the regime withholds `task_id` (`what` names it in the message)."""
+    if dataset.regime.is_novel(task_id):
+        raise LeakError(f"{what} is withheld in the novel regime (split {dataset.regime.split}): no play rollout "
+                        "may be recorded in its env for the IDM")
+
+
 def play_tasks(dataset, tasks=None) -> list[int]:
     """The tasks play data may come from: the dataset's seen tasks (or the given subset of them).
     A withheld task raises :class:`LeakError`."""
@@ -68,9 +75,7 @@ def play_tasks(dataset, tasks=None) -> list[int]:
         return seen
     out = []
     for t in (int(t) for t in tasks):
-        if dataset.regime.is_novel(t):
-            raise LeakError(f"task {t} is withheld in the novel regime (split {dataset.regime.split}): no play "
-                            "rollout may be recorded in its env for the IDM")
+        refuse_withheld(dataset, t, f"task {t}")
         if t not in seen:
             raise ValueError(f"task {t} is not among the dataset's seen tasks {seen}")
         out.append(t)
@@ -95,10 +100,7 @@ def other_play_tasks(dataset, spec) -> list[int]:
     for t in ids:
         if t not in valid:
             raise ValueError(f"idm.play.other_tasks: task {t} is not a task of {dataset.benchmark}/{dataset.suite}")
-        if dataset.regime.is_novel(t):
-            raise LeakError(f"idm.play.other_tasks: task {t} ({bench.task_name(dataset.suite, t)}) is withheld in "
-                            f"the novel regime (split {dataset.regime.split}): no play rollout may be recorded in "
-                            "its env for the IDM")
+        refuse_withheld(dataset, t, f"idm.play.other_tasks: task {t} ({bench.task_name(dataset.suite, t)})")
         if t in study:
             raise ValueError(f"idm.play.other_tasks: task {t} is one of the study's tasks {sorted(study)}; "
                              "seen tasks get play through idm.play.episodes_per_task")
