@@ -29,8 +29,6 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from a checkout
-    sys.path.insert(0, str(ROOT))
 
 SUITE = "experts-liberoplus"
 BASE_SUITE = "experts-libero"
@@ -142,10 +140,20 @@ def _run_conditions(db: str) -> str:
             f"{info['load_before']} before and {info['load_after']} after, on {info['cores']} cores")
 
 
+def _sibling(name: str):
+    """Another script of this folder, imported by its path (it is not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parent / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def table(db: str, command: str) -> str:
     from importlib.metadata import version
 
-    from benchmarks.expert_success import _machine
+    machine_description = _sibling("expert_success").machine_description
     from leaderboards import build as lb
     from v2w_envs import protocol
     from v2w_envs.liberoplus import official
@@ -172,7 +180,7 @@ def table(db: str, command: str) -> str:
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_liberoplus.py --run --baseline` "
         f"(= `v2w eval {SUITE} --policy expert --db leaderboards/experts_liberoplus.db`, then the plain LIBERO "
         "tasks of the failed variants from init state 0, suite `experts-libero`, trial 0).",
-        f"- Machine: {_machine()}, {_run_conditions(db)}; "
+        f"- Machine: {machine_description()}, {_run_conditions(db)}; "
         f"{len(eps)} episodes, {steps} env steps, {wall:.0f} s of episode wall time "
         f"({steps / max(wall, 1e-9):.0f} steps/s, scene build included). No frame is rendered: the expert reads "
         "state, observations render lazily and the suite turns the env checker off "
@@ -215,9 +223,7 @@ def table(db: str, command: str) -> str:
 
     # The leaderboard's LIBERO-Plus table on these episodes: the paper's rows beside the expert's.
     all_eps = lb.load_episodes(db)
-    t = lb._libero_like("libero_plus", "LIBERO-Plus (suite x perturbation)", lb.load_reference()["libero_plus"],
-                        [e for e in all_eps if e["suite"] == SUITE], plus=True, m=lb.DEFAULT_MIN_EPISODES,
-                        by="regime")
+    t = lb.build_table("libero_plus", [e for e in all_eps if e["suite"] == SUITE])
     lines += ["", "## In the leaderboard's LIBERO-Plus table", "",
               "The same episodes as a row of the leaderboard's LIBERO-Plus table (`leaderboards/build.py`, "
               "`v2w leaderboard --db leaderboards/experts_liberoplus.db --out OUT`), beside the paper's rows "
@@ -267,7 +273,7 @@ def main(argv=None) -> int:
         run_suite(SUITE, "expert", db_path=args.db, workers=args.workers, progress=False)
         _record_run_conditions(args.db, args.workers, load_before)
     if args.baseline:
-        from benchmarks.expert_success import libero_subset_suite
+        libero_subset_suite = _sibling("expert_success").libero_subset_suite
 
         tasks = _failed_tasks(args.db)
         if tasks:

@@ -28,11 +28,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from a checkout
-    sys.path.insert(0, str(ROOT))
 
 
-def _machine() -> str:
+def machine_description() -> str:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     gpu = "NVIDIA GPU present (unused)" if os.path.exists("/dev/nvidia0") else "no GPU"
     return f"{cores}-core CPU ({platform.processor() or platform.machine()}), {gpu}"
@@ -97,7 +95,7 @@ def metaworld_table(rows: list[dict], args, command: str, elapsed: float) -> str
         "an episode succeeds when Meta-World's `info['success']` turns true (it then terminates).",
         "",
         f"- Command: `{command}`",
-        f"- Machine: {_machine()}; wall time {elapsed:.0f} s (niced, machine shared).",
+        f"- Machine: {machine_description()}; wall time {elapsed:.0f} s (niced, machine shared).",
         f"- Versions: metaworld {version('metaworld')}, mujoco {version('mujoco')}, "
         f"gymnasium {version('gymnasium')}, Python {platform.python_version()}.",
         f"- Overall: **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {perfect}/{len(rows)} tasks at "
@@ -202,7 +200,8 @@ def libero_table(rows, args, command, elapsed) -> str:
         "(`info['is_success']`, the episode terminates). No image is ever rendered.",
         "",
         f"- Command: `{command}`",
-        f"- Machine: {_machine()} (2 worker processes at nice 10, machine shared); wall time {elapsed:.0f} s.",
+        f"- Machine: {machine_description()} (2 worker processes at nice 10, machine shared); "
+        f"wall time {elapsed:.0f} s.",
         _libero_versions(),
         f"- Overall: **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {at90}/{len(rows)} tasks at >= 90%.",
         "",
@@ -319,7 +318,7 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_success.py --benchmark libero "
         "--db leaderboards/experts_libero.db --tasks SUITE:ID --trials 50` (or `v2w eval experts-libero --policy "
         "expert --db leaderboards/experts_libero.db` for all of them).",
-        f"- Machine: {_machine()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
+        f"- Machine: {machine_description()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
         f"steps, {wall:.0f} s of episode wall time ({60 * len(episodes) / max(wall, 1e-9):.1f} episodes/min, "
         f"{steps / max(wall, 1e-9):.0f} steps/s in one process). The episodes render no image: observations "
         "render lazily and the expert reads only simulator state, so a run is physics bound.",

@@ -13,7 +13,12 @@ layers instead of 30 / 40, so it fits any 80 GB GPU and a few minutes):
 3. one teacher rollout chunk (the configured sampling steps, guidance passes included), decoded
    by the Wan2.1 VAE and labelled by the IDM: the teacher+IDM policy's chunk;
 4. one KV-cached action chunk of Fast-WAM and of Vid2WAM (current frame through the Wan2.2 VAE,
-   context cached, ``sample_steps`` denoising steps on the action tokens).
+   context cached, ``sample_steps`` denoising steps on the action tokens);
+5. batched policy: the same chunk for 1, 2, 4 and 8 environments in one call (what
+   ``act_batch`` and ``v2w eval --envs-per-worker N`` run), ms per call and per environment;
+6. rendering: LIBERO-equal frames of our env (goal task 9, both cameras read every step) on this
+   machine's EGL (the GPU's, on a GPU box), steps per second, and the frames' mean absolute error
+   against the same episode rendered on the CPU (Mesa's llvmpipe), each in a fresh process.
 
 It prints peak GPU memory of 1-2 beside ``v2w plan``'s estimate for the same reduced model, and
 chunk latencies measured at two depths and extrapolated linearly to the paper's depth, beside the
@@ -224,8 +229,9 @@ def teacher_chunk_latency(cfg, device, bf16, repeats=1):
     return min(times[1:]) * 1000.0
 
 
-def action_chunk_latency(cfg, device, variant, bf16, repeats=3):
-    """One KV-cached action chunk: current frame through the student VAE, context cached, action denoising."""
+def action_chunk_latency(cfg, device, variant, bf16, repeats=3, batch: int = 1):
+    """One KV-cached action chunk (for ``batch`` environments at once): current frame through the student VAE,
+    context cached, action denoising."""
     import numpy as np
     import torch
 
@@ -237,10 +243,10 @@ def action_chunk_latency(cfg, device, variant, bf16, repeats=3):
     model = build_student(cfg, variant, 7, 8, int(cfg["text_encoder"]["dim"]), z).to(device, dtype).eval()
     vae = VideoVAE.from_config(cfg["student"]["vae"]).to(device, dtype)
     h, w = cfg["view_size"]
-    frame = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (1, 1, h, 2 * w, 3), dtype=np.uint8))
+    frame = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (batch, 1, h, 2 * w, 3), dtype=np.uint8))
     n_text = int(cfg["text_encoder"].get("tokens") or 1)
-    text = torch.randn(1, n_text, int(cfg["text_encoder"]["dim"])).to(device, dtype)
-    state = torch.zeros(1, 8, device=device, dtype=dtype)
+    text = torch.randn(batch, n_text, int(cfg["text_encoder"]["dim"])).to(device, dtype)
+    state = torch.zeros(batch, 8, device=device, dtype=dtype)
 
     def chunk():
         lat = vae.encode(frame.to(device)).to(dtype)
@@ -252,6 +258,46 @@ def action_chunk_latency(cfg, device, variant, bf16, repeats=3):
     return min(times[1:]) * 1000.0
 
 
+BATCHES = (1, 2, 4, 8)
+
+
+def batched_policy_latency(cfg, device, bf16) -> dict:
+    """ms per batched chunk call at each batch size, and the speedup per environment over one at a time."""
+    out = {}
+    for variant in ("fastwam", "vid2wam"):
+        ms = {b: action_chunk_latency(cfg, device, variant, bf16, repeats=2, batch=b) for b in BATCHES}
+        out[variant] = {str(b): {"ms_per_call": round(ms[b], 1), "ms_per_env": round(ms[b] / b, 1),
+                                 "x_vs_one_at_a_time": round(b * ms[1] / ms[b], 2)} for b in BATCHES}
+    return out
+
+
+MESA_EGL = "/usr/share/glvnd/egl_vendor.d/50_mesa.json"  # glvnd's Mesa vendor file: EGL on llvmpipe (CPU)
+
+
+def rendering_stage(size: int, steps: int) -> dict:
+    """Our env's LIBERO-equal loop on this machine's EGL and on Mesa's CPU EGL, in fresh processes."""
+    import importlib.util
+
+    # benchmarks/env_step.py by path (the scripts never edit the import path); its subprocesses find it
+    # through the PYTHONPATH env_step.in_subprocess gives them
+    spec = importlib.util.spec_from_file_location("env_step", ROOT / "benchmarks" / "env_step.py")
+    env_step = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("env_step", env_step)
+    spec.loader.exec_module(env_step)
+
+    common = dict(suite="goal", task_id=9, size=size, steps=steps, quality="libero", read_every=1)
+    here = env_step.in_subprocess("ours_loop", env_overrides={"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"},
+                                  **common)
+    cpu_env = {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+    if os.path.exists(MESA_EGL):
+        cpu_env["__EGL_VENDOR_LIBRARY_FILENAMES"] = MESA_EGL
+    cpu = env_step.in_subprocess("ours_loop", env_overrides=cpu_env, **common)
+    return {"image_size": size, "steps": steps, "cameras": 2,
+            "egl": {"renderer": here["gl_renderer"], "steps_per_s": round(steps / here["seconds"], 2)},
+            "cpu": {"renderer": cpu["gl_renderer"], "steps_per_s": round(steps / cpu["seconds"], 2)},
+            "mae_vs_cpu": round(env_step.frame_error(here["frames"], cpu["frames"]), 4)}
+
+
 def planned(cfg, stage: str, batch: int, gpu_mem: float) -> float:
     """The plan's per-GPU bytes for this stage, without the frozen modules (the check does not load them)."""
     from v2w_policies.training.memory_plan import plan
@@ -260,7 +306,11 @@ def planned(cfg, stage: str, batch: int, gpu_mem: float) -> float:
     return (s.fixed() - s.frozen_bytes + batch * s.act_per_sample) / 2**30
 
 
-def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print) -> dict:
+STAGES = ("train", "latency", "batched", "rendering")
+
+
+def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print, render_size: int | None = None,
+        render_steps: int = 48, stages: tuple[str, ...] = STAGES) -> dict:
     import torch
 
     bf16 = device.startswith("cuda")
@@ -275,7 +325,7 @@ def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print)
              "teacher": int(paper["teacher"]["transformer"]["num_layers"])}
     cfg = reduced_config(tiny, layers[0])
     for name, fn, stage in (("student", train_step_student, "student training"),
-                            ("teacher", train_step_teacher, "teacher training")):
+                            ("teacher", train_step_teacher, "teacher training")) if "train" in stages else ():
         _peak_reset(device)
         res = fn(cfg, device, batch, bf16)
         res["peak_gib"] = _peak(device)
@@ -283,19 +333,25 @@ def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print)
         report["train"][name] = res
         log(f"[gpu-check] {name} train step ({layers[0]} layers, batch {batch}): {res}")
     lat = {}
-    for L in layers:
+    for L in layers if "latency" in stages else ():
         cfg = reduced_config(tiny, L)
         lat[L] = {"fastwam": action_chunk_latency(cfg, device, "fastwam", bf16),
                   "vid2wam": action_chunk_latency(cfg, device, "vid2wam", bf16),
                   "teacher+idm": teacher_chunk_latency(cfg, device, bf16)}
         log(f"[gpu-check] chunk latency at {L} layers (ms): { {k: round(v, 1) for k, v in lat[L].items()} }")
     a, b = layers
-    for k in PAPER_MS:
+    for k in PAPER_MS if lat else ():
         d = depth["teacher"] if k == "teacher+idm" else depth["student"]
         slope = (lat[b][k] - lat[a][k]) / (b - a)
         report["latency_ms"][k] = {"short": round(lat[a][k], 1), "long": round(lat[b][k], 1), "paper_depth": d,
                                    "extrapolated": round(lat[a][k] + slope * (d - a), 1),
                                    "paper_rtx4090": PAPER_MS[k]}
+    if "batched" in stages:
+        report["batched_ms"] = batched_policy_latency(reduced_config(tiny, layers[0]), device, bf16)
+        log(f"[gpu-check] batched chunks at {layers[0]} layers: {report['batched_ms']}")
+    if "rendering" in stages:
+        report["rendering"] = rendering_stage(render_size or (32 if tiny else 128), render_steps)
+        log(f"[gpu-check] rendering: {report['rendering']}")
     return report
 
 
@@ -319,6 +375,18 @@ def to_markdown(r: dict) -> str:
     ]
     for k, v in r["latency_ms"].items():
         lines.append(f"| {k} | " + " | ".join(str(x) for x in v.values()) + " |")
+    lines += ["", f"Batched action chunks at {a} layers (one call for N environments; `act_batch`):", "",
+              "| policy | N | ms per call | ms per env | x one at a time |", "|---|---|---|---|---|"]
+    for k, per in r.get("batched_ms", {}).items():
+        for n, v in per.items():
+            lines.append(f"| {k} | {n} | {v['ms_per_call']} | {v['ms_per_env']} | {v['x_vs_one_at_a_time']} |")
+    g = r.get("rendering")
+    if g is not None:
+        lines += ["", f"Rendering: our LIBERO-equal frames, goal task 9, two {g['image_size']} px cameras read "
+                  f"every step, {g['steps']} steps:", "", "| GL | renderer | steps/s |", "|---|---|---|",
+                  f"| EGL | {g['egl']['renderer']} | {g['egl']['steps_per_s']} |",
+                  f"| CPU (Mesa EGL) | {g['cpu']['renderer']} | {g['cpu']['steps_per_s']} |", "",
+                  f"Frame MAE, EGL vs CPU (of 255): {g['mae_vs_cpu']}"]
     return "\n".join(lines) + "\n"
 
 
@@ -333,14 +401,23 @@ def main() -> int:
     )
     ap.add_argument("--batch", type=int, default=1, help="micro-batch of the training steps")
     ap.add_argument("--out", default=None, help="write a Markdown report (.md) or JSON here")
+    ap.add_argument("--render-size", type=int, default=None, help="camera size of the rendering stage "
+                    "(default 128; 32 with --tiny)")
+    ap.add_argument("--render-steps", type=int, default=48, help="env steps of the rendering stage")
+    ap.add_argument("--stages", default=",".join(STAGES), help=f"stages to run (default: all of {','.join(STAGES)})")
     args = ap.parse_args()
+    stages = tuple(x for x in args.stages.split(",") if x)
+    unknown = set(stages) - set(STAGES)
+    if unknown:
+        raise SystemExit(f"--stages: unknown {', '.join(sorted(unknown))}; valid: {', '.join(STAGES)}")
     layers = tuple(int(x) for x in args.layers.split(","))
     if len(layers) != 2 or layers[0] >= layers[1] or layers[0] < 1:
         raise SystemExit(f"--layers must be two increasing depths like 2,4; got {args.layers!r}")
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         raise SystemExit("--device cuda but no CUDA device is available; pass --device cpu --tiny")
     t0 = time.time()
-    report = run(args.tiny, args.device, layers, args.batch)
+    report = run(args.tiny, args.device, layers, args.batch, render_size=args.render_size,
+                 render_steps=args.render_steps, stages=stages)
     report["total_seconds"] = round(time.time() - t0, 1)
     print(json.dumps(report, indent=1))
     if args.out:
@@ -350,6 +427,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     os.environ.setdefault("MUJOCO_GL", "egl")
     sys.exit(main())

@@ -33,7 +33,6 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def selection(cfg: dict, base: Path, data: str | None = None) -> dict:

@@ -32,7 +32,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> int:
-    sys.path.insert(0, str(ROOT))
     import numpy as np
 
     import v2w_policies

@@ -6,7 +6,7 @@ the same config size, on the same device, in one process. Without checkpoints th
 initialised at the config's size (latency does not depend on the weights) and loaded through the
 same wrappers as trained ones.
 
-    python benchmarks/latency.py                      # tiny config, CPU
+    python benchmarks/latency.py                      # tiny config, CPU; writes benchmarks/latency.json
     python benchmarks/latency.py --config paper --device cuda --fastwam RUN/fastwam --vid2wam RUN/vid2wam \\
         --teacher RUN/teacher --idm RUN/idm
 """
@@ -23,7 +23,6 @@ import time
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def _fresh_checkpoints(cfg, root: str, action_dim: int, state_dim: int) -> dict:
@@ -78,6 +77,9 @@ def main(argv=None) -> int:
     ap.add_argument("--state-dim", type=int, default=8)
     ap.add_argument("--image-size", type=int, default=128, help="rendered camera size fed to the policies")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--json", default=os.path.join("benchmarks", "latency.json"),
+                    help="write the results here for `v2w leaderboard --latency` (default benchmarks/latency.json; "
+                         "'' to skip)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
@@ -127,7 +129,31 @@ def main(argv=None) -> int:
     m = {k: statistics.mean(v) for k, v in results.items()}
     print(f"\nratio Vid2WAM / Fast-WAM      = {m['Vid2WAM'] / m['Fast-WAM']:.3f}   (paper: 212.5/209.1 = 1.016)")
     print(f"ratio Teacher+IDM / Vid2WAM   = {m['Teacher+IDM'] / m['Vid2WAM']:.2f}    (paper: 4894.5/212.5 = 23.0)")
+    if args.json:
+        write_json(args.json, results, {name: params(p) for name, p in policies.items()}, args, cfg, execute)
     return 0
+
+
+def machine(device: str) -> str:
+    """The device in words, for the leaderboard's latency table (which machine a row ran on)."""
+    import platform
+
+    if device.startswith("cuda"):
+        return torch.cuda.get_device_name(torch.device(device))
+    return f"CPU {platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+
+
+def write_json(path, results, params, args, cfg, execute) -> None:
+    """``leaderboards.build.LATENCY_FORMAT``: what `v2w leaderboard --latency PATH` reads."""
+    import json
+
+    rows = [{"method": name, "mean_ms": statistics.mean(ts), "std_ms": statistics.stdev(ts) if len(ts) > 1 else 0.0,
+             "min_ms": min(ts), "max_ms": max(ts), "n": len(ts), "params": params[name], "config": cfg.get("name"),
+             "image_size": args.image_size, "chunk_size": execute} for name, ts in results.items()]
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    with open(path, "w") as f:
+        json.dump({"schema": "vid2wam-latency/1", "device": machine(args.device), "results": rows}, f, indent=1)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

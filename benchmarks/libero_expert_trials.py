@@ -9,12 +9,9 @@ failing trials and step counts of each task.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from a checkout
-    sys.path.insert(0, str(ROOT))
 
 from v2w_envs.experts.libero.evaluate import evaluate  # noqa: E402
 

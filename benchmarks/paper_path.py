@@ -119,5 +119,4 @@ def main() -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("MUJOCO_GL", "egl")
-    sys.path.insert(0, str(ROOT))
     sys.exit(main())

@@ -41,7 +41,6 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from leaderboards.paired import (REFERENCE_POLICY, PairedCounts, pair_outcomes, parse_label,  # noqa: E402
                                  pooled_over_seeds, reference_label, split_seed)
@@ -439,5 +438,4 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main())

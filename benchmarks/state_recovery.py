@@ -95,11 +95,10 @@ def buffer_pairs(base: Path, labelled: str, true: str):
 
 
 def study(cfg: dict, base: Path, labelled: str, true: str) -> dict:
-    sys.path.insert(0, str(ROOT / "benchmarks"))
     from idm_study import selection
 
     from v2w_policies.training.data import load_trajectories
-    from v2w_policies.training.quality import _stack_mean
+    from v2w_policies.training.quality import stack_mean
 
     demos = load_trajectories("idm", **selection(cfg, base))  # seen tasks only (the builder's leak guard)
     seen_ids = sorted({int(e.task_id) for e in demos})
@@ -114,7 +113,7 @@ def study(cfg: dict, base: Path, labelled: str, true: str) -> dict:
                                         np.concatenate([e.actions for e in rest]))
     fit = StateToAction([e.states for e in demos], [e.actions for e in demos])
     longest = max(e.length for e in demos)
-    step_average = _stack_mean([e.actions for e in demos], longest)
+    step_average = stack_mean([e.actions for e in demos], longest)
     rows = {"seen": [], "withheld": []}
     for meta, lab, tru in buffer_pairs(base, labelled, true):
         n = len(tru["actions"]) - 1  # the last action is padding
@@ -182,5 +181,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main())

@@ -136,11 +136,13 @@ def main() -> int:
                 if k == 0 and c == 0:
                     ax.set_title(f"{group}: {ep.instruction} (trial {ep.trial})", fontsize=7, loc="left")
     fig.tight_layout()
-    fig.savefig(out / "figures" / "teacher_rollouts.png", dpi=110)
+    fig.suptitle("Each pair of rows: the real future (the scripted expert in the simulator, from the same initial "
+                 "state) above the learned teacher's generated rollout, frames left to right; "
+                 f"moving-pixel MSE in teacher_quality.md ({machine})", fontsize=7, y=1.0, va="bottom", wrap=True)
+    fig.savefig(out / "figures" / "teacher_rollouts.png", dpi=110, bbox_inches="tight")
     print(f"wrote {out / 'idm.md'}, {out / 'teacher_quality.md'}, {out / 'figures' / 'teacher_rollouts.png'}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main())

@@ -22,10 +22,12 @@ table) and ``index.html`` (every table and figure).
 from __future__ import annotations
 
 import csv
+import functools
 import html
 import json
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,20 +37,13 @@ import yaml
 
 from leaderboards import paired
 from suites import db as results_db
-from v2w_envs.libero.descriptor import LIBERO
-from v2w_envs.liberoplus.descriptor import LIBERO_PLUS
-from v2w_envs.metaworld.descriptor import METAWORLD
+from v2w_envs.benchmark import Benchmark, LeaderboardTable, benchmark_names, get_benchmark
 
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 REFERENCE_PATH = Path(__file__).resolve().parent / "reference.yaml"
 DEFAULT_LATENCY_JSON = Path("benchmarks") / "latency.json"
 DEFAULT_MIN_EPISODES = 50
 FEW_MARK = "†"
-
-# Column ids and headers come from the benchmarks' descriptors.
-LIBERO_SUITES = LIBERO.suite_columns
-PLUS_FACTORS = LIBERO_PLUS.factor_columns
-METAWORLD_COLUMNS = METAWORLD.leaderboard_columns
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -152,6 +147,32 @@ def load_episodes(db_path: str | os.PathLike) -> list[dict]:
         conn.close()
 
 
+# The databases committed beside this module (the shipped board's measured rows that are not study runs).
+SHIPPED_MARK = " (shipped)"
+
+
+def shipped_databases() -> list[Path]:
+    return sorted(Path(__file__).resolve().parent.glob("*.db"))
+
+
+def load_shipped(exclude: str | os.PathLike | None = None) -> list[dict]:
+    """The committed databases' episodes, each policy label marked ``(shipped)`` so they never merge
+    with (or resume into) the user's rows of the same name."""
+    skip = Path(exclude).resolve() if exclude else None
+    out, seen = [], set()
+    for db in shipped_databases():
+        if db == skip:
+            continue
+        for ep in load_episodes(db):
+            key = results_db.episode_key(ep)
+            if key in seen:  # an episode recorded in two of the shipped databases counts once
+                continue
+            seen.add(key)
+            ep["policy"] += SHIPPED_MARK
+            out.append(ep)
+    return out
+
+
 def _counted(ep: dict) -> bool:
     return ep["error_type"] not in results_db.INFRA_ERROR_TYPES
 
@@ -161,7 +182,14 @@ def _row_key(ep: dict) -> tuple:
 
 
 def _model_label(policy: str, ckpt: str) -> str:
-    return policy if ckpt in ("", "none") else f"{policy} @{ckpt[:8]}"
+    # src-<hash>: a checkpoint-less policy's code; v<version>: a built-in's (suites.plugins.policy_identity)
+    if ckpt in ("", "none"):
+        return policy
+    if ckpt.startswith("src-"):
+        return f"{policy} @src:{ckpt[4:10]}"
+    if ckpt.startswith("v") and not ckpt[1:2].isalpha():
+        return f"{policy} {ckpt}"
+    return f"{policy} @{ckpt[:8]}"
 
 
 def _group(episodes: Iterable[dict], key) -> dict:
@@ -197,101 +225,77 @@ def _ref_row(labels: list[str], rec: dict, columns) -> Row:
     return Row(labels, {k: Ref(rec[k]) if k in rec else None for k, _ in columns}, reference=True)
 
 
-def _suite_dims(plus: bool = False) -> dict:
-    dims = {s: (lambda e, s=s: e["task_suite"] == s) for s, _ in LIBERO_SUITES}
-    if plus:
-        dims.update({f: (lambda e, f=f: e["factor"] == f) for f, _ in PLUS_FACTORS})
-    return dims
+def catalog_of(ep: dict, bm: Benchmark) -> str:
+    """The catalog label a results row recorded; rows of databases written before the ``catalog`` column
+    existed are labelled from their suite file (``unknown`` when it is not there to say)."""
+    if ep.get("catalog"):
+        return ep["catalog"]
+    return _legacy_catalog(ep["suite"], bm.name)
 
 
-PAPER_PLUS_CATALOG = "official (10,030)"  # the paper's rows: every official LIBERO-Plus variant
-
-
-def plus_catalog(suite: str) -> str:
-    """The LIBERO-Plus catalog a suite's episodes are on: ``official`` (its ids), ``procedural`` (ours), or
-    ``unknown`` when ``suites/<suite>.yaml`` is not there to say."""
-    from suites.loader import DEFAULT_CATALOG, OFFICIAL_CATALOG, load_suite
+@functools.lru_cache(maxsize=256)
+def _legacy_catalog(suite: str, benchmark: str) -> str:
+    from suites.loader import load_suite
 
     try:
-        catalog = load_suite(suite).variants.get("catalog", DEFAULT_CATALOG)
+        variants = load_suite(suite).variants
     except (ValueError, OSError):
         return "unknown"
-    return "official" if catalog == OFFICIAL_CATALOG else "procedural"
+    return get_benchmark(benchmark).catalog_label(variants) or "unknown"
 
 
 # --------------------------------------------------------------------------- tables
-def _libero_like(table_id: str, title: str, ref: dict, episodes: list[dict], *, plus: bool, m: int,
-                 by: str, withheld: bool = False) -> Table:
-    """LIBERO / LIBERO-Plus tables, sectioned ``by`` regime (main tables) or split (sensitivity)."""
-    benchmark = (LIBERO_PLUS if plus else LIBERO).name
-    total = "overall" if plus and not withheld else "avg"
-    columns = list(LIBERO_SUITES) + (list(PLUS_FACTORS) if plus and not withheld else [])
-    columns.append((total, "Overall" if total == "overall" else "Avg."))
-    first = "Regime" if by == "regime" else "Novel IDs"
-    t = Table(table_id, title, ref.get("caption", ""), [first, "Model", "Protocol"] + (["Catalog"] if plus else []),
-              columns, source=ref.get("source", ""))
-    catalog = (lambda suite: [plus_catalog(suite)]) if plus else (lambda suite: [])
-    dims = _suite_dims(plus and not withheld)
-    eps = [e for e in episodes if e["benchmark"] == benchmark]
-    if by == "split":
+def _section(spec: LeaderboardTable, regime: str, split: str) -> str:
+    if not spec.sections:
+        return ""
+    if spec.sections == "split":
+        return split
+    return regime if regime == "low-data" or not split else f"{regime} {split}"
+
+
+def benchmark_table(bm: Benchmark, spec: LeaderboardTable, reference: dict, episodes: list[dict],
+                    m: int) -> Table:
+    """One table a benchmark declares (:class:`~v2w_envs.benchmark.LeaderboardTable`), filled from the
+    results rows of that benchmark, with the paper rows of ``reference[spec.reference]`` beside them."""
+    ref = reference.get(spec.reference, {}) if spec.reference else {}
+    columns = [(c.key, c.header) for c in spec.columns]
+    total = next((c.key for c in spec.columns if c.total), None)
+    dims = {c.key: c.select for c in spec.columns if not c.total}
+    first = {"regime": ["Regime"], "split": ["Novel IDs"]}.get(spec.sections, [])
+    t = Table(spec.id, spec.title, ref.get("caption", "") or spec.caption,
+              first + ["Model", "Protocol"] + (["Catalog"] if spec.catalog else []), columns,
+              source=ref.get("source", ""))
+    paper_catalog = [spec.reference_catalog] if spec.catalog else []
+    eps = [e for e in episodes if e["benchmark"] == bm.name]
+    if spec.regimes:
+        eps = [e for e in eps if e["regime"] in spec.regimes]
+    if spec.policies:
+        eps = [e for e in eps if e.get("policy_name") in spec.policies]
+    if spec.sections == "split":
         eps = [e for e in eps if e["regime"] == "novel"]
-    groups = _group(eps, _row_key)
     sections: dict[str, list[Row]] = {}
     for rec in ref.get("rows", []):
-        if by == "regime":
-            sec = rec["regime"] if rec["regime"] == "low-data" else f"novel {rec.get('split', '8/9')}"
+        if spec.sections == "regime":
+            sec = rec["regime"] if rec["regime"] == "low-data" else f"novel {rec.get('split', spec.main_split)}"
         else:
-            sec = rec["split"]
-        sections.setdefault(sec, []).append(_ref_row([sec, f"{rec['method']} (paper)", "paper"]
-                                                     + ([PAPER_PLUS_CATALOG] if plus else []), rec, columns))
-    for (suite, policy, ckpt), g in sorted(groups.items()):
-        if withheld:
+            sec = rec["split"] if first else ""
+        labels = [f"{rec['method']} (paper)", "paper"] + paper_catalog
+        sections.setdefault(sec, []).append(_ref_row(([sec] if first else []) + labels, rec, columns))
+    for (suite, policy, ckpt), g in sorted(_group(eps, _row_key).items()):
+        if spec.episodes == "withheld":
             g = [e for e in g if e["is_novel"]]
             if not g:
                 continue
-        elif _withheld_only(g):
+        elif spec.episodes == "not-withheld-only" and _withheld_only(g):
             continue  # reported in the withheld-only tables
         regime, split = g[0]["regime"], g[0]["split"]
-        if by == "regime":
-            if regime == "novel" and split != "8/9" and not table_id.startswith("ablation"):
-                continue  # other splits: the split-sensitivity tables
-            sec = "low-data" if regime == "low-data" else f"novel {split}"
-        else:
-            sec = split
-        sections.setdefault(sec, []).append(
-            Row([sec, _model_label(policy, ckpt), suite] + catalog(suite), _cells(g, columns, dims, total, m)))
-    order = sorted(sections, key=lambda s: (s != "low-data", s))
-    for sec in order:
+        if spec.sections == "regime" and spec.main_split and regime == "novel" and split != spec.main_split:
+            continue  # other splits: the split-sensitivity tables
+        sec = _section(spec, regime, split)
+        labels = [_model_label(policy, ckpt), suite] + ([catalog_of(g[0], bm)] if spec.catalog else [])
+        sections.setdefault(sec, []).append(Row(([sec] if first else []) + labels, _cells(g, columns, dims, total, m)))
+    for sec in sorted(sections, key=lambda s: (s != "low-data", s)):
         t.rows.extend(sections[sec])
-    return t
-
-
-def _ablation(ref: dict, episodes: list[dict], m: int) -> Table:
-    columns = list(LIBERO_SUITES) + [("avg", "Avg.")]
-    t = Table("ablation", "Ablations (LIBERO, low-data regime)", ref.get("caption", ""), ["Model", "Protocol"],
-              columns, source=ref.get("source", ""))
-    for rec in ref.get("rows", []):
-        t.rows.append(_ref_row([f"{rec['method']} (paper)", "paper"], rec, columns))
-    eps = [e for e in episodes if e["benchmark"] == LIBERO.name and e["regime"] == "low-data"]
-    for (suite, policy, ckpt), g in sorted(_group(eps, _row_key).items()):
-        t.rows.append(Row([_model_label(policy, ckpt), suite], _cells(g, columns, _suite_dims(), "avg", m)))
-    return t
-
-
-def _metaworld(episodes: list[dict], m: int) -> Table:
-    columns = list(METAWORLD_COLUMNS)
-    t = Table("metaworld", "Meta-World (MT50)",
-              "Success rates (%) on Meta-World by difficulty bucket (Seo et al. 2022) and seen/novel tasks. "
-              "The paper reports no Meta-World numbers, so there are no reference rows.",
-              ["Regime", "Model", "Protocol"], columns)
-    groups = sorted(set(METAWORLD.task_groups.values()), key=[c for c, _ in columns].index)
-    dims = {d: (lambda e, d=d: METAWORLD.task_groups.get(e["task_name"]) == d) for d in groups}
-    dims["seen"] = lambda e: not e["is_novel"]
-    dims["novel"] = lambda e: bool(e["is_novel"])
-    eps = [e for e in episodes if e["benchmark"] == METAWORLD.name]
-    for (suite, policy, ckpt), g in sorted(_group(eps, _row_key).items(), key=lambda kv: (kv[1][0]["regime"], kv[0])):
-        sec = g[0]["regime"] + (f" {g[0]['split']}" if g[0]["split"] else "")
-        t.rows.append(Row([sec, _model_label(policy, ckpt), suite], _cells(g, columns, dims, "overall", m)))
     return t
 
 
@@ -430,10 +434,15 @@ def _fmt_ms(v) -> str:
 
 def _latency(ref: dict, latency: dict | None, episodes: list[dict]) -> Table:
     columns = [("params", "Params"), ("mean", "Mean"), ("std", "Std."), ("min", "Min"), ("max", "Max"),
-               ("n", "Calls"), ("device", "Device")]
+               ("p50", "P50"), ("p95", "P95"), ("n", "Calls"), ("device", "Device")]
+    # The paper's rows ran on its GPU; measured rows ran where their command did (the Device column).
     t = Table("latency", "Inference latency (ms per policy call)",
-              ref.get("caption", "") + " Benchmark rows come from benchmarks/latency.py; eval rows are the time "
-              "spent in policy.act during recorded episodes (min/max/std over per-episode means).",
+              f"Paper rows: {ref.get('caption', '').rstrip('.')} ({ref.get('device', 'the paper')}). Measured rows "
+              "ran on the machine in their Device column: benchmarks/latency.py rows on the device it names; eval "
+              "rows are the time spent in policy.act during recorded episodes on the eval workers' hosts "
+              "(min/max/std over per-episode means, under whatever load those runs shared; P50/P95: medians "
+              "over episodes of each episode's per-call percentiles). A remote policy adds two rows: the network "
+              "round trip and the server's own compute.",
               ["Model", "Source"], columns, source=ref.get("source", ""), success_table=False)
     for rec in ref.get("rows", []):
         t.rows.append(Row([f"{rec['method']} (paper)", "paper"], {
@@ -457,23 +466,123 @@ def _latency(ref: dict, latency: dict | None, episodes: list[dict]) -> Table:
             if len(per_ep) > 1
             else 0.0
         )
+        pct = _episode_percentiles(g, "act_ms")
+        hosts = sorted({str(e.get("worker") or "").rsplit(":", 1)[0] for e in g} - {""})
         t.rows.append(Row([_model_label(policy, ckpt), "eval episodes"], {
             "params": "", "mean": f"{mean:.2f}", "std": f"{sd:.2f}", "min": f"{min(per_ep):.2f}",
-            "max": f"{max(per_ep):.2f}", "n": str(calls), "device": "eval workers"}))
+            "max": f"{max(per_ep):.2f}", "p50": pct.get("p50", ""), "p95": pct.get("p95", ""), "n": str(calls),
+            "device": "eval workers" + (f" ({', '.join(hosts)})" if hosts else "")}))
+        for part, what in (("round_trip_ms", "round trip"), ("server_ms", "server compute")):
+            pct = _episode_percentiles(g, part)
+            if pct:
+                t.rows.append(Row([f"{_model_label(policy, ckpt)} ({what})", "eval episodes (remote)"], {
+                    "params": "", "mean": "", "std": "", "min": "", "max": pct["max"], "p50": pct["p50"],
+                    "p95": pct["p95"], "n": pct["n"], "device": "policy server" if part == "server_ms" else "network"}))
     return t
 
 
-# The tables build_tables() returns, in its order (what `v2w leaderboard --print` may name).
-TABLE_IDS = ("summary", "libero", "libero_plus", "libero_split_sensitivity", "libero_withheld",
-             "libero_plus_split_sensitivity", "libero_plus_withheld", "ablation", "latency", "metaworld", "paired")
+def _episode_percentiles(episodes: list[dict], part: str) -> dict:
+    """Medians over episodes of the per-call p50 / p95 in their ``latency`` JSON, the largest max, the calls."""
+    import json
+    import statistics
+
+    stats = []
+    for e in episodes:
+        try:
+            rec = json.loads(e.get("latency") or "{}").get(part)
+        except (TypeError, ValueError, AttributeError):
+            rec = None
+        if isinstance(rec, dict) and rec.get("n"):
+            stats.append(rec)
+    if not stats:
+        return {}
+    return {"p50": f"{statistics.median(r['p50'] for r in stats):.2f}",
+            "p95": f"{statistics.median(r['p95'] for r in stats):.2f}",
+            "max": f"{max(r['max'] for r in stats):.2f}", "n": str(sum(int(r["n"]) for r in stats))}
+
+
+# The provenance table's columns: the result-changing fields first, then what is only recorded.
+PROVENANCE_COLUMNS = (("render_quality", "Render"), ("image_size", "Image"), ("step_protocol", "Steps"),
+                      ("control_freq", "Hz"), ("mujoco", "MuJoCo"), ("robosuite", "robosuite"), ("libero", "LIBERO"),
+                      ("metaworld", "Meta-World"), ("mujoco_gl", "GL"), ("vid2wam", "vid2wam"),
+                      ("git_commit", "Commit"))
+
+
+def _provenance(episodes: list[dict]) -> Table:
+    from suites import provenance
+
+    t = Table("provenance", "Provenance (what each row was produced with)",
+              "From each episode's recorded provenance: simulator versions, render and step settings, the package "
+              "and commit. `v2w leaderboard` refuses to pool rows that differ in a result-changing field ("
+              + ", ".join(provenance.RESULT_FIELDS) + ") unless given --allow-mixed-provenance; a cell with "
+              "several values lists them.", ["Suite", "Model"], list(PROVENANCE_COLUMNS), success_table=False)
+    for (suite, policy, ckpt), g in sorted(_group(episodes, _row_key).items()):
+        provs = [p for p in (provenance.parse(e.get("provenance")) for e in g) if p]
+        if not provs:
+            continue
+        cells = {}
+        for key, _ in PROVENANCE_COLUMNS:
+            values = sorted({str(p.get(key, "")) for p in provs})
+            if key == "git_commit":
+                values = [v[:12] + ("+dirty" if v.endswith("+dirty") else "") for v in values]
+            cells[key] = " / ".join(values)
+        t.rows.append(Row([suite, _model_label(policy, ckpt)], cells))
+    return t
+
+
+def check_provenance(episodes: list[dict]) -> None:
+    """Refuse to pool rows whose result-changing provenance differs (names the field and its values)."""
+    from suites import provenance
+
+    problems = []
+    for (suite, policy, ckpt), g in sorted(_group(episodes, _row_key).items()):
+        for fld, values in provenance.mixed_fields(g).items():
+            problems.append(f"suite {suite!r}, {_model_label(policy, ckpt)}: {fld} differs "
+                            f"({', '.join(map(str, values))})")
+    if problems:
+        raise ValueError("refusing to pool episodes recorded with different settings: " + "; ".join(problems[:5])
+                         + (f"; and {len(problems) - 5} more" if len(problems) > 5 else "")
+                         + ". Re-run them under one setting, or pass --allow-mixed-provenance to pool them anyway.")
+
+
+# The tables every database gets, with their places among the benchmarks' (LeaderboardTable.position).
+GENERIC_TABLES = {"summary": 0, "latency": 80, "paired": 100, "provenance": 110}
+
+
+def benchmark_tables() -> list[tuple[Benchmark, LeaderboardTable]]:
+    """Every registered benchmark's declared tables."""
+    out = []
+    for name in benchmark_names():
+        bm = get_benchmark(name)
+        out += [(bm, spec) for spec in bm.leaderboard_tables()]
+    return out
+
+
+def table_ids() -> tuple[str, ...]:
+    """The ids of the tables :func:`build_tables` returns, in its order (what ``--print`` may name)."""
+    placed = [(pos, i, tid) for i, (tid, pos) in enumerate(GENERIC_TABLES.items())]
+    placed += [(spec.position, len(placed) + i, spec.id) for i, (_, spec) in enumerate(benchmark_tables())]
+    ids = [tid for _, _, tid in sorted(placed)]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise ValueError(f"leaderboard table ids declared twice: {', '.join(dup)} (LeaderboardTable.id must be "
+                         "unique over the registered benchmarks)")
+    return tuple(ids)
+
+
+def __getattr__(name: str):
+    if name == "TABLE_IDS":  # computed: a benchmark registered at run time adds its tables
+        return table_ids()
+    raise AttributeError(name)
 
 
 def check_table_ids(names) -> list[str]:
-    """``names`` (ids, or a comma-separated string of them), checked against :data:`TABLE_IDS`."""
+    """``names`` (ids, or a comma-separated string of them), checked against :func:`table_ids`."""
     names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
-    bad = [n for n in names if n not in TABLE_IDS]
+    valid = table_ids()
+    bad = [n for n in names if n not in valid]
     if bad or not names:
-        raise ValueError(f"Unknown table {', '.join(map(repr, bad or ['']))}. Valid tables: {', '.join(TABLE_IDS)}.")
+        raise ValueError(f"Unknown table {', '.join(map(repr, bad or ['']))}. Valid tables: {', '.join(valid)}.")
     return names
 
 
@@ -481,26 +590,22 @@ def build_tables(episodes: list[dict], reference: dict | None = None, latency: d
                  min_episodes: int = DEFAULT_MIN_EPISODES) -> list[Table]:
     ref = reference if reference is not None else load_reference()
     m = min_episodes
-    tables = [
-        _summary(episodes, m),
-        _libero_like("libero", "LIBERO (per suite)", ref["libero"], episodes, plus=False, m=m, by="regime"),
-        _libero_like("libero_plus", "LIBERO-Plus (suite x perturbation)", ref["libero_plus"], episodes, plus=True,
-                     m=m, by="regime"),
-        _libero_like("libero_split_sensitivity", "LIBERO split sensitivity (full benchmark)",
-                     ref["libero_split_sensitivity"], episodes, plus=False, m=m, by="split"),
-        _libero_like("libero_withheld", "LIBERO withheld tasks only", ref["libero_withheld"], episodes, plus=False,
-                     m=m, by="split", withheld=True),
-        _libero_like("libero_plus_split_sensitivity", "LIBERO-Plus split sensitivity (full benchmark)",
-                     ref["libero_plus_split_sensitivity"], episodes, plus=True, m=m, by="split"),
-        _libero_like("libero_plus_withheld", "LIBERO-Plus withheld tasks only", ref["libero_plus_withheld"], episodes,
-                     plus=True, m=m, by="split", withheld=True),
-        _ablation(ref["ablation"], episodes, m),
-        _latency(ref["latency"], latency, episodes),
-        _metaworld(episodes, m),
-        _paired(episodes),
-    ]
-    assert tuple(t.id for t in tables) == TABLE_IDS, "TABLE_IDS lists the tables built here"
-    return tables
+    built = {"summary": _summary(episodes, m), "latency": _latency(ref["latency"], latency, episodes),
+             "paired": _paired(episodes), "provenance": _provenance(episodes)}
+    for bm, spec in benchmark_tables():
+        built[spec.id] = benchmark_table(bm, spec, ref, episodes, m)
+    return [built[tid] for tid in table_ids()]
+
+
+def build_table(table_id: str, episodes: list[dict], reference: dict | None = None, latency: dict | None = None,
+                min_episodes: int = DEFAULT_MIN_EPISODES) -> Table:
+    """The one table ``table_id`` of :func:`build_tables` (e.g. a benchmark's table on a subset of rows)."""
+    check_table_ids([table_id])
+    ref = reference if reference is not None else load_reference()
+    for bm, spec in benchmark_tables():
+        if spec.id == table_id:
+            return benchmark_table(bm, spec, ref, episodes, min_episodes)
+    return next(t for t in build_tables(episodes, ref, latency, min_episodes) if t.id == table_id)
 
 
 # --------------------------------------------------------------------------- rendering
@@ -612,39 +717,192 @@ def _html_cell(cell) -> str:
     return cell_text(cell, "html") if isinstance(cell, Rate) else html.escape(cell_text(cell, "md"))
 
 
+CSS = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;"
+       "margin:.5em 0 1em}td,th{border:1px solid #ccc;padding:3px 7px;font-size:13px}td.n{text-align:right;"
+       "white-space:nowrap}tr.ref td{color:#555;font-style:italic;background:#f6f6f6}small{color:#777}"
+       ".few{color:#c00;font-weight:bold}img{max-width:100%;border:1px solid #eee}p.src{font-size:12px;color:#555}"
+       "video{width:160px;margin:2px}")
+# Tables on their own page (run-by-run dumps, not the paper's tables).
+DUMP_TABLES = ("summary",)
+# Figures of the board written by other commands, shown with a caption when present.
+EXTRA_FIGURES = {
+    "figures/teacher_rollouts.png": (
+        "The video teacher against the real future (benchmarks/teacher_figures.py): each pair of rows is the "
+        "scripted expert's future in the simulator from one initial state (top) and the learned tiny teacher's "
+        "generated rollout from the same first frame and instruction (bottom), frames left to right, for seen and "
+        "withheld tasks. At CPU scale the teacher generates noise: its moving-pixel error is worse than copying "
+        "the first frame (leaderboards/teacher_quality.md, leaderboards/REPRODUCTION.md)."),
+}
+
+
+def _html_table(t: Table, figures: dict[str, str], meta: dict) -> list[str]:
+    parts = [f"<h2 id='{t.id}'>{html.escape(t.title)}</h2><p>{html.escape(t.caption)}"
+             + (f" <small>(paper: {html.escape(t.source)})</small>" if t.source else "") + "</p>",
+             f"<p class=src>Measured rows from <code>{html.escape(meta['db'])}</code>, built by "
+             f"<code>{html.escape(meta['command'])}</code>"
+             + ("; the paper's rows from <code>leaderboards/reference.yaml</code>" if any(r.reference for r in t.rows)
+                else "") + ".</p><table><tr>"
+             + "".join(f"<th>{html.escape(h)}</th>" for h in t.headers()) + "</tr>"]
+    for r in t.rows:
+        parts.append(
+            f"<tr{' class=ref' if r.reference else ''}>"
+            + "".join(f"<td>{html.escape(x)}</td>" for x in r.labels)
+            + "".join(f"<td class=n>{_html_cell(r.cells.get(k))}</td>" for k, _ in t.columns)
+            + "</tr>"
+        )
+    parts.append("</table>")
+    if t.id in figures:
+        parts.append(f"<img src='{html.escape(figures[t.id])}' alt='{html.escape(t.title)}'>")
+    return parts
+
+
+def _html_head(title: str, meta: dict) -> list[str]:
+    return [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{CSS}</style></head><body><h1>{html.escape(title)}</h1>",
+            f"<p>Generated {html.escape(meta['generated'])} from <code>{html.escape(meta['db'])}</code> "
+            f"({meta['episodes']} episodes) by <code>{html.escape(meta['command'])}</code>. Cells: success % "
+            f"[95% Wilson interval] n=episodes; <span class=few>{FEW_MARK}</span> marks cells with fewer than "
+            f"{meta['min_episodes']} episodes; grey italic rows are the paper's reported numbers.</p>"]
+
+
+def _html_videos(videos: list[dict]) -> list[str]:
+    """Per-episode rollout videos (``v2w eval --video-dir``), grouped by model and suite."""
+    if not videos:
+        return []
+    parts = ["<h2 id='videos'>Episode videos</h2><p>The rollouts recorded with <code>v2w eval --video-dir</code> "
+             "(which episodes: <code>--video-episodes</code>); each links to its MP4.</p>"]
+    groups: dict[tuple, list[dict]] = {}
+    for v in videos:
+        groups.setdefault((v["model"], v["suite"]), []).append(v)
+    for (model, suite), vs in sorted(groups.items()):
+        parts.append(f"<h3>{html.escape(model)} / {html.escape(suite)}</h3><p>")
+        for v in vs:
+            what = f"{v['task']} trial {v['trial']}: {'success' if v['success'] else 'failure'}"
+            parts.append(f"<a href='{html.escape(v['href'])}' title='{html.escape(what)}'>"
+                         f"<video src='{html.escape(v['href'])}' muted preload='metadata'></video></a>")
+        parts.append("</p><ul>" + "".join(
+            f"<li><a href='{html.escape(v['href'])}'>{html.escape(v['task'])} trial {v['trial']}</a>: "
+            f"{'success' if v['success'] else 'failure'}</li>" for v in vs) + "</ul>")
+    return parts
+
+
 def to_html(tables: list[Table], figures: dict[str, str], meta: dict) -> str:
-    css = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;"
-           "margin:.5em 0 1em}td,th{border:1px solid #ccc;padding:3px 7px;font-size:13px}td.n{text-align:right;"
-           "white-space:nowrap}tr.ref td{color:#555;font-style:italic;background:#f6f6f6}small{color:#777}"
-           ".few{color:#c00;font-weight:bold}img{max-width:100%;border:1px solid #eee}")
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>Vid2WAM leaderboard</title><style>{css}</style>"
-             "</head><body><h1>Vid2WAM leaderboard</h1>",
-             f"<p>Generated {html.escape(meta['generated'])} from <code>{html.escape(meta['db'])}</code> "
-             f"({meta['episodes']} episodes). Cells: success % [95% Wilson interval] n=episodes; "
-             f"<span class=few>{FEW_MARK}</span> marks cells with fewer than {meta['min_episodes']} episodes; "
-             "grey italic rows are the paper's reported numbers.</p><ul>"]
-    parts += [f"<li><a href='#{t.id}'>{html.escape(t.title)}</a></li>" for t in tables]
-    parts.append("</ul>")
-    for t in tables:
-        parts.append(f"<h2 id='{t.id}'>{html.escape(t.title)}</h2><p>{html.escape(t.caption)}"
-                     + (f" <small>(paper: {html.escape(t.source)})</small>" if t.source else "") + "</p><table><tr>"
-                     + "".join(f"<th>{html.escape(h)}</th>" for h in t.headers()) + "</tr>")
-        for r in t.rows:
-            parts.append(
-                f"<tr{' class=ref' if r.reference else ''}>"
-                + "".join(f"<td>{html.escape(x)}</td>" for x in r.labels)
-                + "".join(f"<td class=n>{_html_cell(r.cells.get(k))}</td>" for k, _ in t.columns)
-                + "</tr>"
-            )
-        parts.append("</table>")
-        if t.id in figures:
-            parts.append(f"<img src='{html.escape(figures[t.id])}' alt='{html.escape(t.title)}'>")
+    """The front page: the paper's tables with the measured rows, the paired comparisons, the latency
+    table and the episode videos. The run-by-run dump (:data:`DUMP_TABLES`) is :func:`runs_html`."""
+    meta = {"command": "v2w leaderboard", "videos": [], **meta}
+    front = [t for t in tables if t.id not in DUMP_TABLES]
+    parts = _html_head("Vid2WAM leaderboard", meta)
+    parts.append("<ul>" + "".join(f"<li><a href='#{t.id}'>{html.escape(t.title)}</a></li>" for t in front)
+                 + ("<li><a href='#videos'>Episode videos</a></li>" if meta["videos"] else "")
+                 + ("<li><a href='#figures'>Other figures</a></li>" if meta.get("board") and any(
+                     (Path(meta["board"]) / src).is_file() for src in EXTRA_FIGURES) else "")
+                 + "<li><a href='runs.html'>Every recorded run (all suites, policies and checkpoints)</a></li></ul>")
+    for t in front:
+        parts += _html_table(t, figures, meta)
+    extra = [(src, caption) for src, caption in EXTRA_FIGURES.items()
+             if meta.get("board") and (Path(meta["board"]) / src).is_file()]
+    if extra:
+        parts.append("<h2 id='figures'>Other figures</h2>")
+        parts += [f"<figure><img src='{html.escape(src)}' alt='{html.escape(caption[:80])}'><figcaption>"
+                  f"{html.escape(caption)}</figcaption></figure>" for src, caption in extra]
+    parts += _html_videos(meta["videos"])
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
-def plot_table(t: Table, path: Path) -> bool:
-    """Grouped bar chart (one panel per section), like the paper's novel-task figure."""
+def runs_html(tables: list[Table], figures: dict[str, str], meta: dict) -> str:
+    """``runs.html``: every (suite, policy, checkpoint) the database holds, study runs included."""
+    meta = {"command": "v2w leaderboard", **meta}
+    parts = _html_head("Vid2WAM leaderboard: every recorded run", meta)
+    parts.append("<p><a href='index.html'>Back to the leaderboard</a></p>")
+    for t in tables:
+        if t.id in DUMP_TABLES:
+            parts += _html_table(t, figures, meta)
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+MAX_SERIES = 8  # bars per panel; more rows are split over further panels
+
+
+def _series_name(t: Table, r: Row) -> str:
+    name = r.labels[1] if len(r.labels) > 1 and len(t.label_headers) > 2 else r.labels[0]
+    if not r.reference and len(r.labels) > 2:
+        name += f" [{r.labels[2]}]"
+    return name
+
+
+def _family(name: str) -> str:
+    """A model's family: its policy or variant name before any ``@teacher``, ``[tag]`` or ``@checkpoint``."""
+    return re.split(r"[@\[ ]", name, maxsplit=1)[0] or name
+
+
+def series_colours(tables: list[Table]) -> dict[str, tuple]:
+    """One colour per model across every figure, so a policy keeps its colour from chart to chart:
+    a hue per family (``vid2wam``, ``fastwam``, ``expert``, ...), a shade per member of the family
+    in order of appearance; the paper's rows are greys."""
+    import matplotlib
+    from matplotlib.colors import to_rgb
+
+    hues = [matplotlib.colormaps["tab10"](i) for i in (0, 1, 2, 3, 4, 5, 6, 8, 9)]
+    families: dict[str, list[str]] = {}
+    refs: list[str] = []
+    for t in tables:
+        for r in t.rows:
+            key = _series_name(t, r).split(" [")[0]
+            if r.reference:
+                if key not in refs:
+                    refs.append(key)
+            elif key not in families.setdefault(_family(key), []):
+                families[_family(key)].append(key)
+    out: dict[str, tuple] = {}
+    for i, (fam, members) in enumerate(families.items()):
+        base = to_rgb(hues[i % len(hues)])
+        for j, key in enumerate(members):
+            # shades from the hue towards black and white, alternating: 0, +1, -1, +2, ...
+            step = ((j + 1) // 2) * (1 if j % 2 else -1) * 0.14
+            step = max(-0.7, min(0.7, step))
+            target = (1.0, 1.0, 1.0) if step > 0 else (0.0, 0.0, 0.0)
+            out[key] = tuple(c + abs(step) * (tc - c) for c, tc in zip(base, target))
+    for i, key in enumerate(refs):
+        out[key] = matplotlib.colormaps["Greys"](0.3 + 0.6 * i / max(len(refs) - 1, 1))
+    return out
+
+
+def _bar_value(c):
+    """(rate, lower whisker, upper whisker) of a cell a bar can show, else None."""
+    if isinstance(c, Rate):
+        a, b = c.ci
+        return c.rate, max(0.0, c.rate - a), max(0.0, b - c.rate)
+    if isinstance(c, Ref) and isinstance(c.value, (int, float)):
+        return c.value / 100.0, 0.0, 0.0
+    return None
+
+
+def figure_panels(t: Table) -> list[tuple[str, list[Row], list[tuple[str, str]]]]:
+    """(title, rows, columns) of each panel of :func:`plot_table`: one section (the first label column)
+    split into chunks of at most :data:`MAX_SERIES` rows, the paper's first and the models grouped by
+    family, each with only the columns where one of its rows has a value."""
+    sections: dict[str, list[Row]] = {}
+    for r in t.rows:
+        if any(_bar_value(r.cells.get(k)) for k, _ in t.columns):
+            sections.setdefault(r.labels[0] if len(t.label_headers) > 2 else "", []).append(r)
+    panels = []
+    for sec, rows in sections.items():
+        rows = [r for r in rows if r.reference] + sorted(
+            (r for r in rows if not r.reference), key=lambda r: (_family(_series_name(t, r)), _series_name(t, r)))
+        size = -(-len(rows) // -(-len(rows) // MAX_SERIES))  # balanced: 9 rows are 5 + 4, not 8 + 1
+        chunks = [rows[i:i + size] for i in range(0, len(rows), size)]
+        for i, chunk in enumerate(chunks):
+            cols = [(k, h) for k, h in t.columns if any(_bar_value(r.cells.get(k)) for r in chunk)]
+            panels.append((sec + (f" ({i + 1}/{len(chunks)})" if len(chunks) > 1 else ""), chunk, cols))
+    return panels
+
+
+def plot_table(t: Table, path: Path, colours: dict | None = None) -> bool:
+    """Grouped bar charts, like the paper's novel-task figure: one panel per section and per
+    :data:`MAX_SERIES` models, the legend beside the data, a visible stub and label for a 0% bar,
+    and only the columns that have a value."""
     if not t.success_table or not t.rows or t.figure_sections < 0:
         return False
     import matplotlib
@@ -652,66 +910,94 @@ def plot_table(t: Table, path: Path) -> bool:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sections: dict[str, list[Row]] = {}
-    for r in t.rows:
-        sections.setdefault(r.labels[0] if len(t.label_headers) > 2 else "", []).append(r)
-    cols = t.columns
-    wide = len(cols) > 6  # many columns: panels stacked vertically, like the paper's two-panel figure
-    n = len(sections)
-    nrows, ncols = (n, 1) if wide else (1, n)
-    width_in = max(8.0, 0.9 * len(cols)) if wide else max(6.0, 1.2 * len(cols)) * n ** 0.8
-    fig, axes = plt.subplots(nrows, ncols, figsize=(width_in, 3.8 * nrows), squeeze=False)
-    for ax, (sec, rows) in zip(axes.flat, sections.items()):
+    colours = colours or series_colours([t])
+
+    panels = figure_panels(t)
+    if not panels:
+        return False
+    n = len(panels)
+    width_in = max(7.0, 0.75 * max(len(c) for _, _, c in panels) + 3.5)
+    fig, axes = plt.subplots(n, 1, figsize=(width_in, 3.0 * n + 0.6), squeeze=False)
+    for ax, (sec, rows, cols) in zip(axes.flat, panels):
         width = 0.8 / max(len(rows), 1)
         for j, r in enumerate(rows):
             xs, ys, lo, hi = [], [], [], []
             for i, (k, _) in enumerate(cols):
-                c = r.cells.get(k)
-                if isinstance(c, Rate):
-                    a, b = c.ci
-                    xs.append(i), ys.append(c.rate), lo.append(max(0.0, c.rate - a)), hi.append(max(0.0, b - c.rate))
-                elif isinstance(c, Ref) and isinstance(c.value, (int, float)):
-                    xs.append(i), ys.append(c.value / 100.0), lo.append(0.0), hi.append(0.0)
+                v = _bar_value(r.cells.get(k))
+                if v:
+                    xs.append(i), ys.append(v[0]), lo.append(v[1]), hi.append(v[2])
             if not xs:
                 continue
             pos = [x - 0.4 + width * (j + 0.5) for x in xs]
-            name = r.labels[1] if len(r.labels) > 1 and len(t.label_headers) > 2 else r.labels[0]
-            if not r.reference and len(r.labels) > 2:
-                name += f" [{r.labels[2]}]"
-            bars = ax.bar(pos, ys, width * 0.95, label=name, hatch="//" if r.reference else None,
-                          alpha=0.55 if r.reference else 0.95, edgecolor="black", linewidth=0.4,
-                          yerr=None if r.reference else [lo, hi], capsize=2)
-            if len(rows) <= 4:  # value labels only while they stay readable
-                for b, y in zip(bars, ys):
-                    ax.text(b.get_x() + b.get_width() / 2, y + 0.02, f"{y:.2f}", ha="center", va="bottom", fontsize=6)
+            name = _series_name(t, r)
+            colour = colours.get(name.split(" [")[0], "C0")
+            shown = [max(y, 0.012) for y in ys]  # a 0% bar keeps a visible stub
+            ax.bar(pos, shown, width * 0.92, label=name, color=colour, hatch="//" if r.reference else None,
+                   edgecolor="black", linewidth=0.4, yerr=None if r.reference else [lo, hi], capsize=2,
+                   error_kw={"elinewidth": 0.7, "ecolor": "#333"})
+            for x, y in zip(pos, ys):
+                if y == 0 or len(rows) <= 4:  # every zero is labelled; other values while they stay readable
+                    ax.text(x, (0.012 if y == 0 else y) + 0.015, f"{100 * y:.0f}", ha="center", va="bottom",
+                            fontsize=5.5, rotation=90 if len(rows) > 4 else 0)
         ax.set_xticks(range(len(cols)), [h for _, h in cols], fontsize=8)
-        ax.set_ylim(0, 1.12)
+        ax.set_xlim(-0.5, len(cols) - 0.5)
+        ax.set_ylim(0, 1.1)
         ax.set_ylabel("Success rate")
         ax.grid(axis="y", color="#ddd", linewidth=0.5)
         ax.set_axisbelow(True)
         if sec:
-            ax.set_title(f"{t.label_headers[0]}: {sec}", fontsize=10, fontweight="bold")
-        ax.legend(fontsize=6, loc="upper right", ncol=2)
-    fig.suptitle(t.title, fontsize=11)
+            ax.set_title(f"{t.label_headers[0]}: {sec}" if t.label_headers else sec, fontsize=9, fontweight="bold")
+        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
     fig.tight_layout()
+    fig.suptitle(t.title + "\n(bars: success rate; whiskers: 95% Wilson interval; hatched: the paper's numbers; "
+                 "a stub and 0: no success)", fontsize=9, y=1.0, va="bottom")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return True
 
 
+def _videos(episodes: list[dict], out: Path) -> list[dict]:
+    """The episodes' recorded videos that exist, as links relative to the board's folder."""
+    found = []
+    for e in episodes:
+        if not e.get("video") or not Path(e["video"]).is_file():
+            continue
+        found.append({"model": _model_label(e["policy"], e["checkpoint_hash"]), "suite": e["suite"],
+                      "task": e.get("task_name") or e["task_key"], "trial": e["trial"], "success": bool(e["success"]),
+                      "href": os.path.relpath(Path(e["video"]).resolve(), out.resolve())})
+    return sorted(found, key=lambda v: (v["model"], v["suite"], v["task"], v["trial"]))
+
+
 def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike = "leaderboards",
           min_episodes: int = DEFAULT_MIN_EPISODES, latency_path: str | os.PathLike | None = DEFAULT_LATENCY_JSON,
-          figures: bool = True, reference_path: str | os.PathLike = REFERENCE_PATH) -> dict:
-    """Write every table and figure; returns ``{"tables": [...], "files": [...]}``."""
+          figures: bool = True, reference_path: str | os.PathLike = REFERENCE_PATH, shipped: bool = False,
+          command: str | None = None, allow_mixed_provenance: bool = False) -> dict:
+    """Write every table and figure; returns ``{"tables": [...], "files": [...]}``.
+
+    ``shipped``: add the committed databases' rows (:func:`load_shipped`, marked ``(shipped)``)
+    beside ``db_path``'s. Refuses (``ValueError`` naming the field) to pool rows of one suite, policy
+    and checkpoint whose result-changing provenance differs, unless ``allow_mixed_provenance``.
+    """
     if isinstance(min_episodes, bool) or not isinstance(min_episodes, int) or min_episodes < 1:
         raise ValueError(f"min_episodes must be a positive integer, got {min_episodes!r}")
     episodes = load_episodes(db_path)
+    if not allow_mixed_provenance:
+        check_provenance(episodes)
+    source = str(db_path)
+    if shipped:
+        extra = load_shipped(exclude=db_path)
+        if not allow_mixed_provenance:
+            check_provenance(extra)
+        episodes += extra
+        names = sorted({p.name for p in shipped_databases() if p.resolve() != Path(db_path).resolve()})
+        source += f" + the shipped {', '.join(names)} ({len(extra)} episodes, marked{SHIPPED_MARK})"
     tables = build_tables(episodes, load_reference(reference_path), load_latency(latency_path), min_episodes)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []
     figs: dict[str, str] = {}
+    colours = series_colours(tables) if figures else {}
     for t in tables:
         for ext, text in (("md", to_markdown(t)), ("tex", to_latex(t))):
             p = out / f"{t.id}.{ext}"
@@ -723,7 +1009,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
             w.writeheader()
             w.writerows(csv_rows(t))
         files.append(p)
-        if figures and plot_table(t, out / "figures" / f"{t.id}.png"):
+        if figures and plot_table(t, out / "figures" / f"{t.id}.png", colours):
             figs[t.id] = f"figures/{t.id}.png"
             files.append(out / figs[t.id])
     # Per-task counts: the level below the suite columns (lerobot PR#4628 asks for task-level numbers).
@@ -741,13 +1027,19 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
             lo, hi = wilson_interval(k, n)
             w.writerow(list(key) + [k, n, f"{k / n:.6f}", f"{lo:.6f}", f"{hi:.6f}"])
     files.append(p)
-    meta = {"generated": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "db": str(db_path),
-            "episodes": len(episodes), "min_episodes": min_episodes}
+    meta = {"generated": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "db": source,
+            "episodes": len(episodes), "min_episodes": min_episodes,
+            "command": command or f"v2w leaderboard --db {db_path} --out {out_dir}" + (" --with-shipped" if shipped
+                                                                                       else ""),
+            "videos": _videos(episodes, out), "board": str(out)}
     p = out / "LEADERBOARD.md"
-    p.write_text(f"# Vid2WAM leaderboard\n\nGenerated {meta['generated']} from `{db_path}` ({len(episodes)} episodes) "
+    p.write_text(f"# Vid2WAM leaderboard\n\nGenerated {meta['generated']} from `{source}` ({len(episodes)} episodes) "
                  "by `v2w leaderboard`.\n\n" + "\n".join(to_markdown(t) for t in tables))
     files.append(p)
     p = out / "index.html"
     p.write_text(to_html(tables, figs, meta))
+    files.append(p)
+    p = out / "runs.html"
+    p.write_text(runs_html(tables, figs, meta))
     files.append(p)
     return {"tables": tables, "files": files, "episodes": len(episodes)}

@@ -146,6 +146,8 @@ def splice(db: str, out: str | Path, suites: list[str], tables: list[str], drop:
                     sec = "\n".join(_splice_lines(old_s[tid].split("\n"), new_s[tid].split("\n"), td, remove, insert))
                     page = page.replace(old_s[tid], sec)
             page = re.sub(r"<p class=spliced>.*?</p>", "", page)
-            page = page.replace("</p><ul>", f"</p><p class=spliced>{note.replace('`', '')}</p><ul>", 1)
+            # the note goes after the page's introduction, before its table of contents
+            spliced = f"<p class=spliced>{note.replace('`', '')}</p>"
+            page = re.sub(r"</p>(\s*)<ul>", lambda m: f"</p>{spliced}{m.group(1)}<ul>", page, count=1)
             page_path.write_text(page)
     return {"changed": changed, "episodes": res["episodes"]}

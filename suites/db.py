@@ -55,19 +55,25 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("act_time_s", "REAL NOT NULL DEFAULT 0"),  # time spent inside policy.act
     ("wall_time_s", "REAL NOT NULL"),
     ("error", "TEXT"),  # NULL when the episode ran to its end
-    ("error_type", "TEXT"),  # policy | chunk | env | worker
+    ("error_type", "TEXT"),  # policy | chunk | timeout | env | worker
     ("video", "TEXT"),
     ("run_id", "TEXT NOT NULL"),
     ("worker", "TEXT NOT NULL DEFAULT ''"),  # host:pid
     ("started_at", "REAL NOT NULL"),  # unix time
     ("finished_at", "REAL NOT NULL"),
+    # Added after schema 1; connect() adds them to older databases (ALTER TABLE ... ADD COLUMN).
+    ("latency", "TEXT NOT NULL DEFAULT ''"),  # JSON: act_ms (p50/p95/max), remote: round_trip_ms, server_ms
+    ("provenance", "TEXT NOT NULL DEFAULT ''"),  # JSON: versions, render and step settings (suites.provenance)
+    # The benchmark's label of the variant catalog the episode ran on (LIBERO-Plus: official | procedural;
+    # '' where a benchmark has none). Added after the first release: older databases get it on open.
+    ("catalog", "TEXT NOT NULL DEFAULT ''"),
 )
 COLUMN_NAMES = tuple(name for name, _ in COLUMNS)
 
 # Errors the policy is responsible for count as failed episodes; infrastructure
 # errors (simulator crash, worker killed) are excluded from success rates.
-POLICY_ERROR_TYPES = ("policy", "chunk")
-INFRA_ERROR_TYPES = ("env", "worker")
+POLICY_ERROR_TYPES = ("policy", "chunk", "timeout")
+INFRA_ERROR_TYPES = ("env", "worker", "remote")  # remote: a policy server unreachable or gone
 
 
 def _problem(path: Path, what: str) -> ValueError:
@@ -108,11 +114,24 @@ def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connecti
     # (Never open the database file with a plain open() here: closing any descriptor of it drops
     # every POSIX lock this process holds on it, so another process closing last would delete
     # the write-ahead log under this process's live connections and lose their commits.)
-    tables = _retry(lambda: _tables(conn, path))
+    try:
+        tables = _retry(lambda: _tables(conn, path))
+    except sqlite3.OperationalError as err:  # still locked after the busy timeout and the retries
+        conn.close()
+        raise _problem(path, f"is locked by another process ({err}) for over {BUSY_TIMEOUT_MS / 1000:g} s; close "
+                             "it (a rollback-journal database is locked while anyone reads it), then re-run") from None
     if tables and "episodes" not in tables:
         conn.close()
         raise _problem(path, f"is a SQLite database of something else (tables: {', '.join(sorted(tables))}, "
                              "no 'episodes'); use a new file")
+    if "episodes" in tables:
+        have = {r[1] for r in conn.execute("PRAGMA table_info(episodes)")}
+        # Columns with a default were added after the first release: _create adds them to older databases.
+        missing = [c for c, kind in COLUMNS if c not in have and "DEFAULT" not in kind]
+        if missing:
+            conn.close()
+            raise _problem(path, f"has an 'episodes' table of another schema (missing columns "
+                                 f"{', '.join(missing)}); use a new file")
     try:
         _retry(lambda: conn.execute("PRAGMA journal_mode=WAL"))
         conn.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL is durable against process kills
@@ -121,6 +140,31 @@ def connect(path: str | os.PathLike, *, create: bool = True) -> sqlite3.Connecti
         conn.close()
         raise _problem(path, f"not a usable SQLite database ({err})") from None
     return conn
+
+
+def db_file(conn: sqlite3.Connection) -> str:
+    """The file behind a connection (for error messages)."""
+    try:
+        return next((r[2] for r in conn.execute("PRAGMA database_list") if r[1] == "main"), "") or "?"
+    except sqlite3.Error:
+        return "?"
+
+
+def write_error(conn: sqlite3.Connection, err: sqlite3.Error) -> ValueError:
+    """One line naming the database and what to do, for a write that SQLite refused."""
+    text = str(err)
+    if "full" in text or "disk I/O" in text:
+        hint = ("the disk is full, a file-size limit (ulimit -f) was reached, or the disk failed: free space, then "
+                "re-run the same command")
+    elif "locked" in text or "busy" in text:
+        hint = (f"another process held a lock on it for over {BUSY_TIMEOUT_MS // 1000} s (a rollback-journal "
+                "database lets no one write while it is read): close that process, then re-run the same command")
+    elif "readonly" in text or "read-only" in text:
+        hint = "it is not writable here: check the file's permissions, or give another --db"
+    else:
+        hint = "re-run the same command; if it persists, copy the rows out with `v2w results merge` into a new file"
+    return _problem(Path(db_file(conn)), f"could not record an episode ({text}); {hint}. Every episode "
+                                        "committed before this one is kept")
 
 
 def open_readonly(path: str | os.PathLike, *, require_episodes: bool = True) -> sqlite3.Connection:
@@ -190,6 +234,10 @@ def _create(conn: sqlite3.Connection) -> None:
     cols = ",\n  ".join(f"{name} {kind}" for name, kind in COLUMNS)
     with conn:
         conn.execute(f"CREATE TABLE IF NOT EXISTS episodes (\n  id INTEGER PRIMARY KEY AUTOINCREMENT,\n  {cols}\n)")
+        have = _columns(conn, "main")
+        for name, kind in COLUMNS:  # a database of an earlier release: add the columns it lacks
+            if name not in have:
+                conn.execute(f"ALTER TABLE episodes ADD COLUMN {name} {kind}")
         conn.execute(f"CREATE UNIQUE INDEX IF NOT EXISTS episodes_key ON episodes ({', '.join(KEY_COLUMNS)})")
         conn.execute("CREATE INDEX IF NOT EXISTS episodes_suite ON episodes (suite, policy, checkpoint_hash)")
         conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
@@ -206,6 +254,10 @@ def _create(conn: sqlite3.Connection) -> None:
                      f"PRIMARY KEY ({', '.join(KEY_COLUMNS)}))")
 
 
+def _columns(conn: sqlite3.Connection, schema: str) -> set[str]:
+    return {r[1] for r in conn.execute(f"PRAGMA {schema}.table_info(episodes)")}
+
+
 def episode_key(row: dict) -> tuple:
     return tuple(row[c] for c in KEY_COLUMNS)
 
@@ -220,16 +272,21 @@ def insert_episode(conn: sqlite3.Connection, row: dict) -> bool:
         raise ValueError(f"episode record has unknown columns {sorted(unknown)}; valid: {', '.join(COLUMN_NAMES)}")
     names = list(row)
     sql = f"INSERT OR IGNORE INTO episodes ({', '.join(names)}) VALUES ({', '.join('?' * len(names))})"
-    with conn:
-        cur = _retry(lambda: conn.execute(sql, [row[n] for n in names]))
+    try:
+        with conn:
+            cur = _retry(lambda: conn.execute(sql, [row[n] for n in names]))
+    except sqlite3.OperationalError as err:
+        raise write_error(conn, err) from None
     return cur.rowcount == 1
 
 
 def recorded_keys(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_hash: str,
-                  include_errors: bool = True) -> set[tuple]:
+                  include_errors: bool = True, errors_only: bool = False) -> set[tuple]:
     sql = f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE suite=? AND policy=? AND checkpoint_hash=?"
     if not include_errors:
         sql += " AND error IS NULL"
+    if errors_only:
+        sql += " AND error IS NOT NULL"
     return {tuple(r) for r in conn.execute(sql, (suite, policy, checkpoint_hash))}
 
 
@@ -240,6 +297,16 @@ def delete_errors(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_
             (suite, policy, checkpoint_hash),
         )
     return cur.rowcount
+
+
+def delete_keys(conn: sqlite3.Connection, keys: Iterable[tuple]) -> int:
+    """Delete the episodes with these keys (``v2w eval --rerun``); returns how many were recorded."""
+    where = " AND ".join(f"{c}=?" for c in KEY_COLUMNS)
+    n = 0
+    with conn:
+        for key in keys:
+            n += conn.execute(f"DELETE FROM episodes WHERE {where}", tuple(key)).rowcount
+    return n
 
 
 def recorded_counts(conn: sqlite3.Connection, suite: str, policy: str, checkpoint_hash: str) -> tuple[int, int]:
@@ -311,9 +378,12 @@ def heartbeat(conn: sqlite3.Connection, run_id: str) -> None:
 
 
 def end_run(conn: sqlite3.Connection, run_id: str) -> None:
-    with conn:
-        _retry(lambda: conn.execute("DELETE FROM claims WHERE run_id=?", (run_id,)))
-        _retry(lambda: conn.execute("DELETE FROM runs WHERE run_id=?", (run_id,)))
+    try:
+        with conn:
+            _retry(lambda: conn.execute("DELETE FROM claims WHERE run_id=?", (run_id,)))
+            _retry(lambda: conn.execute("DELETE FROM runs WHERE run_id=?", (run_id,)))
+    except sqlite3.OperationalError:
+        pass  # best effort (a full disk): a run that stops beating is expired by the others anyway
 
 
 def _run_alive(conn: sqlite3.Connection, run_id: str) -> bool:
@@ -417,17 +487,19 @@ def merge(sources: list[str | os.PathLike], into: str | os.PathLike) -> dict:
         open_readonly(src).close()  # a named error for a source that is not a results database, before any write
     target = connect(into)
     stats = {"sources": len(sources), "inserted": 0, "duplicates": 0, "conflicts": 0}
-    cols = ", ".join(COLUMN_NAMES)
     key_match = " AND ".join(f"t.{c} = s.{c}" for c in KEY_COLUMNS)
     for i, src in enumerate(sources):
         alias = f"src{i}"
         target.execute(f"ATTACH DATABASE ? AS {alias}", (readonly_uri(src),))
         try:
+            cols = ", ".join(c for c in COLUMN_NAMES if c in _columns(target, alias))  # older sources lack some
             conflicts = target.execute(
                 f"SELECT COUNT(*) FROM {alias}.episodes s JOIN main.episodes t ON {key_match} "
                 "WHERE t.success != s.success OR t.steps != s.steps OR IFNULL(t.error,'') != IFNULL(s.error,'')"
             ).fetchone()[0]
             total = target.execute(f"SELECT COUNT(*) FROM {alias}.episodes").fetchone()[0]
+            present = {r[1] for r in target.execute(f"PRAGMA {alias}.table_info(episodes)")}
+            cols = ", ".join(c for c in COLUMN_NAMES if c in present)  # an older source lacks the newer columns
             with target:
                 cur = target.execute(
                     f"INSERT OR IGNORE INTO main.episodes ({cols}) SELECT {cols} FROM {alias}.episodes ORDER BY id"

@@ -6,38 +6,16 @@ how action chunks are executed. :meth:`Suite.episodes` expands it into the
 deterministic list of :class:`EpisodeSpec` the harness runs; the order never
 depends on how many workers run it, so results stay paired across policies.
 
-Keys (``*`` = required)::
-
-    name            str, defaults to the file name
-    description     str
-    paper_table     str or list of the tex labels the suite reproduces
-    benchmark*      libero | libero-plus | metaworld
-    env_id          defaults by benchmark and regime
-    regime*         low-data | novel
-    split           novel regime only: 0/1 | 3/6 | 8/9 (default 8/9); Meta-World: ml45 | ml10 | ...
-    task_suites     LIBERO suites (default: all four)
-    tasks           all | novel | seen | [ids] | {suite: [ids]}  (Meta-World: all | [names])
-    trials          trials per task (LIBERO: init states 0..trials-1 from trial_start)
-    trial_start     first init state (default 0)
-    seeds           list of reset seeds (default [7], as OpenVLA/openpi)
-    image_size      camera resolution (default 224)
-    step_protocol   openvla | lerobot (default openvla)
-    max_steps       cap on policy steps, below the protocol's limit (smoke suites only)
-    replan_every    execute at most this many actions of each chunk, then ask again
-                    (default: the whole chunk)
-    variants        libero-plus: {catalog: NAME|PATH, factors: [...], per_suite: N|all}
-                    or {catalog, factors, per_factor: N, seed: S}: N variants of each factor per
-                    suite, a seeded draw (v2w_envs.liberoplus.descriptor.seeded_subsample)
-                    (catalog ``liberoplus/official``: the official LIBERO-Plus ids that run offline)
-    env_kwargs      extra keyword arguments for gym.make
-    min_episodes    cells with fewer episodes are marked in the leaderboard
+The keys, their types and defaults are :data:`SCHEMA` (rendered by
+:func:`schema_markdown` into ``docs/suite-schema.md``, and by ``v2w eval --schema``).
+``v2w eval`` also takes an env id instead of a suite, and ``--tasks``,
+``--trials``/``--episodes``, ``--max-steps``, ``--image-size`` over either
+(:func:`load_suite`'s ``overrides``).
 """
 
 from __future__ import annotations
 
-import csv
 import difflib
-import functools
 import hashlib
 import json
 import os
@@ -49,22 +27,57 @@ import yaml
 
 from v2w_envs import protocol
 from v2w_envs.benchmark import benchmark_names, get_benchmark
-from v2w_envs.liberoplus.catalog import FACTORS as CATALOG_FACTORS
 
 SUITES_DIR = Path(__file__).resolve().parent
 DEFAULT_SEEDS = (7,)  # OpenVLA/openpi; LIBERO's fixed init states make it matter little
 DEFAULT_IMAGE_SIZE = 224
 DEFAULT_MIN_EPISODES = 50
 
-KNOWN_KEYS = {
-    "name", "description", "paper_table", "benchmark", "env_id", "regime", "split", "task_suites",
-    "tasks", "trials", "trial_start", "seeds", "image_size", "step_protocol", "max_steps",
-    "replan_every", "variants", "env_kwargs", "min_episodes",
-}
-DEFAULT_CATALOG = "liberoplus/catalog"  # v2w_envs/liberoplus/catalog.yaml
-OFFICIAL_CATALOG = "liberoplus/official"  # the official ids that run offline (v2w_envs/liberoplus/official.py)
-# Named catalogs are looked up here, then in the envs package (where the stored one lives).
-CATALOG_DIRS = (SUITES_DIR, Path(__file__).resolve().parents[1] / "v2w_envs")
+# (key, type, default, what it means): the suite YAML's every key. ``*`` in the type: required.
+SCHEMA = (
+    ("name", "str", "the file name", "the name results are recorded under"),
+    ("description", "str", "''", "one line shown by `v2w eval --list`"),
+    ("paper_table", "str or list of str", "[]", "the paper's tex labels the suite reproduces"),
+    ("benchmark", "str*", "", "a registered benchmark: kitchen | libero | libero-plus | libero-pro | metaworld"),
+    ("env_id", "str", "by benchmark and regime", "the Gymnasium id episodes are made with"),
+    ("regime", "str*", "", "low-data | novel"),
+    ("split", "str", "the benchmark's (8/9; ml45)",
+     "novel regime only: which tasks are withheld. LIBERO: 0/1 | 3/6 | 8/9; Meta-World: ml45 | ml10 | "
+     "siblings | very-hard"),
+    ("task_suites", "list of str", "all four", "LIBERO suites: spatial | object | goal | long"),
+    ("tasks", "all | novel | seen | list | mapping", "all",
+     "which tasks: a selector, a list of ids (Meta-World: names), or {suite: [ids]}"),
+    ("trials", "int", "50 (LIBERO-Plus: 1)", "trials (fixed initial states) per task"),
+    ("trial_start", "int", "0", "first initial state"),
+    ("seeds", "list of int", "[7]", "reset seeds (OpenVLA/openpi's 7); each adds one pass over the trials"),
+    ("image_size", "int", str(DEFAULT_IMAGE_SIZE), "camera resolution in pixels (square)"),
+    ("step_protocol", "str", "openvla (Meta-World: metaworld)", "which step limits apply: openvla | lerobot"),
+    ("max_steps", "int", "none", "cap on policy steps below the protocol's limit (smoke suites)"),
+    ("replan_every", "int", "the whole chunk", "execute at most this many actions of each chunk, then ask again"),
+    ("variants", "mapping", "{}",
+     "libero-plus: {catalog: NAME|PATH, factors: [...], per_suite: N|all} or {catalog, factors, "
+     "per_factor: N, seed: S}; catalog liberoplus/official: the official ids that run offline"),
+    ("env_kwargs", "mapping", "{}", "extra keyword arguments for gym.make"),
+    ("min_episodes", "int", str(DEFAULT_MIN_EPISODES), "cells with fewer episodes are marked in the leaderboard"),
+)
+KNOWN_KEYS = {key for key, *_ in SCHEMA}
+# `v2w eval` options that change how an episode is played: they rename the suite, so such rows
+# never mix with the full protocol's under one name. (--tasks and --trials only select episodes.)
+PROTOCOL_OVERRIDES = ("split", "max_steps", "image_size")
+
+
+def schema_markdown() -> str:
+    """The suite schema as a Markdown page (docs/suite-schema.md is this text)."""
+    lines = ["# Suite schema", "",
+             "<!-- generated by suites.loader.schema_markdown(); tests/test_first_hour.py checks it -->", "",
+             "A suite is a YAML file (`suites/<name>.yaml`, or any path given to `v2w eval`). Unknown keys are "
+             "refused with a did-you-mean. `*`: required.", "",
+             "| key | type | default | meaning |", "|---|---|---|---|"]
+    for key, typ, default, what in SCHEMA:
+        lines.append(f"| `{key}` | {typ} | {default} | {what.replace('|', '&#124;')} |")
+    lines += ["", "An example (`suites/smoke-metaworld.yaml`):", "", "```yaml",
+              (SUITES_DIR / "smoke-metaworld.yaml").read_text().strip(), "```", ""]
+    return "\n".join(lines)
 
 
 _unknown_keys = protocol.check_keys
@@ -90,6 +103,7 @@ class EpisodeSpec:
     expected_novel: bool = False  # from the protocol; the env's task.is_novel is recorded
     max_steps: int | None = None
     replan_every: int | None = None
+    catalog: str = ""  # the benchmark's label of the variant catalog (Benchmark.catalog_label)
 
     @property
     def task_key(self) -> str:
@@ -150,9 +164,8 @@ class Suite:
     def task_units(self):
         """The suite's (task, variant) units in their fixed order, from the benchmark's descriptor."""
         bm = get_benchmark(self.benchmark)
-        variants = None
-        if bm.factors:
-            variants = {**self.variants, "records": load_catalog(self.variants.get("catalog", DEFAULT_CATALOG))}
+        records = bm.variant_records(self.variants, (SUITES_DIR,))  # named catalogs may sit in suites/ too
+        variants = None if records is None else {**self.variants, "records": records}
         return bm.task_units(self.task_suites, self.tasks, self.split, variants)
 
     def episodes(self, trials: int | None = None) -> list[EpisodeSpec]:
@@ -167,8 +180,12 @@ class Suite:
             raise ValueError(f"--trials {trials}: trials {self.trial_start}..{self.trial_start + trials - 1} of suite "
                              f"{self.name!r} exceed the benchmark's {n} fixed initial states (0-{n - 1}); "
                              f"use at most {n - self.trial_start}")
+        if bm.trials_wrap and trials > bm.num_trials:  # more would repeat init states (and episode keys)
+            raise ValueError(f"--trials {trials}: a {bm.title} variant has {bm.num_trials} init states to draw trials "
+                             f"from; use at most {bm.num_trials}")
         base = dict(suite=self.name, benchmark=self.benchmark, env_id=self.env_id, regime=self.regime,
-                    split=self.split or "", max_steps=self.max_steps, replan_every=self.replan_every)
+                    split=self.split or "", max_steps=self.max_steps, replan_every=self.replan_every,
+                    catalog=bm.catalog_label(self.variants))
         common = self._common()
         out: list[EpisodeSpec] = []
         for unit in self.task_units():
@@ -200,62 +217,62 @@ class Suite:
 
 
 # --------------------------------------------------------------------------- catalog
-def load_catalog(name_or_path: str) -> list[dict]:
-    """LIBERO-Plus variants: a list of records with ``suite, task_id, factor, variant`` (``trial`` optional).
-
-    ``name_or_path`` is a file in ``suites/`` (``.yaml``, ``.json`` or ``.csv``, with or
-    without extension) or a path. A YAML/JSON file may be a list of records or a
-    mapping with a ``variants`` list.
-    """
-    if name_or_path == OFFICIAL_CATALOG:
-        return official_catalog()
-    path = _find_file(name_or_path, (".yaml", ".yml", ".json", ".csv"), CATALOG_DIRS)
-    if path is None:
-        raise ValueError(f"LIBERO-Plus variant catalog {name_or_path!r} not found (looked in "
-                         f"{', '.join(map(str, CATALOG_DIRS))} for .yaml/.json/.csv); the stored one is "
-                         f"{DEFAULT_CATALOG!r}, written by `v2w plus catalog --write`")
-    return [dict(r) for r in _read_catalog(str(path.resolve()), path.stat().st_mtime)]
+def load_catalog(name_or_path: str, benchmark: str = "libero-plus") -> list[dict]:
+    """A benchmark's variant catalog by name or path (named catalogs may also sit in ``suites/``)."""
+    return get_benchmark(benchmark).variant_records({"catalog": name_or_path}, (SUITES_DIR,))
 
 
 def official_catalog() -> list[dict]:
-    """The official LIBERO-Plus variants that run with the installed assets (LIBERO's, or
-    ``$V2W_LIBERO_PLUS_ASSETS``), as catalog records; ``factor`` is the id's category."""
-    from v2w_envs.liberoplus import official
-
-    assets = official.resolve_assets()
-    return [{"suite": r["suite"], "task_id": r["task_id"], "factor": r["category"], "variant": r["variant"],
-             "trial": 0, "catalog": "official"}
-            for s in protocol.LIBERO_TASKS for r in official.variants(s) if not official.missing_files(r, assets)]
-
-
-@functools.lru_cache(maxsize=8)
-def _read_catalog(path: str, mtime: float) -> tuple:
-    # Parsing the 2,000-variant YAML takes ~1 s; every LIBERO-Plus suite reads it.
-    path = Path(path)
-    if path.suffix == ".csv":
-        with open(path, newline="") as f:
-            records = list(csv.DictReader(f))
-    else:
-        data = yaml.load(path.read_text(), Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
-        records = data.get("variants", data) if isinstance(data, dict) else data
-    if not isinstance(records, list):
-        raise ValueError(f"catalog {path}: expected a list of variants or a mapping with a 'variants' list")
-    out = []
-    for i, r in enumerate(records):
-        missing = {"suite", "task_id", "factor", "variant"} - set(r)
-        if missing:
-            raise ValueError(f"catalog {path}: record {i} lacks {sorted(missing)}")
-        factor = str(r["factor"])
-        protocol.choose("factor", factor, CATALOG_FACTORS)
-        rec = {"suite": protocol.canonical_suite(str(r["suite"])), "task_id": int(r["task_id"]),
-               "factor": factor, "variant": int(r["variant"])}
-        if r.get("trial") not in (None, ""):
-            rec["trial"] = int(r["trial"])
-        out.append(rec)
-    return tuple(out)
+    """LIBERO-Plus's official ids that run offline, as catalog records."""
+    return load_catalog("liberoplus/official")
 
 
 # --------------------------------------------------------------------------- loading
+def _check_task_list(where: str, tasks) -> None:
+    """A tasks list (or each suite's list in a mapping) is non-empty and names no task twice."""
+    lists = tasks.items() if isinstance(tasks, dict) else [(None, tasks)]
+    for suite, ids in lists:
+        at = f"tasks.{suite}" if suite is not None else "tasks"
+        if not isinstance(ids, list) or not ids:
+            raise ValueError(f"{where}: {at} must be a non-empty list, got {ids!r}")
+        dupes = sorted({repr(i) for i in ids if ids.count(i) > 1})
+        if dupes:
+            raise ValueError(f"{where}: {at} lists {', '.join(dupes)} more than once")
+    if isinstance(tasks, dict) and not tasks:
+        raise ValueError(f"{where}: tasks must name at least one task suite, got {{}}")
+
+
+def check_env(suite: "Suite") -> None:
+    """After the plugins are imported: the suite's env id is registered and its env_kwargs are arguments
+    its env takes (checked here, once, rather than failing every episode)."""
+    import inspect
+
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    import v2w_envs  # noqa: F401  (registers the Vid2WAM ids)
+
+    where = f"suite {suite.path or suite.name}"
+    if suite.env_id not in gym.registry:
+        ours = sorted(i for i in gym.registry if i.startswith("Vid2WAM/"))
+        raise ValueError(f"{where}: env_id {suite.env_id!r} is not registered. Registered Vid2WAM ids: "
+                         f"{', '.join(ours)} (register your own in a --plugin module)")
+    entry = gym.spec(suite.env_id).entry_point
+    try:
+        creator = load_env_creator(entry) if isinstance(entry, str) else entry
+        params = inspect.signature(creator).parameters
+    except (TypeError, ValueError):
+        return  # a builtin or C entry point: the env checks its own arguments
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    make_params = set(inspect.signature(gym.make).parameters) - {"id", "kwargs"}  # disable_env_checker, ...
+    unknown = sorted(set(suite.env_kwargs) - set(params) - make_params, key=str)
+    if unknown:
+        valid = sorted((set(params) | make_params) - SUITE_OWNED_KWARGS - {"self"})
+        raise ValueError(f"{where}: env_kwargs {unknown} are not arguments of {suite.env_id}. Valid env_kwargs: "
+                         f"{', '.join(valid)}")
+
+
 def _find_file(name_or_path: str, exts, dirs=(SUITES_DIR,)) -> Path | None:
     p = Path(name_or_path)
     if p.is_file():
@@ -280,35 +297,133 @@ def _is_suite_file(path: Path) -> bool:
     return isinstance(data, dict) and "benchmark" in data and "regime" in data
 
 
-def load_suite(name_or_path: str | os.PathLike) -> Suite:
-    """A suite by name (``suites/<name>.yaml``) or YAML path; raises ``ValueError`` naming what is wrong."""
+def load_suite(name_or_path: str | os.PathLike, **overrides) -> Suite:
+    """A suite by name (``suites/<name>.yaml``), YAML path or env id; raises ``ValueError`` naming what is wrong.
+
+    ``overrides`` replace suite keys (``tasks``, ``trials``, ``max_steps``, ``image_size``; None: keep the
+    suite's). An env id (``Vid2WAM/MetaWorldNovel-v0``) is a suite of every task of that env's benchmark and
+    regime at the defaults of :data:`SCHEMA`. ``max_steps``/``image_size`` change the protocol, so they add
+    ``[key=value]`` to the suite's name.
+    """
     name_or_path = str(name_or_path)
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    _unknown_keys("suite overrides", overrides, KNOWN_KEYS)
+    env_suite = _env_id_suite(name_or_path)
+    if env_suite is not None:
+        data, path = env_suite, None
+        default_name = name_or_path.split("/")[-1]
+    else:
+        path = _suite_path(name_or_path)
+        try:
+            data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+        except UnicodeDecodeError as err:
+            raise ValueError(
+                f"suite {path}: not UTF-8 text ({err.reason} at byte {err.start}); save it as UTF-8") from err
+        except yaml.YAMLError as err:
+            raise ValueError(f"suite {path}: not valid YAML: {err}") from err
+        if not isinstance(data, dict):
+            raise ValueError(f"suite {path}: expected a mapping of keys, got {type(data).__name__}")
+        default_name, path = path.stem, str(path)
+    if overrides:
+        base = str(data.get("name", default_name))
+        changed = [f"{k}={overrides[k]}" for k in PROTOCOL_OVERRIDES if k in overrides and overrides[k] != data.get(k)]
+        data = {**data, **overrides, "name": base + (f"[{','.join(changed)}]" if changed else "")}
+    return parse_suite(data, default_name=default_name, path=path)
+
+
+def _suite_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml"):
         if not p.is_file():
             raise FileNotFoundError(f"suite file {name_or_path!r} does not exist")
-        path = p
-    else:
-        path = SUITES_DIR / f"{name_or_path}.yaml"
-        if not path.is_file() or not _is_suite_file(path):
-            valid = available_suites()
-            hint = difflib.get_close_matches(name_or_path, valid, n=1)
-            did = f" Did you mean {hint[0]!r}?" if hint else ""
-            raise ValueError(
-                f"Unknown suite {name_or_path!r}. Valid suites: {', '.join(valid)} (or a path to a .yaml file).{did}"
-            )
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ValueError(f"suite {path}: not valid YAML: {err}") from err
-    if not isinstance(data, dict):
-        raise ValueError(f"suite {path}: expected a mapping of keys, got {type(data).__name__}")
-    return parse_suite(data, default_name=path.stem, path=str(path))
+        return p
+    path = SUITES_DIR / f"{name_or_path}.yaml"
+    if not path.is_file() or not _is_suite_file(path):
+        valid = available_suites()
+        hint = difflib.get_close_matches(name_or_path, valid + env_ids(), n=1)
+        did = f" Did you mean {hint[0]!r}?" if hint else ""
+        raise ValueError(
+            f"Unknown suite {name_or_path!r}. Valid suites: {', '.join(valid)} (or a path to a .yaml file, or an "
+            f"env id: {', '.join(env_ids())}).{did}"
+        )
+    return path
+
+
+def parse_tasks_option(text: str | None):
+    """``--tasks`` as a suite's ``tasks`` value: ``novel`` | ``seen`` | ``all``, ``8,9`` (ids),
+    ``reach-v3,push-v3`` (names), ``goal/8,object/9`` or ``goal:8,9`` ({suite: ids}), or YAML."""
+    if text is None:
+        return None
+    text = text.strip()
+    if text in ("all", "novel", "seen"):
+        return text
+    if text[:1] in "[{":
+        return yaml.safe_load(text)
+
+    def one(x: str):
+        return int(x) if x.strip().lstrip("-").isdigit() else x.strip()
+
+    if "/" in text or ":" in text:
+        out: dict = {}
+        for part in text.replace(";", " ").split():
+            for item in part.split(","):
+                if not item:
+                    continue
+                suite, sep, tid = item.replace(":", "/").partition("/")
+                if sep:
+                    current = suite
+                    out.setdefault(current, [])
+                    item = tid
+                if not out:
+                    raise ValueError(f"--tasks {text!r}: give suite/id pairs, e.g. goal/8,object/9 or goal:8,9")
+                out[current].extend(one(t) for t in item.split(",") if t)
+        return out
+    return [one(x) for x in text.split(",") if x.strip()]
+
+
+def env_ids() -> list[str]:
+    """The env ids ``v2w eval`` takes in place of a suite."""
+    return sorted({get_benchmark(b).env_id(r) for b in benchmark_names() for r in protocol.REGIMES})
+
+
+def _env_id_suite(name: str) -> dict | None:
+    """The suite data of an env id: its benchmark and regime (the first benchmark that owns it)."""
+    for b in benchmark_names():
+        for regime in protocol.REGIMES:
+            if get_benchmark(b).env_id(regime) == name:
+                return {"benchmark": b, "regime": regime, "env_id": name}
+    return None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """Safe YAML where a key given twice in one mapping is an error (PyYAML keeps the last silently)."""
+
+
+def _no_duplicate_keys(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"key {key!r} is given twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _no_duplicate_keys)
+
+MAX_SEED = 2**32 - 1  # numpy's and gymnasium's seed range; also fits the results database's INTEGER
+IMAGE_SIZE_RANGES = {"metaworld": (8, 2048)}  # what each family's env accepts; others (LIBERO):
+DEFAULT_IMAGE_SIZE_RANGE = (16, 1024)
+# Keys the suite itself passes to gym.make; env_kwargs may not set them behind its back.
+SUITE_OWNED_KWARGS = {"suite", "task", "task_id", "regime", "split", "factor", "variant", "step_protocol"}
 
 
 def parse_suite(data: dict, default_name: str = "suite", path: str | None = None) -> Suite:
     where = f"suite {path or default_name}"
     _unknown_keys(where, data, KNOWN_KEYS)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"{where}: name must be a non-empty string, got {name!r}")
     for req in ("benchmark", "regime"):
         if req not in data:
             raise ValueError(f"{where}: missing required key {req!r}")
@@ -337,6 +452,9 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
 
     trials = pos_int("trials", bm.default_trials)
     trial_start = pos_int("trial_start", 0)
+    if bm.trials_wrap and trials > n_trials:
+        raise ValueError(f"{where}: trials {trials} exceeds the {n_trials} init states a {bm.title} variant draws "
+                         f"its trials from; use at most {n_trials}")
     if not bm.trials_wrap and trial_start + trials > n_trials:
         raise ValueError(f"{where}: trials {trial_start}..{trial_start + trials - 1} exceed the benchmark's "
                          f"{n_trials} fixed initial states (0-{n_trials - 1})")
@@ -351,7 +469,13 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
         raise ValueError(f"{where}: seeds must be a non-empty list of integers, got {seeds!r}")
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"{where}: seeds has duplicates: {seeds}")
+    bad_seeds = [s for s in seeds if not 0 <= s <= MAX_SEED]
+    if bad_seeds:
+        raise ValueError(f"{where}: seeds must be integers in 0..{MAX_SEED} (2**32 - 1), got {bad_seeds}")
     image_size = pos_int("image_size", DEFAULT_IMAGE_SIZE)
+    low, high = IMAGE_SIZE_RANGES.get(benchmark, DEFAULT_IMAGE_SIZE_RANGE)
+    if not low <= image_size <= high:
+        raise ValueError(f"{where}: image_size must be in {low}-{high} for {benchmark}, got {image_size}")
     step_protocol = data.get("step_protocol", default_steps)
     protocol.choose("step_protocol", step_protocol, step_limits)
     max_steps = pos_int("max_steps", None, allow_none=True)
@@ -365,8 +489,20 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
             v = env_kwargs[key]
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{where}: env_kwargs.{key} must be a positive integer, got {v!r}")
+    if "image_size" in env_kwargs and not low <= env_kwargs["image_size"] <= high:
+        raise ValueError(f"{where}: env_kwargs.image_size must be in {low}-{high} for {benchmark}, "
+                         f"got {env_kwargs['image_size']}")
+    owned = sorted(set(env_kwargs) & SUITE_OWNED_KWARGS, key=str)
+    if owned:
+        raise ValueError(f"{where}: env_kwargs may not set {owned}: the suite's own keys choose them")
+    if env_kwargs.get("render_mode", "rgb_array") != "rgb_array":
+        raise ValueError(f"{where}: env_kwargs.render_mode must be 'rgb_array' (evaluation is headless), "
+                         f"got {env_kwargs['render_mode']!r}")
     paper_table = data.get("paper_table") or ()
-    paper_table = (paper_table,) if isinstance(paper_table, str) else tuple(paper_table)
+    paper_table = (paper_table,) if isinstance(paper_table, str) else paper_table
+    if not isinstance(paper_table, (list, tuple)) or not all(isinstance(t, str) for t in paper_table):
+        raise ValueError(f"{where}: paper_table must be a tex label or a list of them, got {data['paper_table']!r}")
+    paper_table = tuple(paper_table)
 
     task_suites = data.get("task_suites", list(bm.suites))
     if not bm.selectable_suites:
@@ -385,6 +521,7 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
         if tasks != "all" and split is None:
             raise ValueError(f"{where}: tasks: {tasks} needs a novel split (regime: novel, split: ...)")
     elif isinstance(tasks, (dict, list)):
+        _check_task_list(where, tasks)
         if isinstance(tasks, dict) and bm.selectable_suites:
             _unknown_keys(f"{where}: tasks", tasks, task_suites)
         bm.check_task_refs(where, tasks, task_suites)
@@ -395,8 +532,12 @@ def parse_suite(data: dict, default_name: str = "suite", path: str | None = None
     bm.check_variants(where, variants)
 
     env_id = data.get("env_id") or bm.env_id(regime)
+    if not isinstance(env_id, str) or ":" in env_id:
+        raise ValueError(f"{where}: env_id {env_id!r} must be a registered Gymnasium id such as "
+                         f"{bm.env_id(regime)!r}; an id of the form 'module:Env' would import code from the working "
+                         "directory. Register your env in a module and pass it with --plugin MODULE")
     return Suite(
-        name=str(data.get("name", default_name)), benchmark=benchmark, regime=regime, env_id=env_id, split=split,
+        name=str(name), benchmark=benchmark, regime=regime, env_id=env_id, split=split,
         description=str(data.get("description", "")).strip(), paper_table=paper_table,
         task_suites=tuple(task_suites), tasks=tasks, trials=trials, trial_start=trial_start, seeds=tuple(seeds),
         image_size=image_size, step_protocol=step_protocol, max_steps=max_steps, replan_every=replan_every,

@@ -4,9 +4,15 @@
   MuJoCo/EGL context must never cross a fork.
 - The parent hands out episodes one at a time, preferring the task a worker
   just ran, so a worker holds one env at a time (no per-task pre-allocation)
-  and the env is rebuilt only when the task changes.
+  and the env is rebuilt only when the task changes. With ``envs_per_worker``
+  N, a worker has up to N episodes in flight (:mod:`suites.multi_env`).
 - Workers write their own rows (WAL SQLite). A worker that dies mid episode is
-  replaced and its episode re-queued once, then recorded as an error.
+  replaced and its episodes in flight re-queued once, then recorded as errors: a
+  ``policy`` error when it died inside a policy call both times (``sys.exit`` is
+  caught in the worker; this is ``os._exit``, a segfault, the OOM killer), else
+  a ``worker`` error. A worker stuck in one policy call past the act timeout
+  plus a grace (a hang the in-worker alarm cannot interrupt) is killed and its
+  episodes in flight recorded as ``timeout``.
 """
 
 from __future__ import annotations
@@ -21,11 +27,11 @@ from typing import Any
 
 from suites import db as results_db
 from suites.loader import EpisodeSpec
-from suites.rollout import (MAX_ATTEMPTS, EvalError, WorkerConfig, first_line, format_error, pack, setup_worker,
-                            unpack)
+from suites.rollout import (HARD_KILL_GRACE_S, MAX_ATTEMPTS, EvalError, WorkerConfig, first_line, format_error, pack,
+                            setup_worker, unpack)
 
 
-def _worker_main(wid: int, payload, conn) -> None:
+def _worker_main(wid: int, payload, conn, act_clock=None, envs: int = 1) -> None:
     """Worker loop. ``conn`` is this worker's own pipe to the parent: a worker killed
     mid-write can only break its own channel (a shared queue's lock would be left
     held and hang every other worker)."""
@@ -43,13 +49,15 @@ def _worker_main(wid: int, payload, conn) -> None:
         sys.modules["torch"].set_num_threads(int(threads))
     try:
         cfg: WorkerConfig = unpack(payload)  # imports the plugins first
-        runner = setup_worker(cfg)
+        runner = setup_worker(cfg, act_clock)
         db_conn = results_db.connect(cfg.db_path)
     except BaseException as err:  # noqa: BLE001 - reported to the parent, which stops the run
         conn.send(("fatal", wid, format_error(err)))
         return
     parent = mp.parent_process()
     conn.send(("ready", wid))
+    if envs > 1:
+        return _serve_many(wid, runner, db_conn, conn, envs, parent)
     try:
         while True:
             if not conn.poll(1.0):
@@ -65,7 +73,11 @@ def _worker_main(wid: int, payload, conn) -> None:
             idx, spec, rank = item
             conn.send(("start", wid, idx))
             row = runner.run(spec, rank)
-            inserted = results_db.insert_episode(db_conn, row)
+            try:
+                inserted = results_db.insert_episode(db_conn, row)
+            except ValueError as err:  # the database refused the write (disk full, locked): stop the run
+                conn.send(("stop", wid, str(err)))
+                return
             conn.send(("done", wid, idx, row["success"], row["error_type"], (row["error"] or "")[:500], inserted))
     except (BrokenPipeError, EOFError):
         return  # the parent went away
@@ -74,8 +86,52 @@ def _worker_main(wid: int, payload, conn) -> None:
         db_conn.close()
 
 
+def _serve_many(wid: int, runner, db_conn, conn, envs: int, parent) -> None:
+    """The worker loop with ``envs`` environments (:mod:`suites.multi_env`): up to ``envs`` episodes in flight."""
+    import collections
+
+    from suites.multi_env import MultiEnvRunner
+
+    inbox: collections.deque = collections.deque()
+    no_more = False
+
+    def take(block: bool):
+        nonlocal no_more
+        while not inbox and not no_more:
+            if not conn.poll(1.0 if block else 0):
+                if not block:
+                    return None
+                if parent is not None and not parent.is_alive():
+                    raise EOFError  # orphaned (parent killed): stop; the resumed run redoes what is missing
+                continue
+            item = conn.recv()
+            if item is None:
+                no_more = True
+            else:
+                inbox.append(item)
+        if not inbox:
+            return None
+        idx, spec, rank = inbox.popleft()
+        conn.send(("start", wid, idx))
+        return spec, rank, idx
+
+    def finish(idx, row) -> None:
+        inserted = results_db.insert_episode(db_conn, row)
+        conn.send(("done", wid, idx, row["success"], row["error_type"], (row["error"] or "")[:500], inserted))
+
+    multi = MultiEnvRunner(runner, envs)
+    try:
+        multi.run(take, finish)
+    except (BrokenPipeError, EOFError):
+        return  # the parent went away
+    finally:
+        multi.close()
+        runner.close()
+        db_conn.close()
+
+
 def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, workers: int, conn, record, on_event,
-              claim=lambda e: True):
+              claim=lambda e: True, envs_per_worker: int = 1):
     ctx = mp.get_context("spawn")
     # Inherited by the spawned workers (read in _worker_main before torch is imported there).
     os.environ["V2W_WORKER_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
@@ -88,9 +144,11 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
 
     procs: dict[int, Any] = {}
     pipes: dict[int, Any] = {}
-    current: dict[int, tuple | None] = {}  # worker -> (idx, spec) in flight
+    current: dict[int, dict] = {}  # worker -> {idx: (idx, spec)} in flight (up to envs_per_worker)
     last_group: dict[int, tuple | None] = {}
     attempts = collections.Counter()
+    in_policy = collections.Counter()  # episode -> deaths of its worker inside a policy call
+    clocks: dict[int, Any] = {}  # worker -> shared time its current policy call started (0: none)
     started: set[int] = set()  # workers that reported "ready"
     remaining = len(pending)
     next_wid = 0
@@ -101,10 +159,13 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
         wid = next_wid
         next_wid += 1
         parent_end, child_end = ctx.Pipe(duplex=True)
-        p = ctx.Process(target=_worker_main, args=(wid, payload, child_end), daemon=True, name=f"v2w-eval-worker-{wid}")
+        clocks[wid] = ctx.Value("d", 0.0, lock=False)
+        p = ctx.Process(target=_worker_main, args=(wid, payload, child_end, clocks[wid], envs_per_worker),
+                        daemon=True,
+                        name=f"v2w-eval-worker-{wid}")
         p.start()
         child_end.close()  # the parent keeps only its end, so a dead worker reads as EOF
-        procs[wid], pipes[wid], current[wid], last_group[wid] = p, parent_end, None, None
+        procs[wid], pipes[wid], current[wid], last_group[wid] = p, parent_end, {}, None
         return wid
 
     def next_item(wid):
@@ -131,18 +192,26 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
         except (BrokenPipeError, OSError):
             pass  # died: handled as a dead worker below
 
-    def dispatch(wid):
+    def dispatch(wid) -> bool:
+        """Send ``wid`` one more episode; when none is left, tell it so once it has none in flight."""
         item = next_item(wid)
-        current[wid] = item
-        send(wid, None if item is None else (item[0], item[1], ranks[item[1]]))
+        if item is None:
+            if not current[wid]:
+                send(wid, None)
+            return False
+        current[wid][item[0]] = item
+        send(wid, (item[0], item[1], ranks[item[1]]))
+        return True
 
-    def bury(wid):
+    def bury(wid, timed_out: bool = False):
         """A worker that exited or died: re-queue (or record) its episode, maybe replace it."""
         nonlocal remaining, restarts
         p = procs.pop(wid)
         pipes.pop(wid).close()
         p.join(timeout=5)
-        item = current.pop(wid, None)
+        in_flight = list(current.pop(wid, {}).values())
+        clock = clocks.pop(wid, None)
+        died_in_policy = clock is not None and clock.value > 0
         if wid not in started:
             # Died before its first "ready" (a crash at import, or a launcher script without the
             # main-module guard, which spawn re-runs in the child): replacing it forever would hang.
@@ -151,20 +220,29 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
                 raise EvalError(f"worker processes exit before they start (exit code {p.exitcode}, {restarts} times); "
                                 "run with --workers 0 to see the error in this process")
             return
-        if item is None:
+        if not in_flight:
             return  # exited after its last episode
-        idx, e = item
-        attempts[idx] += 1
-        if attempts[idx] < MAX_ATTEMPTS:
-            key = (e.env_id, e.env_kwargs)
-            groups.setdefault(key, collections.deque()).appendleft(item)
-            groups.move_to_end(key, last=False)
-        else:
-            row = worker_death_row(cfg, e, p.exitcode)
-            results_db.insert_episode(conn, row)
-            remaining -= 1
-            record(0, "worker", row["error"])
-        restarts += 1
+        for item in in_flight:
+            idx, e = item
+            attempts[idx] += 1
+            in_policy[idx] += int(died_in_policy)
+            if timed_out:  # a hang would hang again: no second attempt
+                row = worker_death_row(cfg, e, p.exitcode, "timeout")
+                results_db.insert_episode(conn, row)
+                remaining -= 1
+                record(0, "timeout", row["error"])
+            elif attempts[idx] < MAX_ATTEMPTS:
+                key = (e.env_id, e.env_kwargs)
+                groups.setdefault(key, collections.deque()).appendleft(item)
+                groups.move_to_end(key, last=False)
+            else:
+                kind = "policy" if in_policy[idx] == attempts[idx] else "worker"
+                row = worker_death_row(cfg, e, p.exitcode, kind)
+                results_db.insert_episode(conn, row)
+                remaining -= 1
+                record(0, kind, row["error"])
+        if not (timed_out or died_in_policy):  # the policy's own crashes fail its episodes, not the run
+            restarts += 1
         if restarts > 10 * max(workers, 1):
             raise EvalError("worker processes keep dying; giving up (see the errors recorded in the database)")
 
@@ -184,22 +262,33 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
                 if on_event:
                     on_event(msg + ({w: q.pid for w, q in procs.items()},) if msg[0] == "start" else msg)
                 kind = msg[0]
+                if kind == "stop":
+                    raise EvalError(msg[2])
                 if kind == "fatal":
                     raise EvalError(
                         f"worker could not start (policy {cfg.policy.name!r}): {first_line(msg[2])}", msg[2]
                     )
                 if kind == "ready":
                     started.add(wid)
-                    dispatch(wid)
+                    for _ in range(envs_per_worker):
+                        if not dispatch(wid):
+                            break
                 elif kind == "done":
                     _, _, idx, success, etype, err, _inserted = msg
-                    current[wid] = None
+                    current[wid].pop(idx, None)
                     remaining -= 1
                     record(success, etype, err)
                     if remaining > 0:
                         dispatch(wid)
                     else:
                         send(wid, None)
+            # A worker stuck in one policy call long past the timeout: kill it, record a timeout.
+            if cfg.act_timeout_s:
+                now = time.time()
+                for wid, clock in list(clocks.items()):
+                    if wid in procs and clock.value and now - clock.value > cfg.act_timeout_s + HARD_KILL_GRACE_S:
+                        procs[wid].kill()
+                        bury(wid, timed_out=True)
             # Workers that died without closing their pipe cleanly (rare) are caught here.
             for wid, p in list(procs.items()):
                 if not p.is_alive() and wid in pipes and not pipes[wid].poll():
@@ -223,8 +312,15 @@ def run_local(cfg: WorkerConfig, pending: list[EpisodeSpec], ranks: dict, worker
             c.close()
 
 
-def worker_death_row(cfg: WorkerConfig, e: EpisodeSpec, exitcode) -> dict:
+def worker_death_row(cfg: WorkerConfig, e: EpisodeSpec, exitcode, kind: str = "worker") -> dict:
     now = time.time()
+    error = {
+        "worker": f"worker process died {MAX_ATTEMPTS} times running this episode (exit code {exitcode})",
+        "policy": f"policy {cfg.policy.label!r}: the worker process died inside a policy call {MAX_ATTEMPTS} times "
+                  f"running this episode (exit code {exitcode}; os._exit, a crash or out of memory in the policy)",
+        "timeout": f"PolicyTimeout: policy {cfg.policy.label!r} was stuck in one call for more than "
+                   f"{cfg.act_timeout_s:g} + {HARD_KILL_GRACE_S:g} s; its worker was killed (--act-timeout)",
+    }[kind]
     return {
         "suite": e.suite, "benchmark": e.benchmark, "task_suite": e.task_suite, "task_id": e.task_id,
         "task_name": e.task_name, "task_key": e.task_key, "trial": e.trial, "factor": e.factor,
@@ -232,6 +328,5 @@ def worker_death_row(cfg: WorkerConfig, e: EpisodeSpec, exitcode) -> dict:
         "policy": cfg.policy.label, "policy_name": cfg.policy.name,
         "policy_args": json.dumps(cfg.policy.kwargs, sort_keys=True, default=str), "checkpoint": cfg.checkpoint,
         "checkpoint_hash": cfg.checkpoint_hash, "seed": e.seed, "success": 0, "steps": 0, "wall_time_s": 0.0,
-        "error": f"worker process died {MAX_ATTEMPTS} times running this episode (exit code {exitcode})",
-        "error_type": "worker", "run_id": cfg.run_id, "worker": "", "started_at": now, "finished_at": now,
+        "error": error, "error_type": kind, "run_id": cfg.run_id, "worker": "", "started_at": now, "finished_at": now,
     }

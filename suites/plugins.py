@@ -58,6 +58,75 @@ def import_plugin(plugin: str):
         raise
 
 
+# The installed packages of this project: a policy defined in them is a built-in.
+PACKAGE_ROOTS = tuple(Path(__file__).resolve().parents[1] / name
+                      for name in ("v2w_policies", "v2w_envs", "suites", "v2w_cli", "leaderboards"))
+
+
+def package_version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("vid2wam")
+    except metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        import tomllib
+
+        return tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]["version"]
+
+
+def _module_files(module_name: str) -> list[Path]:
+    """The source files of an importable module: the file, or every .py of a package."""
+    module = sys.modules.get(module_name)
+    origin = getattr(module, "__file__", None)
+    if origin is None and module is None:
+        try:
+            spec = importlib.util.find_spec(module_name)
+        except (ImportError, ValueError):  # e.g. an interactive session's main module has no spec
+            spec = None
+        origin = spec.origin if spec else None
+    if not origin or not Path(origin).is_file():
+        return []
+    path = Path(origin).resolve()
+    if path.name == "__init__.py":
+        return sorted(p for p in path.parent.rglob("*.py") if "__pycache__" not in p.parts)
+    return [path]
+
+
+def _target_module(target) -> str | None:
+    if isinstance(target, str):
+        return target.partition(":")[0] or None
+    return getattr(target, "__module__", None)
+
+
+def policy_identity(target, plugins=(), policy_args: dict | None = None) -> str:
+    """What identifies a policy that has no checkpoint, in place of a checkpoint hash.
+
+    A policy defined outside the package (in a ``--plugin`` or an installed third-party
+    module) is ``src-<hash>``: a sha256 over the plugins' source files, the file that
+    defines the policy, and the policy arguments, so editing the code (or changing a
+    ``--policy-arg``) makes a new row instead of silently reusing the old episodes.
+    A built-in is ``v<package version>``, plus ``+<hash of the arguments>`` when it has any.
+    """
+    import hashlib
+    import json
+
+    module = _target_module(target)
+    own = _module_files(module) if module else []  # a script's own module: its file, via sys.modules
+    args = json.dumps(policy_args or {}, sort_keys=True, default=str)
+    if own and all(any(root in f.parents for root in PACKAGE_ROOTS) for f in own):
+        version = f"v{package_version()}"
+        return version if not policy_args else f"{version}+{hashlib.sha256(args.encode()).hexdigest()[:8]}"
+    files = set(own)
+    for plugin in plugins:
+        files |= {Path(plugin).resolve()} if plugin.endswith(".py") or Path(plugin).is_file() else set(
+            _module_files(plugin))
+    h = hashlib.sha256(f"{module}:{getattr(target, '__qualname__', target)}".encode() + b"\0")
+    for f in sorted(files):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    h.update(args.encode())
+    return f"src-{h.hexdigest()[:16]}"
+
+
 def factory_target(name: str):
     """The registry entry for ``name`` (a callable or a "module:attr" string)."""
     return registry.entry(name)

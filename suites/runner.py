@@ -17,6 +17,7 @@ unique index ignores a second write of a key.
 from __future__ import annotations
 
 import collections
+import functools
 import sys
 import uuid
 import warnings
@@ -25,11 +26,20 @@ from pathlib import Path
 from typing import Callable
 
 from suites import db as results_db
-from suites.loader import EpisodeSpec, Suite, load_suite
+from suites.loader import EpisodeSpec, Suite, check_env, load_suite
 from suites.local_executor import run_local
-from suites.plugins import PolicyConfig, factory_target, import_plugin, parse_policy_args, resolve_plugin  # noqa: F401
+from suites.multi_env import check_envs_per_worker, run_in_this_process
+from suites.plugins import (  # noqa: F401
+    PolicyConfig,
+    factory_target,
+    import_plugin,
+    parse_policy_args,
+    policy_identity,
+    resolve_plugin,
+)
 from suites.ray_executor import run_ray
-from suites.rollout import MAX_ATTEMPTS, EpisodeRunner, EvalError, WorkerConfig, first_line, setup_worker  # noqa: F401
+from suites.rollout import (DEFAULT_ACT_TIMEOUT_S, MAX_ATTEMPTS, EpisodeRunner, EvalError, WorkerConfig,  # noqa: F401
+                            first_line, setup_worker)
 from suites.video import VideoConfig
 
 EXECUTORS = ("local", "ray")
@@ -51,10 +61,18 @@ class RunSummary:
     interrupted: bool = False
     run_id: str = ""
     elsewhere: int = 0  # pending here, but claimed (or recorded) by a concurrent run of the same policy
+    skipped_errors: int = 0  # of the skipped episodes, those recorded with an error
+    rerun: int = 0  # recorded episodes deleted and run again (--rerun)
 
     def lines(self) -> list[str]:
-        out = [f"{self.suite} / {self.policy} (checkpoint {self.checkpoint_hash[:12]}): ran {self.ran}, "
-               f"skipped {self.skipped} already recorded, {self.total} in suite"]
+        skipped = f"skipped {self.skipped} already recorded"
+        if self.skipped:
+            skipped += (f" ({self.skipped_errors} errors; --retry-errors re-runs those, --rerun all)"
+                        if self.skipped_errors else " (0 errors; --rerun re-runs them)")
+        out = [f"{self.suite} / {self.policy} ({identity_words(self.checkpoint_hash)}): ran {self.ran}, "
+               f"{skipped}, {self.total} in suite"]
+        if self.rerun:
+            out.append(f"--rerun: {self.rerun} recorded episode(s) deleted and run again")
         if self.elsewhere:
             out.append(f"{self.elsewhere} episode(s) left to a concurrent run of the same policy and checkpoint")
         if self.recorded:
@@ -65,6 +83,15 @@ class RunSummary:
         if self.interrupted:
             out.append("interrupted: re-run the same command to resume")
         return out
+
+
+def identity_words(ckpt_hash: str) -> str:
+    """How a summary line names the policy's identity (see :func:`suites.plugins.policy_identity`)."""
+    if ckpt_hash.startswith("src-"):
+        return f"source {ckpt_hash[4:12]}"
+    if ckpt_hash.startswith("v") or ckpt_hash == "none":
+        return f"built-in {ckpt_hash}" if ckpt_hash != "none" else "checkpoint none"
+    return f"checkpoint {ckpt_hash[:12]}"
 
 
 def parse_shard(shard: str | None) -> tuple[int, int] | None:
@@ -98,32 +125,50 @@ def run_suite(
     label: str | None = None,
     trials: int | None = None,
     workers: int = 1,
+    envs_per_worker: int = 1,
     db_path: str = "results.db",
     plugins: tuple[str, ...] | list[str] = (),
     executor: str = "local",
     shard: str | tuple[int, int] | None = None,
     video_dir: str | None = None,
     video_episodes: str | None = None,
+    save_predicted: bool = False,
     retry_errors: bool = False,
+    rerun: bool = False,
     fail_fast: bool = False,
     progress: bool = True,
     on_event: Callable[[tuple], None] | None = None,
+    act_timeout: float | None = DEFAULT_ACT_TIMEOUT_S,
 ) -> RunSummary:
     """Evaluate ``policy`` on ``suite`` and record every episode in ``db_path``.
 
     ``workers=0`` runs episodes in this process (for debugging); ``workers>=1``
-    starts that many spawned worker processes.
+    starts that many spawned worker processes. Episodes already recorded for
+    (suite, label, identity) are skipped; ``retry_errors`` re-runs those recorded
+    with an error, ``rerun`` every recorded one of this selection. The identity is
+    the checkpoint's sha256, or without a checkpoint
+    :func:`suites.plugins.policy_identity` (plugin source and arguments, or the
+    package version for a built-in). A policy call longer than
+    ``act_timeout`` seconds (0/None: no limit) fails its episode as a timeout.
+    ``envs_per_worker=N`` drives N envs from each policy process, with one batched
+    policy call per round (:mod:`suites.multi_env`).
     """
     from v2w_envs.protocol import choose
 
     choose("executor", executor, EXECUTORS)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise ValueError(f"workers must be a non-negative integer, got {workers!r}")
+    if act_timeout is not None and (isinstance(act_timeout, bool) or not act_timeout >= 0):
+        raise ValueError(f"--act-timeout must be a number of seconds >= 0 (0: no limit), got {act_timeout!r}")
+    check_envs_per_worker(envs_per_worker)
+    if envs_per_worker > 1 and executor == "ray":
+        raise ValueError("envs_per_worker > 1 runs with the local executor; with --executor ray use one env per actor")
     suite = suite if isinstance(suite, Suite) else load_suite(suite)
     shard = parse_shard(shard) if not isinstance(shard, tuple) else shard
     plugins = tuple(resolve_plugin(p) for p in plugins)
     for p in plugins:
         import_plugin(p)
+    check_env(suite)  # the env id is registered (a plugin may register it) and takes the env_kwargs
     target = factory_target(policy)
     kwargs = dict(policy_args or {})
     if checkpoint:
@@ -136,21 +181,29 @@ def run_suite(
             check_folder(checkpoint)  # a damaged file is named now, before any worker starts or the db is opened
     label = label or policy
     pcfg = PolicyConfig(policy, label, target, kwargs, plugins)
-    video = VideoConfig(video_dir, video_episodes or "first:1") if video_dir else None
+    video = VideoConfig(video_dir, video_episodes or "first:1", predicted=save_predicted) if video_dir else None
     if video_episodes and not video_dir:
         raise ValueError("--video-episodes needs --video-dir")
+    if save_predicted and not video_dir:
+        raise ValueError("--save-predicted needs --video-dir (the predicted video goes beside the rollout's)")
 
     eps = plan(suite, trials, shard)  # checks --trials before the database is touched
     conn = results_db.connect(db_path)
-    ckpt_hash = results_db.checkpoint_hash(checkpoint, conn)
+    ckpt_hash = (results_db.checkpoint_hash(checkpoint, conn) if checkpoint
+                 else policy_identity(target, plugins, policy_args))
     _check_fingerprint(conn, suite)
     if retry_errors:
         results_db.delete_errors(conn, suite.name, label, ckpt_hash)
+    rerun_count = 0
+    if rerun:
+        rerun_count = results_db.delete_keys(conn, [e.key(label, ckpt_hash) for e in eps])
     done_keys = results_db.recorded_keys(conn, suite.name, label, ckpt_hash)
+    error_keys = results_db.recorded_keys(conn, suite.name, label, ckpt_hash, errors_only=True)
     pending = [e for e in eps if e.key(label, ckpt_hash) not in done_keys]
     run_id = uuid.uuid4().hex[:12]
     summary = RunSummary(suite.name, label, ckpt_hash, total=len(eps), skipped=len(eps) - len(pending), ran=0,
-                         successes=0, run_id=run_id)
+                         successes=0, run_id=run_id, rerun=rerun_count,
+                         skipped_errors=sum(e.key(label, ckpt_hash) in error_keys for e in eps))
     # Rank of each episode's trial within its task, for --video-episodes first:N.
     ranks = {}
     seen = collections.Counter()
@@ -190,7 +243,8 @@ def run_suite(
             bar.refresh()
         return False
 
-    wcfg = WorkerConfig(str(db_path), pcfg, checkpoint or "", ckpt_hash, run_id, video, list(sys.path))
+    wcfg = WorkerConfig(str(db_path), pcfg, checkpoint or "", ckpt_hash, run_id, video, list(sys.path),
+                        act_timeout_s=act_timeout or None)
     beat = _Heartbeat(str(db_path), run_id) if pending else None
     try:
         if not pending:
@@ -200,6 +254,10 @@ def run_suite(
         elif workers == 0:
             runner = setup_worker(wcfg)
             try:
+                if envs_per_worker > 1:
+                    run_in_this_process(runner, pending, ranks, envs_per_worker, claim,
+                                        functools.partial(results_db.insert_episode, conn), record)
+                    pending = []
                 for e in pending:
                     if not claim(e):
                         continue
@@ -209,7 +267,7 @@ def run_suite(
             finally:
                 runner.close()
         else:
-            run_local(wcfg, pending, ranks, workers, conn, record, on_event, claim)
+            run_local(wcfg, pending, ranks, workers, conn, record, on_event, claim, envs_per_worker=envs_per_worker)
     except KeyboardInterrupt:
         summary.interrupted = True
     finally:

@@ -16,8 +16,13 @@ VIDEO_FPS = 20
 class VideoConfig:
     directory: str
     select: str = "first:1"  # all | failures | successes | first:N | trials:a,b,...
+    predicted: bool = False  # also write the policy's imagined future beside the rollout (--save-predicted)
 
     def __post_init__(self):
+        import os
+
+        if os.path.exists(self.directory) and not os.path.isdir(self.directory):
+            raise ValueError(f"--video-dir {self.directory!r} is a file; give a directory (created if missing)")
         kind, _, arg = self.select.partition(":")
         valid = "all, failures, successes, first:N (first N trials of each task), trials:A,B,..."
         if kind in ("all", "failures", "successes") and not arg:
@@ -80,3 +85,22 @@ def write_video(path: Path, frames: list[np.ndarray]) -> None:
                             ffmpeg_log_level="error") as writer:
         for f in frames:
             writer.append_data(f)
+
+
+def predicted_path(video: Path) -> Path:
+    return video.with_name(video.stem + "__predicted.mp4")
+
+
+def side_by_side(rollout: np.ndarray, predicted: np.ndarray | None) -> np.ndarray:
+    """The rollout frame with the policy's predicted frame for the same step to its right
+    (scaled to the rollout's height; black where the policy predicted none)."""
+    h = rollout.shape[0]
+    if predicted is None:
+        right = np.zeros((h, h, 3), np.uint8)
+    else:
+        img = np.asarray(predicted, dtype=np.uint8)
+        rows = np.arange(h) * img.shape[0] // h
+        cols = np.arange(max(1, img.shape[1] * h // img.shape[0])) * img.shape[0] // h
+        right = img[rows][:, np.minimum(cols, img.shape[1] - 1)]
+    out = np.concatenate([rollout, right[..., :3]], axis=1)
+    return np.pad(out, ((0, 0), (0, out.shape[1] % 2), (0, 0)))

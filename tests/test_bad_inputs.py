@@ -11,6 +11,7 @@ checkpoints. Each row is one bad input of a user probe of every entry point.
 from __future__ import annotations
 
 import hashlib
+import shlex
 from pathlib import Path
 
 import gymnasium as gym
@@ -95,6 +96,9 @@ def _actions(d):
         (None, "None"), (np.zeros(d - 1), f"({d - 1},)"), (np.zeros((1, d)), f"(1, {d})"),
         (np.r_[np.nan, np.zeros(d - 1)], "nan"), (np.r_[np.zeros(d - 1), np.inf], "inf"),
         (np.r_[np.zeros(d - 1), 1.5], "1.5"), (np.r_[-7.0, np.zeros(d - 1)], "-7"),
+        # masked entries: numpy's NaN and range checks would skip them
+        (np.ma.masked_array(np.r_[np.nan, np.zeros(d - 1)], mask=np.r_[True, np.zeros(d - 1, bool)]), "masked"),
+        (np.ma.masked_array(np.r_[5.0, np.zeros(d - 1)], mask=np.r_[True, np.zeros(d - 1, bool)]), "masked"),
     ]
 
 
@@ -112,7 +116,7 @@ def libero_env():
     env.close()
 
 
-@pytest.mark.parametrize("k", range(10))
+@pytest.mark.parametrize("k", range(12))
 @pytest.mark.parametrize("family", ["metaworld", "libero"])
 def test_bad_actions(family, k, request):
     env = request.getfixturevalue("mw_env" if family == "metaworld" else "libero_env")
@@ -155,6 +159,10 @@ def bad(tmp_path_factory):
     conn.execute("CREATE TABLE foo (x)")
     conn.commit()
     conn.close()
+    conn = sqlite3.connect(d / "otherschema.db")  # an 'episodes' table, but not ours
+    conn.execute("CREATE TABLE episodes (id INTEGER PRIMARY KEY, name TEXT)")
+    conn.commit()
+    conn.close()
     (d / "random.hdf5").write_bytes(np.random.default_rng(1).integers(0, 256, 10000, np.uint8).tobytes())
     (d / "text.hdf5").write_text("not hdf5")
     # Student checkpoints: malformed wam_config.json; a safetensors file cut in half.
@@ -187,7 +195,36 @@ def bad(tmp_path_factory):
             )
         (d / f"{n}.yaml").write_text(text)
     (d / "bench.yaml").write_text("name: bench\nbenchmark: calvin\nregime: low-data\nenv_id: X\n")
+    for n, (old, new) in SUITE_FILES.items():
+        text = base.format(n=n)
+        (d / f"{n}.yaml").write_bytes((text.replace(old, new) if old else text + new).encode("latin-1"))
+    # A module a 'module:Env' env_id would import from the working directory: it must never run.
+    (d / "evilmod.py").write_text("import pathlib\npathlib.Path(__file__).with_name('IMPORTED').write_text('x')\n")
+    # Training and study configs with one bad key each (checked before any data is read).
+    (d / "selfbase.yaml").write_text("base: selfbase.yaml\n")
+    (d / "stepz.yaml").write_text("base: tiny\nstudent:\n  train: {stepz: 3}\n")
+    (d / "study.yaml").write_text((Path(__file__).resolve().parents[1] / "v2w_cli" / "quickstart.yaml").read_text()
+                                  .replace("eval_trials:", "eval_trails:"))
     return d
+
+
+# Suite files, each the Meta-World base suite with one edit: (old text, new text) or (None, appended text).
+SUITE_FILES = {
+    "seed2e63": (None, "seeds: [9223372036854775808]\n"),
+    "negseed": (None, "seeds: [-1]\n"),
+    "paper5": (None, "paper_table: 5\n"),
+    "latin1": (None, "description: caf\xe9 au lait\n"),
+    "bigimage": ("image_size: 32", "image_size: 100000"),
+    "badenvkw": (None, "env_kwargs: {bogus_kwarg: 1}\n"),
+    "human": (None, "env_kwargs: {render_mode: human}\n"),
+    "ownedkw": (None, "env_kwargs: {task: push-v3}\n"),
+    "notasks": ("tasks: [reach-v3]", "tasks: []"),
+    "duptasks": ("tasks: [reach-v3]", "tasks: [reach-v3, push-v3, reach-v3]"),
+    "dupkey": (None, "image_size: 64\n"),
+    "noname": ("name: noname", "name: ''"),
+    "modenv": ("env_id: Vid2WAM/MetaWorldLowData-v0", "env_id: evilmod:Env"),
+    "unregistered": ("env_id: Vid2WAM/MetaWorldLowData-v0", "env_id: Vid2WAM/NoSuchEnv-v0"),
+}
 
 
 def _snapshot(d: Path) -> dict:
@@ -213,6 +250,8 @@ CLI_ROWS = [
     ("eval smoke-metaworld --policy random --workers 0 --db {d}/text.db", 2, "text.db"),
     ("eval smoke-metaworld --policy random --workers 0 --db {d}/random.db", 2, "random.db"),
     ("eval smoke-metaworld --policy random --workers 0 --db {d}/notables.db", 2, "notables.db"),
+    ("eval smoke-metaworld --policy random --workers 0 --db {d}/otherschema.db", 2,
+     "otherschema.db': has an 'episodes' table of another schema"),
     ("eval smoke-metaworld --policy fastwam --checkpoint {d}/ck_badjson --workers 0 --db {d}/new.db", 2,
      "ck_badjson/wam_config.json"),
     ("eval smoke-metaworld --policy fastwam --checkpoint {d}/ck_trunc --workers 1 --db {d}/new.db", 2,
@@ -226,6 +265,23 @@ CLI_ROWS = [
     ("eval {d}/envsize.yaml --policy random --db {d}/new.db", 2, "env_kwargs.image_size"),
     ("eval {d}/seeds.yaml --policy random --db {d}/new.db", 2, "[1, 1]"),
     ("eval {d}/bench.yaml --policy random --db {d}/new.db", 2, "'calvin'"),
+    # a suite is validated whole, naming its file and key, before the database is touched
+    ("eval {d}/seed2e63.yaml --policy random --db {d}/new.db", 2, "seed2e63.yaml: seeds must be integers in 0.."),
+    ("eval {d}/negseed.yaml --policy random --db {d}/new.db", 2, "negseed.yaml: seeds must be integers"),
+    ("eval {d}/paper5.yaml --policy random --db {d}/new.db", 2, "paper5.yaml: paper_table must be"),
+    ("eval {d}/latin1.yaml --policy random --db {d}/new.db", 2, "latin1.yaml: not UTF-8"),
+    ("eval {d}/bigimage.yaml --policy random --db {d}/new.db", 2, "bigimage.yaml: image_size must be in 8-2048"),
+    ("eval {d}/badenvkw.yaml --policy random --db {d}/new.db", 2, "env_kwargs ['bogus_kwarg'] are not arguments"),
+    ("eval {d}/human.yaml --policy random --db {d}/new.db", 2, "human.yaml: env_kwargs.render_mode"),
+    ("eval {d}/ownedkw.yaml --policy random --db {d}/new.db", 2, "ownedkw.yaml: env_kwargs may not set ['task']"),
+    ("eval {d}/notasks.yaml --policy random --db {d}/new.db", 2, "notasks.yaml: tasks must be a non-empty list"),
+    ("eval {d}/duptasks.yaml --policy random --db {d}/new.db", 2, "tasks lists 'reach-v3' more than once"),
+    ("eval {d}/dupkey.yaml --policy random --db {d}/new.db", 2, "key 'image_size' is given twice"),
+    ("eval {d}/noname.yaml --policy random --db {d}/new.db", 2, "noname.yaml: name must be a non-empty string"),
+    ("eval {d}/modenv.yaml --policy random --db {d}/new.db", 2, "--plugin MODULE"),
+    ("eval {d}/unregistered.yaml --policy random --db {d}/new.db", 2, "'Vid2WAM/NoSuchEnv-v0' is not registered"),
+    ("eval liberoplus_smoke --policy random --trials 1000000000 --db {d}/new.db", 2, "use at most 50"),
+    ("eval smoke-metaworld --policy random --act-timeout -1 --db {d}/new.db", 2, "got -1.0"),
     ("leaderboard --db {d}/text.db --out {d}/lb --no-figures --print none", 2, "text.db"),
     ("leaderboard --db {d}/random.db --out {d}/lb --no-figures --print none", 2, "random.db"),
     ("leaderboard --db {d}/empty0.db --out {d}/lb --no-figures --print none", 2, "empty0.db"),
@@ -246,6 +302,36 @@ CLI_ROWS = [
     ("data collect --benchmark bogus --out {d}/c", 2, "'bogus'"),
     ("data collect --benchmark metaworld --tasks 99 --out {d}/c", 2, "99"),
     ("data collect --benchmark metaworld --tasks 20 --demos-per-task 0 --out {d}/c", 2, "got 0"),
+    ("data collect --benchmark metaworld --tasks '' --out {d}/c", 2, "--tasks '' names no task"),
+    ("data collect --benchmark metaworld --tasks , --out {d}/c", 2, "--tasks ',' names no task"),
+    ("data collect --benchmark metaworld --tasks 20 --max-steps 0 --out {d}/c", 2, "--max-steps must be a positive"),
+    ("data collect --benchmark metaworld --tasks 20 --max-steps -3 --out {d}/c", 2, "got -3"),
+    ("eval smoke-metaworld --policy random --video-dir {d}/text.db --workers 0 --db {d}/new.db", 2,
+     "--video-dir 'text.db' is a file"),
+    # Training configs: every key and value is checked against the schema before any data is read
+    # (--data points at an empty folder, so a run that got past the check would fail on the data instead).
+    ("train student --data {d}/emptydir --set student.train.stepz=10 --out {d}/o", 2,
+     "did you mean `student.train.steps`"),
+    ("train student --data {d}/emptydir --set studnet.train.steps=10 --out {d}/o", 2,
+     "did you mean `student.train.steps`"),
+    ("train student --data {d}/emptydir --set student.train.steps=abc --out {d}/o", 2, "got 'abc'"),
+    ("train student --data {d}/emptydir --set student.train.steps=0 --out {d}/o", 2,
+     "`student.train.steps` must be >= 1"),
+    ("train student --data {d}/emptydir --set student.model.chunk_size=0 --out {d}/o", 2,
+     "`student.model.chunk_size`"),
+    ("train idm --data {d}/emptydir --set idm.model.widht=8 --out {d}/o", 2, "did you mean `idm.model.width`"),
+    ("train idm --data {d}/emptydir --set idm.play.episodes_per_task=-1 --out {d}/o", 2, "got -1"),
+    ("train teacher --data {d}/emptydir --set teacher.train.lr=-1 --out {d}/o", 2, "`teacher.train.lr` must be > 0"),
+    ("train teacher --data {d}/emptydir --set teacher.train.grad_accum=4 --out {d}/o", 2, "no longer read"),
+    ("train teacher --data {d}/emptydir --set teacher.lr=1e-3 --out {d}/o", 2, "did you mean `teacher.train.lr`"),
+    ("train teacher --data {d}/emptydir --set text_encoder.kind=clip --out {d}/o", 2, "got 'clip'"),
+    ("train idm --data {d}/emptydir --set view_size=[32] --out {d}/o", 2, "got [32]"),
+    ("train idm --data {d}/emptydir --set student.train.batch_size=two --out {d}/o", 2, "got 'two'"),
+    ("train student --data {d}/emptydir --config {d}/selfbase.yaml --out {d}/o", 2, "cycle"),
+    ("train student --data {d}/emptydir --config {d}/stepz.yaml --out {d}/o", 2, "did you mean `student.train.steps`"),
+    ("plan --set teacher.transformer.num_layer=2", 2, "did you mean `teacher.transformer.num_layers`"),
+    ("config show tiny --set idm.train.eval_evry=5", 2, "did you mean `idm.train.eval_every`"),
+    ("quickstart --config {d}/study.yaml --out {d}/q", 2, "did you mean `eval_trials`"),
 ]
 
 
@@ -257,7 +343,7 @@ def test_bad_cli_inputs(bad, argv, rc, named, capsys, monkeypatch):
 
     monkeypatch.chdir(bad)
     before = _snapshot(bad)
-    code = main([a.replace("{d}", str(bad)) for a in argv.split()])
+    code = main([a.replace("{d}", str(bad)) for a in shlex.split(argv)])
     out, err = capsys.readouterr()
     assert code == rc, (out, err)
     if rc == 2:
@@ -272,7 +358,7 @@ def test_bad_cli_inputs(bad, argv, rc, named, capsys, monkeypatch):
 
 
 def test_table_size():
-    n = len(KWARG_ROWS) + 2 * len(RESET_ROWS) + 2 * 10 + 2 * 3 + len(CLI_ROWS)
+    n = len(KWARG_ROWS) + 2 * len(RESET_ROWS) + 2 * 12 + 2 * 3 + len(CLI_ROWS)
     assert n >= 60, n
 
 
@@ -288,3 +374,34 @@ def test_a_first_reset_that_raises_does_not_break_later_steps(family):
     env.reset(options={"trial": 0})
     assert env.step(np.zeros(env.action_space.shape, np.float32))[3] is False
     env.close()
+
+
+# ----------------------------------------------------------------------------- observations after close()
+CLOSE_FAMILIES = {
+    "metaworld": lambda: gym.make(MW, task="reach-v3", image_size=32),
+    "libero": lambda: gym.make(LIBERO, suite="goal", task_id=9, image_size=32),
+    "libero-plus": lambda: gym.make(PLUS, suite="goal", task_id=9, catalog="procedural", factor="light", variant=1,
+                                    image_size=32),
+}
+
+
+@pytest.mark.parametrize("family", CLOSE_FAMILIES)
+def test_an_observation_stays_readable_after_close(family):
+    # Ordinary Gymnasium use: keep the first observation, close the env, look at it later.
+    env = CLOSE_FAMILIES[family]()
+    first, _ = env.reset(options={"trial": 0})
+    zero = np.zeros(env.action_space.shape, np.float32)
+    if family != "metaworld":
+        zero[-1] = -1.0
+    second = env.step(zero)[0]
+    kept_agentview = np.array(second["agentview"])  # read before close: the reference for a late read
+    after_step = env.step(zero)[0]
+    env.close()
+    for obs in (first, second, after_step):
+        for key in ("agentview", "wrist"):
+            img = obs[key]
+            assert img.shape == (32, 32, 3) and img.dtype == np.uint8 and img.any(), (family, key)
+    np.testing.assert_array_equal(second["agentview"], kept_agentview)
+    assert not np.array_equal(first["agentview"], np.zeros_like(first["agentview"]))
+    with pytest.raises(RuntimeError, match="call reset"):  # the env itself stays closed
+        env.step(zero)

@@ -87,6 +87,7 @@ def _readme_block(lang: str, must_contain: str) -> str:
     return hits[0]
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_core_venv_has_no_models_extra(core_venv, tmp_path):
     probe = _run([str(core_venv / "bin" / "python"), "-c",
                   "import importlib.util, json; print(json.dumps({m: importlib.util.find_spec(m) is not None "
@@ -99,15 +100,17 @@ def test_core_venv_has_no_models_extra(core_venv, tmp_path):
     assert where.stdout.strip().startswith(str(core_venv)), where.stdout + where.stderr
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_readme_env_example_in_the_core_venv(core_venv, tmp_path):
     code = _readme_block("python", "import v2w_envs  # registers the Vid2WAM/* ids")
-    code += "\nassert obs['agentview'].shape == (224, 224, 3) and isinstance(info['is_success'], bool)\n" \
+    code += "\nassert obs['agentview'].shape == (64, 64, 3) and isinstance(info['is_success'], bool)\n" \
             "assert env.unwrapped.task.is_novel\nprint('instruction:', env.unwrapped.task.instruction)\n"
     out = _run([str(core_venv / "bin" / "python"), "-c", code], cwd=tmp_path, env=_clean_env(tmp_path), timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "instruction: pick up the salad dressing and place it in the basket" in out.stdout
+    assert "instruction: turn the faucet handle to close the faucet" in out.stdout
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_readme_plugin_eval_and_leaderboard_in_the_core_venv(core_venv, tmp_path):
     (tmp_path / "my_policy.py").write_text(_readme_block("python", "# my_policy.py"))
     commands = _readme_block("bash", "v2w eval smoke --plugin my_policy.py --policy mine")

@@ -167,6 +167,7 @@ v2w_policies.register("reach-up", ReachUp)
 '''
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_plugin_eval_and_leaderboard_without_the_models_extra(blocked_env, tmp_path):
     (tmp_path / "reach_up.py").write_text(PLUGIN)
     (tmp_path / "tiny.yaml").write_text("description: one Meta-World episode\nbenchmark: metaworld\n"

@@ -127,6 +127,7 @@ def test_parse_tasks():
         collect.parse_tasks("1,x", "libero", "goal")
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_real_libero_recording_cli_and_first_frames(tmp_path, capsys):
     """A real (short) recording through the LIBERO env, then the env's first frame for
     the same init state equals the stored one."""

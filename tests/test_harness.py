@@ -74,7 +74,10 @@ def test_policy_registered_in_test_runs_in_worker_processes(tmp_path):
         else:
             assert (r["success"], r["steps"]) == (0, 30)
     assert s.successes == 6 and s.recorded_successes == 6
-    assert {r["policy"] for r in rows} == {"test-half-push"} and {r["checkpoint_hash"] for r in rows} == {"none"}
+    # no checkpoint: identified by the plugin's source and the policy arguments
+    assert {r["policy"] for r in rows} == {"test-half-push"}
+    assert {r["checkpoint_hash"] for r in rows} == {s.checkpoint_hash}
+    assert s.checkpoint_hash.startswith("src-")
     assert {r["task_key"] for r in rows} == {"goal/0", "goal/1", "spatial/2"}
     assert all(r["instruction"] == r["task_name"] for r in rows)  # the fake env shows the paper's instruction
     assert all(not r["worker"].endswith(f":{os.getpid()}") for r in rows)  # run in worker processes
@@ -163,12 +166,12 @@ def test_killed_worker_is_replaced_and_each_episode_recorded_once(tmp_path):
                   progress=False, on_event=on_event)
     rows = _rows(db)
     assert killed, "no worker was killed"
-    expected = {e.key("fake-push", "none") for e in load_suite(str(suite)).episodes()}
+    expected = {e.key("fake-push", s.checkpoint_hash) for e in load_suite(str(suite)).episodes()}
     assert len(rows) == 12 and set(_keys(rows)) == expected and len(set(_keys(rows))) == 12
     assert all(r["success"] == 1 and r["error"] is None for r in rows)
     # the episode in flight when its worker was killed was recorded by another (replacement) worker
     pid, idx, pids_before = killed[0]
-    victim = load_suite(str(suite)).episodes()[idx].key("fake-push", "none")
+    victim = load_suite(str(suite)).episodes()[idx].key("fake-push", s.checkpoint_hash)
     (row,) = [r for r in rows if _keys([r])[0] == victim]
     assert row["worker"].rsplit(":", 1)[1] != str(pid)
     # A replacement worker was started (whether it records an episode before the surviving
@@ -205,7 +208,7 @@ def test_interrupted_run_resumes_without_losing_or_duplicating(tmp_path):
     out = subprocess.run(cmd, env=_env(), cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stderr
     rows = _rows(db)
-    expected = {e.key("fake-slow", "none") for e in load_suite(str(suite)).episodes()}
+    expected = {e.key("fake-slow", first[0]["checkpoint_hash"]) for e in load_suite(str(suite)).episodes()}
     assert len(rows) == 18 and len(set(_keys(rows))) == 18 and set(_keys(rows)) == expected
     assert all(r["success"] == 1 for r in rows)
     second_run = {r["run_id"] for r in rows} - {r["run_id"] for r in first}
@@ -224,7 +227,7 @@ def test_shards_merge_to_the_full_suite(tmp_path):
     assert len(ra) == 5 and len(rb) == 4 and not set(_keys(ra)) & set(_keys(rb))
     stats = results_db.merge([str(a), str(b)], str(c))
     assert stats == {"sources": 2, "inserted": 9, "duplicates": 0, "conflicts": 0}
-    expected = {e.key("fake-push", "none") for e in load_suite(str(suite)).episodes()}
+    expected = {e.key("fake-push", ra[0]["checkpoint_hash"]) for e in load_suite(str(suite)).episodes()}
     assert set(_keys(_rows(c))) == expected and len(_rows(c)) == 9
     # merging again adds nothing; a source that disagrees on an episode is reported
     conn = sqlite3.connect(b)
@@ -289,6 +292,7 @@ def test_checkpoint_hash_identifies_results(tmp_path):
 
 
 @pytest.mark.skipif(__import__("importlib").util.find_spec("ray") is None, reason="ray not installed")
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_ray_executor_on_a_local_instance(tmp_path):
     suite = fake_suite_yaml(tmp_path, trials=2)
     db = tmp_path / "r.db"
@@ -332,7 +336,7 @@ def test_smoke_suite_on_libero_with_a_plugin_policy_then_leaderboard(tmp_path):
                          text=True, env=_env(), cwd=tmp_path, timeout=200)
     assert out.returncode == 0, out.stderr
     md = (tmp_path / "lb" / "libero.md").read_text()
-    assert (
-        "| low-data | mine | smoke | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 65.8] n=2† |" in md
-    )
+    src = rows[0]["checkpoint_hash"][4:10]  # the plugin's code identifies the row
+    assert (f"| low-data | mine @src:{src} | smoke | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 79.3] n=1† | – | "
+            "0.0 [0.0, 65.8] n=2† |") in md
     assert "*Vid2WAM (paper)*" in md

@@ -116,7 +116,47 @@ class SlowPushPolicy(PushPolicy):
         return super().act(obs, instruction)
 
 
-for _name, _factory in (("fake-push", PushPolicy), ("fake-bad-shape", BadShapePolicy), ("fake-slow", SlowPushPolicy)):
+class CoinPushPolicy:
+    """Pushes right with probability 0.6 per action, from a generator seeded per episode, with ``act_batch``:
+    an episode's outcome depends on its own seed, so a slot that used another episode's state shows."""
+
+    batch_sizes: list = []  # every act_batch call's size (visible to in-process runs)
+
+    def __init__(self, chunk_size=3, step_delay=0.0):
+        self.chunk_size, self.step_delay = chunk_size, step_delay
+        self.rng = np.random.default_rng(0)
+
+    def seed(self, seed):
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, task):
+        pass
+
+    def _chunk(self, rng):
+        chunk = np.zeros((self.chunk_size, 7), np.float32)
+        chunk[:, 0] = np.where(rng.random(self.chunk_size) < 0.6, 1.0, -1.0)
+        return chunk
+
+    def act(self, obs, instruction):
+        return self._chunk(self.rng)
+
+    def act_batch(self, observations, instructions, slots=None):
+        CoinPushPolicy.batch_sizes.append(len(observations))
+        if self.step_delay:
+            time.sleep(self.step_delay)
+        return [self._chunk(s.rng) for s in (slots or [self] * len(observations))]
+
+
+class ServerStyleCoinPolicy(CoinPushPolicy):
+    """``act_batch(observations, instructions)`` without slots (a policy server's form): its state is one."""
+
+    def act_batch(self, observations, instructions):
+        CoinPushPolicy.batch_sizes.append(len(observations))
+        return [self._chunk(self.rng) for _ in observations]
+
+
+for _name, _factory in (("fake-push", PushPolicy), ("fake-bad-shape", BadShapePolicy), ("fake-slow", SlowPushPolicy),
+                        ("fake-coin", CoinPushPolicy), ("fake-coin-server-style", ServerStyleCoinPolicy)):
     v2w_policies.register(_name, _factory, overwrite=True)
 
 

@@ -75,7 +75,7 @@ def test_metaworld_suite():
         ),
         (
             {"benchmark": "robotwin", "regime": "low-data"},
-            r"Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld",
+            r"Unknown benchmark 'robotwin'. Valid benchmarks: kitchen, libero, libero-plus, libero-pro, metaworld",
         ),
         ({"benchmark": "libero", "regime": "novle"}, r"Unknown regime 'novle'.*Did you mean 'novel'"),
         (
@@ -153,9 +153,9 @@ def test_expert_dispatches_on_the_benchmark():
         p.reset(TASK)
     p.bind(object())
     bad = protocol.TaskSpec("robotwin", "x", 0, 0, "y", False, 14)
-    with pytest.raises(
-        ValueError, match="no scripted expert for benchmark 'robotwin'; experts exist for: libero, metaworld"
-    ):
+    # every benchmark with an expert, LIBERO-Plus too (its envs report task.benchmark "libero-plus")
+    with pytest.raises(ValueError, match="no scripted expert for benchmark 'robotwin'; experts exist for: "
+                                         "kitchen, libero, libero-plus, libero-pro, metaworld"):
         p.reset(bad)
     with pytest.raises(RuntimeError, match="reset"):
         v2w_policies.make("expert").act({}, "")

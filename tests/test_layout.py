@@ -75,7 +75,7 @@ def test_deployed_policies_need_nothing_from_training():
 def test_no_branch_on_a_benchmark_name_outside_the_descriptors():
     names = "|".join(re.escape(n) for n in benchmark_names())
     literal = rf"[\"'](?:{names})[\"']"
-    # `benchmark == "libero"`, `task.benchmark != "metaworld"`, `"libero" if cfg["benchmark"] == ...`, `in ("a", "b")`
+    # `benchmark == "<name>"`, `task.benchmark != "<name>"`, `"<name>" if cfg["benchmark"] == ...`, `in ("a", "b")`
     branch = re.compile(
         rf"benchmark\W*\s*(?:==|!=|\bin\b|\bnot in\b)\s*[(\[{{]?\s*{literal}|{literal}\s*(?:==|!=)\s*\w*benchmark"
     )
@@ -88,15 +88,47 @@ def test_no_branch_on_a_benchmark_name_outside_the_descriptors():
                 if branch.search(line):
                     hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
     assert hits == [], "\n".join(hits)
-    assert branch.search('if benchmark == "libero":') and branch.search('e["benchmark"] == "metaworld"')
+    first, last = benchmark_names()[0], benchmark_names()[-1]
+    assert branch.search(f'if benchmark == "{first}":') and branch.search(f'e["benchmark"] == "{last}"')
+
+
+def benchmark_folders() -> dict[str, str]:
+    """Registered benchmark -> the ``v2w_envs`` folder its descriptor lives in (from the registry itself)."""
+    out = {}
+    for name in benchmark_names():
+        entry = BENCHMARKS.entry(name)
+        module = entry.split(":")[0] if isinstance(entry, str) else type(get_benchmark(name)).__module__
+        parts = module.split(".")
+        assert parts[0] == "v2w_envs" and len(parts) >= 3, (name, module)  # v2w_envs/<folder>/descriptor.py
+        out[name] = parts[1]
+    return out
+
+
+# The generic layers: they reach a benchmark through the registry, never through its folder.
+GENERIC = ("suites", "leaderboards", "v2w_envs/data", "v2w_policies")
+
+
+def test_no_generic_layer_imports_a_benchmark_folder():
+    folders = set(benchmark_folders().values())
+    assert folders and all((ROOT / "v2w_envs" / f).is_dir() for f in folders)
+    modules = re.compile(r"^v2w_envs\.(%s)(\.|:|$)" % "|".join(map(re.escape, sorted(folders))))
+    found = []
+    for package in GENERIC:
+        for path in _sources(package):
+            for line, names in _imported_modules(path):
+                found += [f"{path.relative_to(ROOT)}:{line} imports {n}" for n in names if modules.match(n)]
+            for node in ast.walk(ast.parse(path.read_text())):  # lazy "module:attr" / importlib strings
+                if isinstance(node, ast.Constant) and isinstance(node.value, str) and modules.match(node.value):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} names {node.value}")
+    assert found == [], "\n".join(found)
+    assert modules.match("v2w_envs.%s.descriptor" % sorted(folders)[0])  # the rule can fail
 
 
 def test_every_descriptor_registers_its_env_ids_and_serves_both_regimes():
-    assert benchmark_names() == ("libero", "libero-plus", "metaworld")
     ids = []
     for name in benchmark_names():
         bm = get_benchmark(name)
-        assert bm.name == name and bm.suites and bm.num_trials == 50
+        assert bm.name == name and bm.suites and bm.num_trials >= 1
         for regime in ("low-data", "novel"):
             env_id = bm.env_id(regime)
             assert env_id in gym.registry and env_id in bm.envs
@@ -104,43 +136,41 @@ def test_every_descriptor_registers_its_env_ids_and_serves_both_regimes():
             assert spec.kwargs.get("regime", regime) == regime  # fixed by the id, else passed per episode
             assert bm.regime_env_kwargs(regime) == ({} if "regime" in spec.kwargs else {"regime": regime})
         ids += list(bm.envs)
-    assert tuple(ids) == v2w_envs.ENV_IDS and len(set(ids)) == 5
-    assert get_benchmark("libero").env_id("novel") == "Vid2WAM/LiberoNovel-v0"
-    assert get_benchmark("libero-plus").env_id("novel") == "Vid2WAM/LiberoPlus-v0"
-    assert get_benchmark("metaworld").env_id("low-data") == "Vid2WAM/MetaWorldLowData-v0"
-    with pytest.raises(
-        ValueError, match="Unknown benchmark 'robotwin'. Valid benchmarks: libero, libero-plus, metaworld"
-    ):
+    assert tuple(ids) == v2w_envs.ENV_IDS and len(set(ids)) == len(ids)
+    with pytest.raises(ValueError, match=f"Unknown benchmark 'robotwin'. Valid benchmarks: "
+                                         f"{re.escape(', '.join(benchmark_names()))}"):
         get_benchmark("robotwin")
-    assert "libero" in BENCHMARKS and "robotwin" not in BENCHMARKS
+    assert "robotwin" not in BENCHMARKS and all(n in BENCHMARKS for n in benchmark_names())
 
 
-def test_the_factor_list_and_the_leaderboard_columns_have_one_source():
+def test_every_benchmark_declares_its_leaderboard_tables():
+    """Each benchmark's tables have unique ids and column keys, their columns select rows, and the
+    leaderboard's table list is the registered benchmarks' (plus the generic ones)."""
     from leaderboards import build
-    from v2w_envs.liberoplus import catalog
 
-    plus = get_benchmark("libero-plus")
-    assert plus.factors is catalog.FACTORS and len(plus.factors) == 7
-    assert tuple(f for f, _ in build.PLUS_FACTORS) == plus.factors
-    assert tuple(s for s, _ in build.LIBERO_SUITES) == get_benchmark("libero").suites
-    mw = get_benchmark("metaworld")
-    assert set(mw.task_groups.values()) <= {c for c, _ in build.METAWORLD_COLUMNS}
-    # LIBERO-Plus is LIBERO's tasks: same ids, instructions and splits.
-    assert plus.instruction("goal", 9) == get_benchmark("libero").instruction("goal", 9) == "turn on the stove"
-    assert mw.resolve_task_ids("mt50", ["assembly-v3", "door-open-v3"]) == [0, 15]
-    with pytest.raises(ValueError, match="unknown Meta-World tasks"):
-        mw.resolve_task_ids("mt50", ["no-such-task"])
+    ids = []
+    for name in benchmark_names():
+        bm = get_benchmark(name)
+        specs = bm.leaderboard_tables()
+        assert specs and bm.leaderboard_table in bm.table_ids
+        for spec in specs:
+            keys = [c.key for c in spec.columns]
+            assert len(keys) == len(set(keys)) and sum(c.total for c in spec.columns) <= 1, spec.id
+            assert all(c.total or callable(c.select) for c in spec.columns), spec.id
+            assert spec.sections in ("regime", "split", "")
+            assert spec.episodes in ("all", "not-withheld-only", "withheld")
+        ids += list(bm.table_ids)
+    assert sorted(build.table_ids()) == sorted([*ids, *build.GENERIC_TABLES])
 
 
 def test_the_readme_skeleton_adds_a_benchmark():
-    """The README's "Adding a benchmark" code block, run as written (in a fresh process: it registers)."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("### Adding a benchmark"):]
+    """The docs' "Adding a benchmark" code block, run as written (in a fresh process: it registers)."""
+    section = (ROOT / "docs" / "adding-a-benchmark.md").read_text()
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
-    expected = re.search(r"# (Toy/Novel-v0 .*)", code).group(1)
-    assert out.stdout.strip() == expected
+    expected = re.findall(r"^# (Toy/Novel-v0 .*|\| .*)$", code, re.M)
+    assert len(expected) == 2 and out.stdout.strip().splitlines() == expected  # its table row is in the leaderboard
 
 
 def test_a_half_written_benchmark_fails_at_instantiation():
@@ -165,3 +195,33 @@ def test_a_half_written_benchmark_fails_at_instantiation():
             return f"task {task_id}"
 
     assert Whole().task_name("main", 1) == "task 1"
+
+
+def test_the_study_scripts_import_the_installed_packages():
+    """``benchmarks/`` runs against the installed package (``pip install -e .``, run.sh): no script edits
+    ``sys.path`` to reach the checkout."""
+    found = [f"{p.relative_to(ROOT)}:{node.lineno}" for p in sorted((ROOT / "benchmarks").glob("*.py"))
+             for node in ast.walk(ast.parse(p.read_text()))
+             if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", "") == "sys"]
+    assert found == [], "\n".join(found)
+    assert len(list((ROOT / "benchmarks").glob("*.py"))) >= 10
+
+
+def test_every_test_file_keeps_a_test_in_the_quick_tier():
+    """``bash run.sh quick`` (``-m "not slow"``) leaves out the slow tests, never a whole test file."""
+    def slow(fn) -> bool:
+        return any("slow" in ast.unparse(d) for d in fn.decorator_list)
+
+    only_slow = []
+    for path in sorted((ROOT / "tests").glob("test_*.py")):
+        tree = ast.parse(path.read_text())
+        if any(isinstance(n, ast.Assign) and "pytestmark" in ast.unparse(n.targets[0]) and "slow" in ast.unparse(n)
+               for n in tree.body):
+            only_slow.append(path.name)
+            continue
+        tests = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("test")]
+        if tests and all(slow(t) for t in tests):
+            only_slow.append(path.name)
+    # Every test of the core install needs its venv (a 73 s build), and the GPU check's one test is an end-to-end
+    # run of benchmarks/gpu_check.py (not a package module): the full suite runs them.
+    assert only_slow == ["test_core_install.py", "test_gpu_check.py"]

@@ -245,8 +245,11 @@ def test_plus_withheld_split_and_metaworld_cells(board):
     assert (int(r["successes"]), int(r["episodes"])) == _sql(db, "suite='liberoplus-official-lowdata'") == (4, 12)
     table = board["tables"]["libero_plus"]
     assert table.label_headers == ["Regime", "Model", "Protocol", "Catalog"]
-    assert {r.labels[3] for r in table.rows if r.reference} == {lb.PAPER_PLUS_CATALOG}
-    assert lb.plus_catalog("no-such-suite") == "unknown"
+    from v2w_envs.benchmark import get_benchmark
+
+    plus_bm = get_benchmark("libero-plus")
+    assert {r.labels[3] for r in table.rows if r.reference} == {plus_bm.paper_catalog}
+    assert lb.catalog_of({"suite": "no-such-suite"}, plus_bm) == "unknown"
     withheld = {(r["labels"], r["column"]): r for r in _csv(board, "libero_withheld") if r["reference"] == "0"}
     # the full novel 0/1 suite contributes only its withheld tasks; the withheld-only suite all of its episodes
     k, n = _sql(db, "suite='libero-novel-0-1' AND is_novel=1 AND task_suite='object'")
@@ -363,8 +366,11 @@ def test_latency_table_reads_the_benchmark_json_and_eval_timings(board):
 
 def test_html_page_and_figures(board):
     page = (board["out"] / "index.html").read_text()
-    for t in board["tables"].values():
-        assert f"id='{t.id}'" in page
+    runs = (board["out"] / "runs.html").read_text()
+    for t in board["tables"].values():  # the run-by-run dump has a page of its own
+        assert f"id='{t.id}'" in (runs if t.id in lb.DUMP_TABLES else page)
+        assert f"id='{t.id}'" not in (page if t.id in lb.DUMP_TABLES else runs)
+    assert "href='runs.html'" in page and "Measured rows from <code>" in page
     pngs = sorted(p.name for p in (board["out"] / "figures").glob("*.png"))
     assert "libero.png" in pngs and "libero_withheld.png" in pngs and "latency.png" not in pngs
     for p in pngs:

@@ -75,10 +75,10 @@ def test_readme_lerobot_example_runs():
     import re
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "envs.md").read_text()
     [code] = [b for b in re.findall(r"```python\n(.*?)```", readme, flags=re.S) if "LeRobotObservation(" in b]
     scope: dict = {}
-    exec(compile(code, "README.md (LeRobot-style observations)", "exec"), scope)
+    exec(compile(code, "docs/envs.md (LeRobot-style observations)", "exec"), scope)
     env, obs, info = scope["env"], scope["obs"], scope["info"]
     try:
         assert obs["pixels"]["image"].shape == obs["pixels"]["image2"].shape == (128, 128, 3)

@@ -75,6 +75,7 @@ def _errors(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return float(diff.mean()), float((diff.max(-1) <= 8).mean())
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_frames_equal_libero_every_suite_camera_and_step(episodes):
     ours, theirs = episodes
     report = []
@@ -90,6 +91,7 @@ def test_frames_equal_libero_every_suite_camera_and_step(episodes):
     assert {r[0] for r in report} == {"spatial", "object", "goal", "long"}
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_late_reads_followed_a_fixture_move(episodes):
     """The late reads above are only a test if the next reset really moved fixtures."""
     ours, _ = episodes
@@ -98,6 +100,7 @@ def test_late_reads_followed_a_fixture_move(episodes):
             assert moved > 1e-4, (suite, task_id, moved)
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_frames_change_over_the_episode(episodes):
     """A parity test of a frozen scene would prove little: the arm moves between steps."""
     ours, theirs = episodes
@@ -105,6 +108,7 @@ def test_frames_change_over_the_episode(episodes):
         assert _errors(ref["wrist"][0], ref["wrist"][8])[0] > 2.0, suite
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_fast_render_quality_is_an_opt_in_that_changes_pixels(episodes):
     """``render_quality="fast"`` (no reflections, no multisampling) is not LIBERO's frame;
     its error stays near the documented figure."""

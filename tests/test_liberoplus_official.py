@@ -178,6 +178,7 @@ def sampled_runs():
     return dict(zip(cases, results))
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_sample_covers_every_runnable_category_across_suites(sampled_runs):
     by_cat = {}
     for (suite, _), run in sampled_runs.items():
@@ -191,6 +192,7 @@ def test_sample_covers_every_runnable_category_across_suites(sampled_runs):
         assert by_cat[cat] == having if SAMPLE_PER_CATEGORY >= len(having) else by_cat[cat] < having, cat
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_sampled_variants_carry_their_task_instruction_and_factor(sampled_runs):
     for (suite, vid), run in sampled_runs.items():
         rec = run["rec"]
@@ -210,6 +212,7 @@ def test_sampled_variants_carry_their_task_instruction_and_factor(sampled_runs):
         assert run["problem"] == rec["problem"], rec["name"]
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_sampled_factors_are_what_the_official_files_say(sampled_runs):
     default_cam = {}
     for run in sampled_runs.values():
@@ -372,6 +375,7 @@ def parity():
         return ours, theirs.results()
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_frames_equal_libero_plus_per_category(parity):
     ours, theirs = parity
     report, bad = [], []
@@ -390,6 +394,7 @@ def test_frames_equal_libero_plus_per_category(parity):
     assert categories == {c for c, (n, _) in EXPECTED.items() if n}
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_noise_is_really_applied(parity):
     """Parity on noise variants proves something only if the noise changes the frame."""
     from v2w_envs.liberoplus import package
@@ -512,6 +517,7 @@ def test_per_category_suite_bad_inputs_name_the_choices():
         parse({"catalog": "liberoplus/official", "factors": ["camera", "light"], "per_factor": 3})
 
 
+@pytest.mark.slow  # the quick tier (-m 'not slow') leaves it out
 def test_expert_episode_on_an_official_id_renders_nothing():
     """The expert suite's episodes run through the harness without a single frame (the expert reads state)."""
     import dataclasses

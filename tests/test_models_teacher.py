@@ -8,17 +8,12 @@ from v2w_policies.configs import load_config
 from v2w_policies.models.teacher import VideoTeacher, build_wan_transformer
 from v2w_policies.models.text import TextEncoder
 from v2w_policies.models.vae import VideoVAE
-from v2w_policies.training.pipeline import build_student, build_teacher
-from v2w_policies.training.synthetic import micro_config
+from v2w_policies.training.pipeline import build_student
+from v2w_policies.training.synthetic import micro_teacher as teacher
 
 torch.set_num_threads(1)
 
 
-def teacher(**opts):
-    torch.manual_seed(0)
-    cfg = micro_config()
-    cfg["teacher"].update(opts)
-    return build_teacher(cfg)
 
 
 def test_teacher_samples_clip_of_right_shape():

@@ -36,3 +36,20 @@ def test_gate_reports_idm_val_acc_beside_l1(monkeypatch):
     assert row["idm_l1"] == pytest.approx(0.2 * 2 / 5)
     assert row["task_step_mean_val_acc"] == 0.0  # the demos' mean action (0) is 0.1 off in every dimension
     assert gate.summary()["withheld"]["idm_val_acc"] == pytest.approx(0.6)
+
+
+def test_the_verdict_says_loudly_when_a_teacher_loses_to_copying_the_first_frame():
+    from v2w_policies.training.quality import beats_copy_first, verdict_lines
+
+    summary = {"seen": {"n": 3, "teacher_mse": 0.03, "copy_first_mse": 0.07, "mean_future_mse": 0.01},
+               "withheld": {"n": 3, "teacher_mse": 0.13, "copy_first_mse": 0.08, "mean_future_mse": 0.01},
+               "all": {"n": 6, "teacher_mse": 0.08, "copy_first_mse": 0.075, "mean_future_mse": 0.01}}
+    assert beats_copy_first(summary) == {"seen": True, "withheld": False, "all": False}
+    lines = verdict_lines(summary)
+    assert lines[0] == "seen: the teacher beats copying the first frame (0.0300 vs 0.0700 moving-pixel MSE)"
+    assert lines[1].startswith("WARNING withheld: the teacher's rollouts do NOT beat copying the first frame "
+                               "(0.1300 vs 0.0800")
+    # Beating copy-first is the bar; losing to the blurred mean future is no warning.
+    assert not any("mean" in line for line in lines)
+    assert beats_copy_first({"seen": {"n": 0}, "withheld": {}, "all": {}}) == {"seen": None, "withheld": None,
+                                                                              "all": None}

@@ -60,7 +60,7 @@ def test_failed_stage_stops_and_is_not_marked(tmp_path, monkeypatch):
 def test_bad_config_names_the_keys(tmp_path):
     bad = tmp_path / "q.yaml"
     bad.write_text("benchmark: metaworld\nsplits: x\n")
-    with pytest.raises(ValueError, match="unknown keys \\['splits'\\]"):
+    with pytest.raises(ValueError, match="unknown config key `splits`"):
         quickstart.load_config(bad)
 
 
@@ -114,7 +114,7 @@ def test_low_data_config_rejects_withheld_tasks(tmp_path):
         quickstart.load_config(path)
     cfg["regime"] = "few-shot"
     path.write_text(yaml.safe_dump(cfg))
-    with pytest.raises(ValueError, match="valid: novel, low-data"):
+    with pytest.raises(ValueError, match="'novel' or 'low-data'"):
         quickstart.load_config(path)
 
 

@@ -1,7 +1,8 @@
-"""The README, executed as a new user would follow it.
+"""The README and the documentation site, executed as a new user would follow them.
 
-Every fenced ``bash`` and ``python`` block of README.md runs, in order, in one
-scratch directory outside the repository, with ``v2w`` on PATH (a shim equal to
+Every fenced ``bash`` and ``python`` block of README.md and of every page of the
+docs site (``mkdocs.yml``'s nav, in its order) runs, in order, in one scratch
+directory outside the repository, with ``v2w`` on PATH (a shim equal to
 the installed console script) and the repository importable (as after
 ``pip install -e .``):
 
@@ -56,6 +57,22 @@ SMALL = [
 ]
 
 
+def pages() -> list[Path]:
+    """README.md, then the docs site's pages in the order of mkdocs.yml's nav."""
+    import yaml
+
+    def walk(nav):
+        for item in nav:
+            value = next(iter(item.values())) if isinstance(item, dict) else item
+            if isinstance(value, list):
+                yield from walk(value)
+            else:
+                yield value
+
+    config = yaml.safe_load((REPO / "mkdocs.yml").read_text())
+    return [README] + [REPO / config.get("docs_dir", "docs") / page for page in walk(config["nav"])]
+
+
 def blocks(text: str) -> list[tuple[str, str, int]]:
     """(language, code, line number) of every fenced block."""
     out = []
@@ -100,9 +117,18 @@ def literal_checks(code: str) -> str:
 
 def small(text: str) -> str:
     for readme, instead in SMALL:
-        assert readme in text, f"README no longer contains {readme!r}: update tests/test_readme.py SMALL"
+        assert readme in text, f"README/docs no longer contain {readme!r}: update tests/test_readme.py SMALL"
         text = text.replace(readme, instead)
     return text
+
+
+def small_pages(texts: dict[str, str]) -> dict[str, str]:
+    """:func:`small` over several pages: each substitution must match on at least one of them."""
+    for readme, instead in SMALL:
+        assert any(readme in t for t in texts.values()), (
+            f"README/docs no longer contain {readme!r}: update tests/test_readme.py SMALL")
+        texts = {name: t.replace(readme, instead) for name, t in texts.items()}
+    return texts
 
 
 def test_extractor_reads_markers_and_literals():
@@ -132,9 +158,10 @@ def test_readme_runs_as_written(tmp_path_factory):
     env["PYTHONPATH"] = str(REPO)
     env.setdefault("MUJOCO_GL", "egl")
 
-    text = small(README.read_text())
+    texts = small_pages({page.relative_to(REPO).as_posix(): page.read_text() for page in pages()})
     python_blocks, bash_blocks = [], []
-    for lang, code, line in blocks(text):
+    found = [(lang, code, f"{name}:{line}") for name, text in texts.items() for lang, code, line in blocks(text)]
+    for lang, code, line in found:
         code = runnable(code) if lang in ("bash", "python") else None
         if code is None:
             continue
@@ -156,11 +183,11 @@ def test_readme_runs_as_written(tmp_path_factory):
             proc.kill()
             raise
         assert proc.returncode == 0, (
-            f"README block at line {line} failed:\n{code}\n{stdout[-3000:]}\n{stderr[-3000:]}")
+            f"block at {line} failed:\n{code}\n{stdout[-3000:]}\n{stderr[-3000:]}")
 
     # The python blocks build on each other (a session the reader keeps open): one interpreter. It
     # reads and writes nothing the bash blocks touch, so it runs beside them (2 cores).
-    script = "".join(f"print('README block at line {line}', flush=True)\n" + literal_checks(code)
+    script = "".join(f"print('block at {line}', flush=True)\n" + literal_checks(code)
                      for line, code in python_blocks)
     (scratch / "readme_session.py").write_text(script)
     session = start([sys.executable, "readme_session.py"])

@@ -48,7 +48,7 @@ def add_commands(subparsers) -> None:
     i.add_argument("paths", nargs="+", metavar="PATH", help="HDF5 files or directories of them")
     i.add_argument("--out", required=True, help="output directory")
     i.add_argument("--suite", default=None, help="LIBERO suite, if an instruction is ambiguous")
-    i.add_argument("--no-progress", action="store_true")
+    i.add_argument("--no-progress", action="store_true", help="no progress bar")
     i.set_defaults(func=_import)
 
     r = sub.add_parser("repair", help="keep the intact demos of damaged files (original kept as PATH.damaged)")

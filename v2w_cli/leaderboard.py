@@ -14,16 +14,31 @@ def add_commands(subparsers) -> None:
         description="Rebuild every table from the recorded episodes: success rates with episode counts and 95% "
                     "Wilson intervals, beside the paper's reference rows.")
     add_db_option(p, writes=False)
-    p.add_argument("--out", default="leaderboards", help="output directory (default leaderboards/)")
+    p.add_argument("--out", default="leaderboards",
+                   help="output directory (default leaderboards/ in the current folder). The package's own "
+                        "committed leaderboards/ folder is refused unless --force is given")
+    p.add_argument("--force", action="store_true",
+                   help="allow --out to be the package's own committed leaderboards/ folder (maintainers "
+                        "regenerating the shipped board)")
     p.add_argument("--min-episodes", type=int, default=lb.DEFAULT_MIN_EPISODES,
                    help=f"mark cells with fewer episodes (default {lb.DEFAULT_MIN_EPISODES})")
-    p.add_argument("--latency", default=str(lb.DEFAULT_LATENCY_JSON),
-                   help="latency JSON written by benchmarks/latency.py (default benchmarks/latency.json; "
-                        "skipped if missing)")
+    p.add_argument("--latency", default=None, metavar="JSON",
+                   help=f"latency JSON written by benchmarks/latency.py --json (default {lb.DEFAULT_LATENCY_JSON} "
+                        "when it exists; a path given here must exist)")
+    p.add_argument("--allow-mixed-provenance", action="store_true",
+                   help="pool rows of one suite and policy even where their recorded settings differ (render quality, "
+                        "image size, step protocol, simulator versions); refused by default, naming the field")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG bar charts")
+    p.add_argument("--with-shipped", action="store_true",
+                   help="add the reference rows of the databases shipped in the package's leaderboards/ ("
+                        + ", ".join(d.name for d in lb.shipped_databases())
+                        + "), marked '(shipped)', beside --db's rows in every table and figure")
     p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
                    help="print these tables' Markdown at the end, comma-separated (default summary; e.g. "
                         "metaworld,paired; 'none' to skip)")
+    p.add_argument("--rerender", action="store_true",
+                   help="re-draw index.html, runs.html and figures/ of the board already in --out from its CSV "
+                        "tables (no database; the Markdown, LaTeX and CSV files are kept)")
     p.add_argument("--splice", default=None, metavar="SUITES",
                    help="keep the board already in --out (its database may be gone) and replace only these "
                         "suites' rows with --db's, comma-separated (leaderboards/splice.py)")
@@ -40,6 +55,18 @@ def _cmd_leaderboard(args) -> int:
     names = [] if args.print_table.strip() == "none" else _print_names(args.print_table)
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise NotADirectoryError(f"--out {args.out!r} is a file; give the folder to write the tables into")
+    check_not_shipped_board(args.out, force=args.force)
+    if args.latency is None:
+        args.latency = str(lb.DEFAULT_LATENCY_JSON)
+    elif not Path(args.latency).is_file():
+        raise FileNotFoundError(f"--latency {args.latency!r} does not exist (write it with "
+                                "`python benchmarks/latency.py --json PATH`)")
+    if args.rerender:
+        from leaderboards.rerender import rerender
+
+        files = rerender(args.out, figures=not args.no_figures)
+        print(f"re-drew {len(files)} files under {args.out}/ from its CSV tables (open {args.out}/index.html)")
+        return 0
     if args.splice:
         from leaderboards.splice import splice
 
@@ -51,13 +78,30 @@ def _cmd_leaderboard(args) -> int:
         print(f"spliced {res['episodes']} episodes into {args.out}/: {', '.join(res['changed']) or 'no table changed'}")
         return 0
     result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
-                      figures=not args.no_figures)
+                      figures=not args.no_figures, shipped=args.with_shipped,
+                      allow_mixed_provenance=args.allow_mixed_provenance)
     tables = {t.id: t for t in result["tables"]}
     for name in names:
         print(lb.to_markdown(tables[name]))
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
           f"(open {args.out}/index.html)")
     return 0
+
+
+def shipped_board() -> Path:
+    """The package's own ``leaderboards/`` folder (the committed board and its databases)."""
+    return Path(lb.__file__).resolve().parent
+
+
+def check_not_shipped_board(out, *, force: bool) -> None:
+    """Refuse to write into the package's committed board unless ``force`` (``--out leaderboards --force``)."""
+    target = Path(out).resolve()
+    ours = shipped_board()
+    if not force and (target == ours or ours in target.parents):
+        raise ValueError(
+            f"--out {str(out)!r} is the package's own committed leaderboard ({ours}); writing there would replace "
+            "the shipped tables and figures. Give another folder (e.g. --out my_board), or pass --force to "
+            "regenerate the shipped board on purpose")
 
 
 def _print_names(value: str) -> list[str]:

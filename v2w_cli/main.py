@@ -18,17 +18,24 @@ from v2w_policies.extras import MissingExtraError
 COMMAND_MODULES = (
     "v2w_cli.quickstart",  # quickstart
     "v2w_cli.eval",  # eval, results
+    "v2w_cli.serve",  # serve
     "v2w_cli.leaderboard",  # leaderboard
     "v2w_cli.data",  # data collect|import|info|repair
     "v2w_cli.plus",  # plus list|sheet|catalog
     "v2w_cli.train",  # train idm|teacher|student, distill
+    "v2w_cli.config",  # config list|show
 )
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from suites.plugins import package_version
+
     parser = argparse.ArgumentParser(
-        prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards."
+        prog="v2w", description="Vid2WAM: envs, training pipeline, evaluation and leaderboards.",
+        epilog="`v2w COMMAND --help` for each command's options.", allow_abbrev=False,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}",
+                        help="print the installed vid2wam version and exit")
     parser.add_argument("--debug", action="store_true",
                         help="show the full traceback of an error (errors are otherwise one line naming the problem)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -36,7 +43,21 @@ def build_parser() -> argparse.ArgumentParser:
         importlib.import_module(name).add_commands(sub)
     for p in _all_parsers(parser):
         p.formatter_class = HelpFormatter
+        # A long flag is matched whole: `--worker` is an error, never a silent `--workers`.
+        p.allow_abbrev = False
+    _describe_commands(parser)
     return parser
+
+
+def _describe_commands(parser: argparse.ArgumentParser) -> None:
+    """A command without its own description shows its one-line help at the top of its --help."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            for name, child in action.choices.items():
+                if not child.description and helps.get(name):
+                    child.description = helps[name][:1].upper() + helps[name][1:] + "."
+                _describe_commands(child)
 
 
 class HelpFormatter(argparse.HelpFormatter):

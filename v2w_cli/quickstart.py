@@ -5,7 +5,8 @@ vary any of them by hand):
 
 1. ``data collect``   scripted-expert demos of the seen tasks
 2. ``train idm``      inverse dynamics models (action and state)
-3. ``train teacher``  the image-to-video flow-matching teacher
+3. ``train teacher``  the image-to-video flow-matching teacher, fine-tuned from the shipped pretrained
+                      teacher (``--from-scratch``: pretrained here first, on the other tasks' demos)
 4. ``distill``        teacher rollouts from seen and withheld first frames, IDM-labelled
 5. ``train student``  Fast-WAM (real data only) and Vid2WAM (real + pseudo)
 6. ``eval``           expert, Fast-WAM, Vid2WAM and teacher+IDM on seen and withheld tasks
@@ -28,33 +29,77 @@ import yaml
 from v2w_envs.benchmark import get_benchmark
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "quickstart.yaml"
-CONFIG_KEYS = {"benchmark", "suite", "split", "seen_tasks", "withheld_tasks", "demos_per_task", "image_size",
-               "model_config", "first_frame_trials", "eval_trials", "eval_workers", "policies"}
-# Optional keys and their defaults. The low-data regime has no withheld task: the
-# teacher rolls out from `first_frame_trials` init states starting at
-# `first_frame_trial_start` (none of them a demo's), and evaluation can start at
-# `eval_trial_start` so it is held out from both. `idm_config` (default: `model_config`) is the
-# action IDM's config, e.g. `tiny-idm` (the recipe at the paper's ValAcc bar, leaderboards/idm.md);
-# when set, the state IDM trains in its own stage (`idm-state`) with `model_config`.
-OPTIONAL_KEYS = {"name": "quickstart", "regime": "novel", "first_frame_trial_start": 0, "eval_trial_start": 0,
-                 "student_overrides": [], "seen_first_frames": None, "idm_config": None}
+# The study keys, their types and defaults (teacher_init, teacher_finetune, pretrain_demos_per_task,
+# teacher_pretrain included) are StudyConfig's in v2w_policies/configs/schema.py (`v2w config show`).
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG) -> dict:
-    cfg = yaml.safe_load(Path(path).read_text())
-    unknown = set(cfg) - CONFIG_KEYS - set(OPTIONAL_KEYS)
-    missing = CONFIG_KEYS - set(cfg)
-    if unknown or missing:
-        raise ValueError(f"{path}: unknown keys {sorted(unknown)}, missing keys {sorted(missing)}; "
-                         f"valid keys: {', '.join(sorted(CONFIG_KEYS | set(OPTIONAL_KEYS)))}")
-    cfg = {**OPTIONAL_KEYS, **cfg}
-    if cfg["seen_first_frames"] not in (None, "demos", "env", "none"):
-        raise ValueError(f"{path}: seen_first_frames {cfg['seen_first_frames']!r} unknown; valid: demos, env, none")
-    if cfg["regime"] not in ("novel", "low-data"):
-        raise ValueError(f"{path}: regime {cfg['regime']!r} unknown; valid: novel, low-data")
-    if cfg["regime"] == "low-data" and cfg["withheld_tasks"]:
-        raise ValueError(f"{path}: the low-data regime withholds no task; withheld_tasks must be empty")
+    """The study YAML at ``path``, checked against :class:`~v2w_policies.configs.schema.StudyConfig` (every
+    key documented there, with its default), with the defaults filled in. Its training configs
+    (``model_config``, ``idm_config``) and ``student_overrides`` are checked too, before any stage runs."""
+    from v2w_policies.configs import apply_overrides
+    from v2w_policies.configs import load_config as load_run_config
+    from v2w_policies.configs.schema import ConfigError, StudyConfig, defaults_of, validate
+
+    try:
+        cfg = yaml.safe_load(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise ConfigError(f"{path}: not a readable study YAML ({e})") from None
+    validate(StudyConfig, cfg, where=str(path))
+    cfg = {**defaults_of(StudyConfig), **cfg}
+    for key in ("model_config", "idm_config"):
+        if cfg[key] is not None:
+            run = load_run_config(cfg[key])
+            if key == "model_config":
+                apply_overrides(run, list(cfg["student_overrides"]))
+                # the teacher's override lists are checked against the same config (a typo fails here)
+                for overrides in ("teacher_finetune", "teacher_pretrain"):
+                    apply_overrides(load_run_config(cfg[key]), list(cfg[overrides]))
     return cfg
+
+
+def pretrain_task_ids(cfg: dict) -> list[int]:
+    """The pretraining corpus's tasks: every task of the suite outside the study that the regime does not
+    withhold (all of its split's withheld tasks stay out, not only the study's)."""
+    from v2w_envs.data.builder import resolve_regime
+
+    bench = get_benchmark(cfg["benchmark"])
+    study = set(task_ids(cfg, cfg["seen_tasks"]) + task_ids(cfg, cfg["withheld_tasks"]))
+    regime = resolve_regime(cfg["benchmark"], cfg["regime"], cfg["split"] if cfg["regime"] == "novel" else None)
+    return [t for t in bench.task_ids(cfg["suite"]) if t not in study and not regime.is_novel(t)]
+
+
+def teacher_stages(cfg: dict, regime: list[str], out: Path) -> list[tuple[str, list[str]]]:
+    """The teacher's stages for ``teacher_init`` (see StudyConfig.teacher_init)."""
+    init = cfg["teacher_init"]
+    finetune = [x for kv in cfg["teacher_finetune"] for x in ("--set", kv)]
+    stages = []
+    if init == "shipped":
+        from v2w_policies.pretrained import shipped
+
+        split = cfg["split"] if cfg["regime"] == "novel" else None
+        start = shipped("teacher", cfg["benchmark"], get_benchmark(cfg["benchmark"]).canonical_suite(cfg["suite"]),
+                        cfg["regime"], split)
+    elif init == "pretrain":
+        corpus = str(out / "pretrain-data")
+        start = str(out / "teacher-pretrain")
+        data = regime[regime.index("--data") + 1]
+        pre = [x for kv in cfg["teacher_pretrain"] for x in ("--set", kv)]
+        no_tasks = regime[:regime.index("--tasks")] + regime[regime.index("--tasks") + 2:]
+        no_tasks[no_tasks.index("--data") + 1:no_tasks.index("--data") + 2] = [corpus, data]
+        stages += [
+            ("pretrain-data", ["data", "collect", "--benchmark", cfg["benchmark"], "--suite", cfg["suite"],
+                               "--tasks", ",".join(map(str, pretrain_task_ids(cfg))), "--demos-per-task",
+                               str(cfg["pretrain_demos_per_task"]), "--image-size", str(cfg["image_size"]),
+                               "--out", corpus]),
+            ("teacher-pretrain", ["train", "teacher", "--pretrain", *no_tasks, *pre, "--out", start]),
+        ]
+    elif init == "scratch":
+        return [("teacher", ["train", "teacher", *regime, "--out", str(out / "teacher")])]
+    else:
+        start = str(Path(init).resolve())
+    return stages + [("teacher", ["train", "teacher", *regime, "--init-from", start, *finetune,
+                                  "--out", str(out / "teacher")])]
 
 
 def task_ids(cfg: dict, names: list) -> list[int]:
@@ -86,7 +131,7 @@ def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
                   "--tasks", ",".join(map(str, seen)), "--demos-per-task", str(cfg["demos_per_task"]),
                   "--image-size", str(cfg["image_size"]), "--out", data]),
         *idm_stages(cfg, regime, out / "idm"),
-        ("teacher", ["train", "teacher", *regime, "--out", str(out / "teacher")]),
+        *teacher_stages(cfg, regime, out),
         ("distill", ["distill", *regime, "--teacher", str(out / "teacher"), "--idm", str(out / "idm"),
                      *first_frames, "--out", str(out / "buffer")]),
         ("fastwam", ["train", "student", *regime, *student, "--variant", "fastwam", "--out", str(out / "fastwam")]),
@@ -168,11 +213,14 @@ def write_suite(cfg: dict, out: Path) -> Path:
     return path
 
 
-def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart", force: bool = False) -> int:
+def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart", force: bool = False,
+        from_scratch: bool = False) -> int:
     from v2w_cli.main import main as v2w
     from v2w_policies.extras import require_models
 
     cfg = load_config(config)
+    if from_scratch:
+        cfg["teacher_init"] = "pretrain"
     require_models("v2w quickstart (it trains the IDM, the teacher and the students)")  # before any stage runs
     out = Path(out)
     (out / ".stages").mkdir(parents=True, exist_ok=True)
@@ -203,8 +251,20 @@ def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart"
     if reused:
         print(f"[quickstart] reused {len(reused)} finished stage(s) (their first run took "
               f"{sum(reused.values()) / 60:.1f} min): " + ", ".join(f"{k} {v:.0f}s" for k, v in reused.items()))
+    for line in teacher_verdict(out):
+        print(f"[quickstart] {line}")
     print(f"[quickstart] tables: {out / 'leaderboard'}/LEADERBOARD.md, page: {out / 'leaderboard'}/index.html")
     return 0
+
+
+def teacher_verdict(out: Path) -> list[str]:
+    """The distill stage's quality gate on the learned teacher, for the summary (loud when it fails)."""
+    from v2w_policies.training.quality import verdict_lines
+
+    path = out / "buffer" / "quality.json"
+    if not path.exists():
+        return ["the learned teacher's quality gate did not run (no buffer/quality.json)"]
+    return ["teacher quality gate: " + line for line in verdict_lines(json.loads(path.read_text())["summary"])]
 
 
 def add_commands(subparsers) -> None:
@@ -213,4 +273,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--config", default=str(DEFAULT_CONFIG), help="quickstart YAML (default: the embedded one)")
     p.add_argument("--out", default="runs/quickstart", help="working folder (default runs/quickstart)")
     p.add_argument("--force", action="store_true", help="rerun stages even if they finished before")
-    p.set_defaults(func=lambda a: run(a.config, a.out, a.force))
+    p.add_argument("--from-scratch", action="store_true",
+                   help="pretrain the teacher here (expert demos of every task outside the study that the regime "
+                        "does not withhold, then `train teacher --pretrain`) instead of starting from the shipped "
+                        "pretrained teacher; adds about an hour on 2 CPU cores")
+    p.set_defaults(func=lambda a: run(a.config, a.out, a.force, a.from_scratch))

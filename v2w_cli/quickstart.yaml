@@ -16,3 +16,7 @@ eval_workers: 2
 # vid2wam: from the learned teacher; vid2wam-oracle: from the simulator oracle's frames labelled by
 # the same IDM (the upper bound on the teacher, labelled vid2wam@oracle-upper-bound)
 policies: [expert, fastwam, vid2wam, vid2wam-oracle, teacher-idm]
+# The teacher starts from the pretrained one shipped for this split (v2w_policies/pretrained/, made by
+# `v2w quickstart --from-scratch`'s pretraining on the 41 other MT50 tasks the split does not withhold) and is
+# fine-tuned on the seen demos.
+teacher_init: shipped

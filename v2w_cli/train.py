@@ -23,21 +23,26 @@ import argparse
 import json
 
 from v2w_envs.benchmark import benchmark_names
+from v2w_policies.configs import BUNDLED
+from v2w_policies.training.variants import VARIANTS
 
 
 def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
     p.add_argument("--data", required=data_required, nargs="+", help="HDF5 demonstration file(s) or folder")
-    p.add_argument("--benchmark", default="libero", choices=benchmark_names(records_demos=True))
+    p.add_argument("--benchmark", default="libero", choices=benchmark_names(records_demos=True),
+                   help="which benchmark's demos (default libero)")
     p.add_argument(
         "--suite", default="spatial", help="benchmark suite: spatial, object, goal or long (LIBERO); mt50 (Meta-World)"
     )
-    p.add_argument("--regime", default="low-data", choices=["low-data", "novel"])
+    p.add_argument("--regime", default="low-data", choices=["low-data", "novel"],
+                   help="low-data (every task, few demos) or novel (withheld tasks have no demos); default low-data")
     p.add_argument("--split", default=None,
                    help="novel-task split: 0/1, 3/6 or 8/9 (LIBERO); ml45, ml10, siblings or very-hard (Meta-World)")
     p.add_argument("--tasks", default=None, help="restrict to these paper task ids, e.g. 0,1,2 (default: the suite)")
     p.add_argument("--demos-per-task", type=int, default=None, help="demo budget per seen task (default: the regime's)")
     p.add_argument("--allow-fewer", action="store_true", help="accept tasks with fewer demos than the budget")
-    p.add_argument("--config", default="tiny", help="tiny (default), paper, or a YAML path")
+    p.add_argument("--config", default="tiny", help=f"bundled config ({', '.join(BUNDLED)}; default tiny) or a "
+                                                    "YAML path")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config entry, e.g. student.train.steps=50 (repeatable)")
     p.add_argument("--weights-root", default=None,
@@ -45,7 +50,7 @@ def _common(p: argparse.ArgumentParser, data_required: bool = True) -> None:
                         "weight paths (paper scale)")
     p.add_argument("--out", required=True, help="output folder (checkpoints, final model)")
     p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the config's)")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the config's)")
     p.add_argument("--no-resume", dest="resume", action="store_false", help="ignore OUT/checkpoint-last")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
 
@@ -114,9 +119,27 @@ def cmd_train_teacher(args) -> int:
     from v2w_policies.training.data import load_trajectories
     from v2w_policies.training.pipeline import train_teacher
 
+    from v2w_policies.training.data import regime_dataset
+
     cfg, env = _setup(args)
-    res = train_teacher(load_trajectories("teacher", **_selection(args)), cfg, args.out, env, resume=args.resume,
-                        stop_after=args.stop_after)
+    selection = _selection(args)
+    dataset = regime_dataset(**selection)
+    if args.pretrain:
+        # Task-agnostic pretraining: every task with demos in --data that the regime does not withhold
+        # (the builder refuses withheld ones), all of their demos.
+        if args.tasks:
+            raise ValueError("--pretrain trains on every task in --data that the regime does not withhold; "
+                             "drop --tasks")
+        tasks = dataset.tasks_with_demos()
+        if not tasks:
+            raise ValueError(f"--pretrain: no demos of a task the regime does not withhold in {args.data}")
+        selection.update(tasks=tasks, allow_fewer=True)
+        if env.is_main:
+            print(f"[teacher/pretrain] {len(tasks)} tasks of {args.benchmark}/{dataset.suite}: "
+                  f"{','.join(map(str, tasks))}", flush=True)
+    withheld = (args.benchmark, dataset.suite, dataset.regime.novel_task_ids)
+    res = train_teacher(load_trajectories("teacher", **selection), cfg, args.out, env, resume=args.resume,
+                        stop_after=args.stop_after, init_from=args.init_from, withheld=withheld)
     return _report(env, res, {"model": f"{args.out}/model"})
 
 
@@ -172,9 +195,15 @@ def cmd_distill(args) -> int:
         trials = None
     # "none" is the paper's novel regime: the withheld (target) tasks' first frames only.
     select = {"which": "withheld"} if args.seen_first_frames == "none" else {"seen_source": args.seen_first_frames}
-    firsts = regime_dataset(**_selection(args)).first_frames(trials=trials, image_size=args.first_frame_size, **select)
+    dataset = regime_dataset(**_selection(args))
+    firsts = dataset.first_frames(trials=trials, image_size=args.first_frame_size, **select)
     if args.limit:
         firsts = firsts[: args.limit]
+    if spec == "learned":
+        from v2w_policies.training.lineage import read_trained_on, refuse_leak
+
+        refuse_leak(read_trained_on(ckpt), args.benchmark, dataset.suite, dataset.regime.novel_task_ids,
+                    what=f"teacher checkpoint {ckpt}")
     teacher = make_teacher(spec, checkpoint=ckpt, device=env.device, config=cfg)
     gate = None
     if args.quality_rollouts and env.is_main:
@@ -207,13 +236,19 @@ def cmd_plan(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    p = subparsers.add_parser("plan", help="per-GPU memory of every stage and the largest micro-batch that fits")
-    p.add_argument("--config", default="paper", help="tiny, paper, or a YAML path")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p = subparsers.add_parser(
+        "plan", help="per-GPU memory of every stage and the largest micro-batch that fits",
+        description="Per-GPU memory of every training stage (teacher, IDM, student) for a config, and the largest "
+                    "micro-batch that fits; with --cpu-offload, the host RAM it needs. Computed, nothing is "
+                    "trained: e.g. `v2w plan --config paper --gpus 8 --gpu-mem 80`.")
+    p.add_argument("--config", default="tiny", help=f"bundled config ({', '.join(BUNDLED)}; default tiny, as every "
+                                                    "command) or a YAML path")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, e.g. student.train.batch_size=4 (repeatable)")
     p.add_argument("--gpus", type=int, default=8, help="GPUs the run is sharded over (default 8)")
     p.add_argument("--gpu-mem", type=float, default=80, help="memory of one GPU in GB (default 80)")
     p.add_argument("--cpu-offload", action="store_true", help="sharded state in host RAM (FSDP2 CPU offload)")
-    p.add_argument("--variant", default="vid2wam", help="student variant (default vid2wam)")
+    p.add_argument("--variant", default="vid2wam", choices=list(VARIANTS), help="student variant (default vid2wam)")
     p.set_defaults(func=cmd_plan)
 
     train = subparsers.add_parser("train", help="train the IDM, the video teacher or the student WAM")
@@ -222,11 +257,18 @@ def add_commands(subparsers) -> None:
 
     p = tsub.add_parser("idm", help="inverse dynamics models (action and state)")
     _common(p)
-    p.add_argument("--target", default="both", choices=["action", "state", "both"])
+    p.add_argument("--target", default="both", choices=["action", "state", "both"],
+                   help="which IDM to train (default both)")
     p.set_defaults(func=cmd_train_idm)
 
     p = tsub.add_parser("teacher", help="image-to-video flow-matching teacher")
     _common(p)
+    p.add_argument("--init-from", default=None, metavar="CHECKPOINT",
+                   help="start from this teacher checkpoint (e.g. the pretrained teacher) instead of random weights; "
+                        "refused (LeakError) if it was trained on a task this regime withholds")
+    p.add_argument("--pretrain", action="store_true",
+                   help="task-agnostic pretraining: train on every task with demos in --data that the regime does "
+                        "not withhold (all their demos), not only --tasks")
     p.set_defaults(func=cmd_train_teacher)
 
     p = tsub.add_parser("student", help="the student WAM (Vid2WAM, Fast-WAM and the ablations)")
@@ -234,7 +276,9 @@ def add_commands(subparsers) -> None:
     p.add_argument(
         "--variant",
         default="vid2wam",
-        choices=["vid2wam", "no-adapter", "dual-action-dit", "pseudo-action-only", "future-latent-only", "fastwam"],
+        choices=list(VARIANTS),
+        help="which student: vid2wam (the paper's), fastwam (the baseline: real demos only) or an ablation of "
+             "Table 5 (default vid2wam)",
     )
     p.add_argument("--pseudo", default=None, help="distillation buffer folder (from `v2w distill`)")
     p.set_defaults(func=cmd_train_student)

@@ -2,16 +2,32 @@
 
 Each benchmark folder (``v2w_envs/libero/``, ``v2w_envs/liberoplus/``,
 ``v2w_envs/metaworld/``) holds a ``descriptor.py`` with one :class:`Benchmark`
-subclass instance: its suites and aliases, task ids and instructions, trials,
-novel splits, step limits, regimes, gym ids and kwargs, perturbation factors,
-leaderboard table, scripted expert and demonstration layout. The registry
-below is the one place that names them; the suites, the data layer, training,
-the leaderboards and the CLI look a benchmark up here and never branch on its
-name.
+subclass instance. The registry below is the one place that names them; the
+suites, the data layer, training, the leaderboards and the CLI look a benchmark
+up here and never import its folder (``tests/test_layout.py`` checks the imports).
+
+What a benchmark must implement (abstract: instantiating a subclass without them
+raises ``TypeError`` naming them):
+
+* :meth:`Benchmark.task_ids` and :meth:`Benchmark.instruction`.
+
+What it declares (class attributes) and may override (hooks with defaults):
+
+* protocol: ``name``, ``title``, ``envs`` (gym ids), ``suites`` and aliases,
+  ``num_trials``, ``splits``, ``step_limits``, ``expert``; :meth:`task_name`,
+  :meth:`task_key`, :meth:`task_env_kwargs`, :meth:`task_units`, :meth:`make_regime`;
+* evaluation outputs: :meth:`leaderboard_tables` (its leaderboard tables as
+  :class:`LeaderboardTable` specs: columns, row sections, the paper rows beside
+  them; the default is one table with a column per task suite and an overall
+  column, so a new benchmark shows up in ``v2w leaderboard`` with no other edit),
+  :meth:`catalog_label` (the label of a suite's variant catalog, recorded in every
+  results row), :meth:`variant_records` (the catalog itself, for benchmarks with
+  perturbation ``factors``);
+* data: :meth:`state_layout` (how a state vector splits into the demo files' keys).
 
 Adding a benchmark: write ``v2w_envs/<name>/descriptor.py`` (a subclass of
 :class:`Benchmark`, overriding what differs) and add one line to
-:data:`BENCHMARKS` (or call ``BENCHMARKS.register`` from a plugin). The README's
+:data:`BENCHMARKS` (or call :func:`register_benchmark` from a plugin). The README's
 "Adding a benchmark" section walks through a skeleton.
 
 Nothing here imports a simulator: descriptors are protocol data.
@@ -21,6 +37,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from typing import Callable
 
 from v2w_envs import protocol
 from v2w_envs.registry import Registry
@@ -38,6 +55,69 @@ class TaskUnit:
     factor: str = ""
     variant: int = -1
     first_trial: int | None = None  # a fixed init state (LIBERO-Plus variants); None: the suite's trial_start
+
+
+@dataclass(frozen=True)
+class Column:
+    """One success-rate column of a leaderboard table.
+
+    ``select(row) -> bool`` picks the results rows (``suites.db`` columns) the cell counts; ``total``
+    columns count every row of the table row. See :func:`by_field`.
+    """
+
+    key: str
+    header: str
+    select: Callable[[dict], bool] | None = None
+    total: bool = False
+
+
+def by_field(key: str, header: str, field: str, value=None) -> Column:
+    """A column of the rows whose ``field`` equals ``value`` (default: ``key``)."""
+    value = key if value is None else value
+    return Column(key, header, lambda row: row.get(field) == value)
+
+
+def total_column(key: str = "overall", header: str = "Overall") -> Column:
+    return Column(key, header, total=True)
+
+
+@dataclass(frozen=True)
+class LeaderboardTable:
+    """A leaderboard table a benchmark declares; ``leaderboards/build.py`` fills it from the results rows.
+
+    A table row is one (suite, policy label, checkpoint) of this benchmark's episodes.
+
+    * ``sections``: the first label column. ``"regime"``: ``low-data`` or ``novel <split>``;
+      ``"split"``: the novel split (novel-regime episodes only); ``""``: no section column.
+    * ``main_split``: with ``sections="regime"``, novel rows of other splits are left out
+      (they belong in a split table); also the split of paper rows that name none.
+    * ``episodes``: ``"all"``; ``"not-withheld-only"`` leaves out rows whose episodes are all on
+      withheld tasks (a ``tasks: novel`` suite, reported in a withheld table); ``"withheld"``
+      keeps only the withheld tasks' episodes.
+    * ``regimes``: only rows of these regimes (empty: all).
+    * ``policies``: only rows of these registered policies (the results rows' ``policy_name``,
+      whatever their label; empty: all).
+    * ``reference``: the section of ``leaderboards/reference.yaml`` whose paper rows (and caption
+      and source) sit beside the measured rows; ``caption`` is used when it gives none.
+    * ``catalog``: a Catalog label column (:meth:`Benchmark.catalog_label` of the row's suite, as
+      recorded); ``reference_catalog`` labels the paper rows there.
+    * ``position``: where the table sits among all tables (``summary`` is 0, ``latency`` 80,
+      ``paired`` 100, ``provenance`` 110; ties keep the registry's order).
+    """
+
+    id: str
+    title: str
+    columns: tuple[Column, ...]
+    sections: str = "regime"
+    main_split: str | None = None
+    episodes: str = "all"
+    regimes: tuple[str, ...] = ()
+    policies: tuple[str, ...] = ()
+    reference: str | None = None
+    caption: str = ""
+    catalog: bool = False
+    reference_catalog: str = ""
+    position: int = 90
 
 
 class Benchmark(abc.ABC):
@@ -66,9 +146,13 @@ class Benchmark(abc.ABC):
     factors: tuple[str, ...] = ()  # perturbation factors (LIBERO-Plus)
     expert: str | None = None  # "module:Class" of the scripted expert
     records_demos: bool = True  # has its own demonstration files (v2w data collect, training)
-    leaderboard_table: str = ""  # the table `v2w leaderboard --print` shows for it
+    leaderboard_table: str = ""  # the table `v2w leaderboard --print` shows for it (default: its first)
 
     # ------------------------------------------------------------------ suites and tasks
+    def __init__(self):
+        if not self.leaderboard_table:
+            self.leaderboard_table = self.table_ids[0]
+
     @property
     def default_suite(self) -> str:
         return self.suites[0]
@@ -173,6 +257,31 @@ class Benchmark(abc.ABC):
         """How a state vector splits into the demo files' ``obs/*`` keys."""
         return (("state", int(state_dim)),)
 
+    # ------------------------------------------------------------------ evaluation outputs
+    def leaderboard_tables(self) -> tuple[LeaderboardTable, ...]:
+        """The benchmark's leaderboard tables. Default: one table named after the benchmark, sectioned by
+        regime, with a column per task suite (when it has several), seen / novel and overall."""
+        cols = [by_field(s, s.title(), "task_suite") for s in self.suites] if len(self.suites) > 1 else []
+        cols += [Column("seen", "Seen", lambda row: not row["is_novel"]),
+                 Column("novel", "Novel", lambda row: bool(row["is_novel"])), total_column()]
+        return (LeaderboardTable(self.name.replace("-", "_"), self.title or self.name, tuple(cols),
+                                 caption=f"Success rates (%) on {self.title or self.name}."),)
+
+    @property
+    def table_ids(self) -> tuple[str, ...]:
+        return tuple(t.id for t in self.leaderboard_tables())
+
+    def catalog_label(self, variants: dict) -> str:
+        """The label of the variant catalog a suite's ``variants`` block selects (recorded in each results
+        row as ``catalog``); ``""`` for a benchmark without variants."""
+        return ""
+
+    def variant_records(self, variants: dict, search_dirs=()) -> list[dict] | None:
+        """The variant catalog a suite's ``variants`` block draws from (records with ``suite, task_id,
+        factor, variant``), for benchmarks with perturbation ``factors``; ``search_dirs``: where named
+        catalog files may also sit. None: the benchmark has no variants."""
+        return None
+
     def __repr__(self) -> str:
         return f"<Benchmark {self.name}>"
 
@@ -182,6 +291,8 @@ BENCHMARKS = Registry("benchmark", {
     "libero": "v2w_envs.libero.descriptor:LIBERO",
     "libero-plus": "v2w_envs.liberoplus.descriptor:LIBERO_PLUS",
     "metaworld": "v2w_envs.metaworld.descriptor:METAWORLD",
+    "kitchen": "v2w_envs.kitchen.descriptor:KITCHEN",
+    "libero-pro": "v2w_envs.liberopro.descriptor:LIBERO_PRO",
 }, entry_point_group="vid2wam.benchmarks")
 
 

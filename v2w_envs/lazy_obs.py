@@ -7,6 +7,9 @@ and ``isinstance(obs, dict)`` code accept it); an image key holds a placeholder
 until it is read, then the rendered array is cached in place. The envs give each
 entry a callback that renders the snapshot the observation was taken from, so a
 late read (after more steps or a reset) still returns the image of *its* step.
+An env's ``close()`` renders what is still pending in the observations it handed
+out that are still alive (:class:`PendingObservations`), so an observation stays
+readable after ``close()``, as with any Gymnasium env.
 
 Every read path goes through ``__getitem__`` or materialises first: CPython's
 fast paths (``dict(obs)``, ``{**obs}``) copy raw slots unless ``__iter__`` is
@@ -17,6 +20,7 @@ plain dict, and copies a fully rendered ``LazyObs``.
 from __future__ import annotations
 
 import copy
+import weakref
 from typing import Callable
 
 
@@ -31,7 +35,7 @@ PENDING = _Pending()
 
 
 class LazyObs(dict):
-    __slots__ = ("_pending",)
+    __slots__ = ("_pending", "__weakref__")
 
     def __init__(self, lazy: dict[str, Callable[[], object]], eager: dict[str, object]):
         super().__init__()
@@ -147,3 +151,28 @@ class LazyObs(dict):
     def clear(self):
         self._pending.clear()
         dict.clear(self)
+
+
+class PendingObservations:
+    """The live observations of one env with images not rendered yet (weak references: a dropped
+    observation costs nothing). ``render_all()`` renders them, at ``close()`` before the renderer goes."""
+
+    def __init__(self):
+        self._live: dict[int, weakref.ref] = {}  # LazyObs is unhashable (a dict): keyed by id
+
+    def track(self, obs: LazyObs) -> LazyObs:
+        if obs._pending:
+            key = id(obs)
+            self._live[key] = weakref.ref(obs, lambda _, key=key, live=self._live: live.pop(key, None))
+        return obs
+
+    def render_all(self) -> None:
+        for ref in list(self._live.values()):
+            obs = ref()
+            if obs is None:
+                continue
+            try:
+                obs.materialize()
+            except Exception:  # noqa: BLE001 - a broken simulator: the late read then raises its own error
+                pass
+        self._live.clear()

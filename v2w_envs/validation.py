@@ -91,6 +91,11 @@ def out_of_range(values: np.ndarray, low, high) -> np.ndarray:
 def check_action(action: Any, space, hint: str = "") -> np.ndarray:
     """``action`` as float64 inside ``space`` (a Box), or a ValueError naming the problem."""
     shape = tuple(space.shape)
+    if np.ma.isMaskedArray(action):  # numpy's NaN and range checks skip masked entries: refuse those, unmask
+        if np.ma.getmaskarray(action).any():
+            raise ValueError(f"action is a masked array with masked entries {np.ma.getmaskarray(action).tolist()}; "
+                             f"expected a plain array of shape {shape}{hint}.")
+        action = np.ma.getdata(action)
     arr = np.asarray(action) if not isinstance(action, np.ndarray) else action
     if arr.dtype.kind not in "iuf":
         what = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}.get(

@@ -14,11 +14,8 @@ from v2w_envs.benchmark import benchmark_names, get_benchmark
 from v2w_envs.registry import load_target
 
 # benchmark -> "module:Class" (the descriptors' experts); each class has bind(env), reset(task), act(obs, instruction).
-# LIBERO-Plus envs run LIBERO tasks and report task.benchmark "libero", so the benchmarks with their own
-# tasks (records_demos) are the keys.
-EXPERTS = {
-    name: get_benchmark(name).expert for name in benchmark_names(records_demos=True) if get_benchmark(name).expert
-}
+# ``task.benchmark`` is the registry name (a LIBERO-Plus env reports "libero-plus" and uses LIBERO's expert).
+EXPERTS = {name: get_benchmark(name).expert for name in benchmark_names() if get_benchmark(name).expert}
 
 
 class ExpertPolicy:
@@ -27,6 +24,10 @@ class ExpertPolicy:
         self._experts: dict = {}
         self._env = None
         self._active = None
+
+    def __copy__(self) -> "ExpertPolicy":
+        """A slot of ``--envs-per-worker``: experts of its own (each follows the env it is bound to)."""
+        return ExpertPolicy(**self.expert_kwargs)
 
     def bind(self, env) -> None:
         self._env = env

@@ -23,6 +23,7 @@ _BUILTINS: dict[str, str] = {
     "vid2wam": "v2w_policies.vid2wam:make_vid2wam_policy",
     "teacher-idm": "v2w_policies.teacher_idm:make_teacher_idm_policy",
     "sb3": "v2w_policies.sb3_adapter:SB3Policy",
+    "remote": "v2w_policies.remote:RemotePolicy",
 }
 POLICIES = Registry("policy", _BUILTINS, entry_point_group=ENTRY_POINT_GROUP, plural="policies")
 

@@ -8,6 +8,9 @@ From the command line: ``v2w eval SUITE --policy sb3 --checkpoint ppo.zip
 --policy-arg algo=PPO``. stable-baselines3 itself is not a dependency: the
 adapter only calls ``model.predict(obs, state=..., episode_start=...,
 deterministic=...)`` and reads ``model.observation_space`` when present.
+
+An SB3 ``.zip`` is trusted code: SB3 unpickles parts of it, so loading a crafted
+zip runs what it names. Load only zips you trained or trust.
 """
 
 from __future__ import annotations

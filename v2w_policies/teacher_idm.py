@@ -58,18 +58,38 @@ class TeacherIDMPolicy:
     def reset(self, task=None) -> None:
         self.generator = torch.Generator().manual_seed(self._seed)
 
-    @torch.no_grad()
     def act(self, obs: dict, instruction: str) -> np.ndarray:
-        from v2w_policies.models.frames import obs_frame, resize_uint8
+        return self._act([obs], [instruction], [self])[0]
 
-        frame = obs_frame(obs, self.view_size)
+    def act_batch(self, observations, instructions, slots=None) -> list[np.ndarray]:
+        """Each request's rollout from its slot's generator (the teacher generates one video at a time),
+        then one IDM pass over every rollout's frame windows."""
+        return self._act(list(observations), list(instructions), list(slots or [self] * len(observations)))
+
+    @torch.no_grad()
+    def _act(self, observations: list[dict], instructions: list[str], slots: list) -> list[np.ndarray]:
+        """``slots[i]``: whose generator request ``i`` draws from, and where its imagined frames are kept."""
+        from v2w_policies.models.frames import obs_frame, resize_uint8
+        from v2w_policies.models.idm import window_indices
+
         d = int(self.idm.config.frame_offset)
-        video = self.teacher.generate_from_frame(frame, instruction, self.execute + d + 1, generator=self.generator)
-        acts = self.idm.label_video(resize_uint8(video, tuple(self.idm.config.image_size)))
+        videos = []
+        for obs, instruction, slot in zip(observations, instructions, slots):
+            video = self.teacher.generate_from_frame(obs_frame(obs, self.view_size), instruction,
+                                                     self.execute + d + 1, generator=slot.generator)
+            slot.predicted_frames = np.asarray(video[1:])  # the imagined future (v2w eval --save-predicted)
+            videos.append(resize_uint8(video, tuple(self.idm.config.image_size)))
+        if len(videos) == 1:
+            labels = [self.idm.label_video(videos[0])]
+        else:  # every rollout's (t-d, t, t+d) windows, each clamped to its own rollout, in one IDM pass
+            windows = np.concatenate([v[window_indices(len(v), d)] for v in videos])
+            self.idm.eval()
+            flat = self.idm.predict(torch.from_numpy(windows).to(next(self.idm.parameters()).device))
+            labels = np.split(flat.float().cpu().numpy(), np.cumsum([len(v) for v in videos])[:-1])
         # The IDM is a regressor and overshoots the bounded action space (the envs reject
         # |a| > 1); clip as the student policies clip to the demonstrated range.
-        acts = np.clip(acts, -1.0, 1.0)
-        return as_chunk(acts[: self.execute], int(self.idm.config.out_dim), who="teacher-idm policy")
+        return [as_chunk(np.clip(acts, -1.0, 1.0)[: self.execute], int(self.idm.config.out_dim),
+                         who="teacher-idm policy") for acts in labels]
 
 
 def make_teacher_idm_policy(checkpoint: str | None = None, idm: str | None = None, device: str = "cpu", **kw):

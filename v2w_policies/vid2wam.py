@@ -67,27 +67,44 @@ class WAMPolicy:
     def reset(self, task=None) -> None:
         self.generator = torch.Generator(device="cpu").manual_seed(self._seed)
 
-    @torch.no_grad()
+    def _chunk_noise(self, generator: torch.Generator) -> torch.Tensor:
+        """One request's sampling noise ``(1, H, A)``: a seed drawn from the episode's generator."""
+        noise_g = torch.Generator().manual_seed(int(torch.randint(2**31, (1,), generator=generator)))
+        m = self.model.config
+        return torch.randn(1, m.chunk_size, m.action_dim, generator=noise_g)
+
     def act(self, obs: dict, instruction: str) -> np.ndarray:
+        return self._act([obs], [instruction], [self.generator])[0]
+
+    def act_batch(self, observations, instructions, slots=None) -> list[np.ndarray]:
+        """One forward pass for every request (see :class:`v2w_policies.base.BatchPolicy`); each request's
+        noise comes from its slot's generator, so a chunk equals the one ``act`` gives in that episode."""
+        generators = [self.generator] * len(observations) if slots is None else [s.generator for s in slots]
+        return self._act(list(observations), list(instructions), generators)
+
+    @torch.no_grad()
+    def _act(self, observations: list[dict], instructions: list[str], generators: list) -> list[np.ndarray]:
         from v2w_policies.models.frames import obs_frame
 
-        frame = obs_frame(obs, self.view_size)  # resize here: the harness renders at its own size
-        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frame))[None, None].to(self.device))
+        # Resize here: the harness renders at its own size.
+        frames = np.stack([obs_frame(obs, self.view_size) for obs in observations])
+        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frames))[:, None].to(self.device))
         m = self.model
-        state = torch.as_tensor(np.asarray(obs["state"], np.float32), device=self.device)[None]
+        state = torch.as_tensor(np.stack([np.asarray(obs["state"], np.float32) for obs in observations]),
+                                device=self.device)
         if state.shape[-1] != m.config.state_dim:
             raise ValueError(
                 f"observation state has {state.shape[-1]} dims; this checkpoint expects {m.config.state_dim}"
             )
         state = (state - m.state_mean) / m.state_std
-        text = self.text.encode([instruction]).to(self.device)
-        noise_g = torch.Generator().manual_seed(int(torch.randint(2**31, (1,), generator=self.generator)))
+        text = self.text.encode(list(instructions)).to(self.device)
+        noise = torch.cat([self._chunk_noise(g) for g in generators])
         y = m.sample_actions(z.to(m.dtype), state.to(m.dtype), text.to(m.dtype), num_steps=self.num_steps,
-                             shift=float(self.meta.get("time_shift_action", 5.0)), generator=noise_g)
-        actions = (y[0].float() * m.action_std + m.action_mean).cpu().numpy()
+                             shift=float(self.meta.get("time_shift_action", 5.0)), noise=noise)
+        actions = (y.float() * m.action_std + m.action_mean).cpu().numpy()
         if "action_low" in self.meta:
             actions = np.clip(actions, self.meta["action_low"], self.meta["action_high"])
-        return as_chunk(actions[: self.execute], self.action_dim, who=f"{self.variant} policy")
+        return [as_chunk(a[: self.execute], self.action_dim, who=f"{self.variant} policy") for a in actions]
 
 
 def make_vid2wam_policy(checkpoint: str | None = None, device: str = "cpu", **kw):

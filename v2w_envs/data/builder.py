@@ -115,6 +115,10 @@ class RegimeDataset:
     def withheld_task_ids(self) -> tuple[int, ...]:
         return tuple(t for t in self.task_ids if self.regime.is_novel(t))
 
+    def tasks_with_demos(self) -> list[int]:
+        """The seen tasks that have at least one successful demo in the given files."""
+        return sorted(t for t, refs in self._train.items() if refs)
+
     def _index(self, paths, first_frame_paths) -> None:
         if isinstance(paths, (str, os.PathLike)):
             paths = [paths]

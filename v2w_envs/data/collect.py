@@ -78,8 +78,10 @@ def instruction_of(benchmark: str, suite: str, task_id: int) -> str:
 def parse_tasks(spec: str | None, benchmark: str, suite: str) -> list[int]:
     """``"0,1,5-7"`` or ``"all"`` -> task ids, checked against the suite."""
     valid = task_ids(benchmark, suite)
-    if spec in (None, "", "all"):
+    if spec in (None, "all"):
         return list(valid)
+    if not str(spec).strip(" ,"):
+        raise ValueError(f"--tasks {spec!r} names no task; give ids like 0,1,5-7 or 'all'")
     ids: list[int] = []
     for part in str(spec).split(","):
         part = part.strip()
@@ -101,26 +103,10 @@ def make_env(benchmark: str, suite: str, task_id: int, image_size: int = DEFAULT
 
 
 def _extras(env) -> dict[str, np.ndarray]:
-    """Per-step privileged arrays kept in the file (joint positions, simulator state)."""
-    u = env.unwrapped
-    out = {}
-    raw = getattr(u, "raw_obs", None)
-    if isinstance(raw, dict):  # LIBERO: robosuite's observation dict
-        if "robot0_joint_pos" in raw:
-            out["joint_states"] = np.asarray(raw["robot0_joint_pos"], np.float64)
-        if "robot0_eef_quat" in raw:
-            out["ee_quat"] = np.asarray(raw["robot0_eef_quat"], np.float64)
-        sim = getattr(u, "sim", None)
-        if sim is not None and hasattr(sim, "get_state"):
-            out["sim_states"] = np.asarray(sim.get_state().flatten(), np.float64)
-    else:  # Meta-World: the MuJoCo data of the raw env
-        try:
-            data = u.raw_env.data
-            out["joint_states"] = np.asarray(data.qpos[:7], np.float64)  # Sawyer's 7 arm joints
-            out["sim_states"] = np.concatenate([data.qpos, data.qvel]).astype(np.float64)
-        except (AttributeError, RuntimeError):
-            pass
-    return out
+    """Per-step privileged arrays kept in the file: what the env's ``privileged_state()`` gives (each
+    benchmark's env says what its simulator holds: joint positions, simulator state); none without it."""
+    state = getattr(env.unwrapped, "privileged_state", None)
+    return dict(state()) if callable(state) else {}
 
 
 # ---------------------------------------------------------------------------- one episode
@@ -199,7 +185,15 @@ def collect_task(env, policy, path: str, demos: int, *, policy_name: str = "", m
     writer = hdf5.DemoWriter(path, benchmark=benchmark, suite=suite, task_id=tid, instruction=u.instruction,
                              image_orientation=image_orientation, env_args=env_args,
                              problem_name=getattr(task, "name", ""), bddl_file=bddl, render_settings=render)
-    report = TaskReport(benchmark, suite, tid, path, demos)
+    with writer:  # holds the file's lock: a concurrent collect of this task waits, then skips these trials
+        return _record_trials(env, policy, writer, demos, policy_name=policy_name, max_trials=max_trials,
+                              keep_failed=keep_failed, on_episode=on_episode, start=start)
+
+
+def _record_trials(env, policy, writer, demos: int, *, policy_name, max_trials, keep_failed, on_episode,
+                   start) -> TaskReport:
+    benchmark, suite, tid = writer.benchmark, writer.suite, writer.task_id
+    report = TaskReport(benchmark, suite, tid, writer.path, demos)
     limit = min(max_trials or num_trials(benchmark), num_trials(benchmark))
     attempted = writer.attempted_trials
     for trial in range(limit):
@@ -275,6 +269,9 @@ def collect(benchmark: str, suite: str, tasks, demos_per_task: int, out: str, *,
         raise ValueError(f"demos_per_task must be >= 1, got {demos_per_task}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
+        raise ValueError(f"--max-steps must be a positive integer (leave it out for the suite's limit), "
+                         f"got {max_steps!r}")
     os.makedirs(out, exist_ok=True)
     jobs = []
     already = 0

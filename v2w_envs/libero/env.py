@@ -68,8 +68,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from v2w_envs.libero import paper
 from v2w_envs import protocol, validation
-from v2w_envs.lazy_obs import LazyObs
+from v2w_envs.gl_context import new_renderer
+from v2w_envs.lazy_obs import LazyObs, PendingObservations
+from v2w_envs.libero import stepping
 from v2w_envs.libero import tasks as libero_tasks
 
 CAMERAS = {"agentview": "agentview", "wrist": "robot0_eye_in_hand"}
@@ -112,12 +115,12 @@ class LiberoEnv(gym.Env):
         split: str | None = None,
         image_size: int = 224,
         render_mode: str | None = "rgb_array",
-        step_protocol: str = protocol.DEFAULT_STEP_PROTOCOL,
+        step_protocol: str = paper.DEFAULT_STEP_PROTOCOL,
         max_steps: int | None = None,
         render_quality: str = "libero",
     ):
         self.suite = protocol.canonical_suite(suite)
-        self.task_id = protocol.check_task_id(task_id, len(protocol.LIBERO_TASKS[self.suite]))
+        self.task_id = protocol.check_task_id(task_id, len(paper.LIBERO_TASKS[self.suite]))
         protocol.choose("regime", regime, protocol.REGIMES)
         if regime == "low-data" and split is not None:
             raise ValueError("split applies to the novel regime only; the low-data regime has no withheld tasks")
@@ -127,8 +130,8 @@ class LiberoEnv(gym.Env):
         self.render_mode = render_mode
         self.image_size = validation.check_image_size(image_size, 16, 1024)
         self.render_quality = check_render_quality(render_quality)
-        protocol.choose("step_protocol", step_protocol, protocol.STEP_LIMITS)
-        self.max_steps = validation.check_max_steps(max_steps, protocol.STEP_LIMITS[step_protocol][self.suite])
+        protocol.choose("step_protocol", step_protocol, paper.STEP_LIMITS)
+        self.max_steps = validation.check_max_steps(max_steps, paper.STEP_LIMITS[step_protocol][self.suite])
 
         self.libero_task = libero_tasks.resolve(self.suite, self.task_id)
         self.instruction = self.libero_task.instruction
@@ -151,6 +154,7 @@ class LiberoEnv(gym.Env):
 
         # Created on first reset: building a MuJoCo/EGL context before a fork breaks the child.
         self._env = None
+        self._fast_step = False
         self._renderer = None
         self._scratch = None  # MjData that a snapshot's kinematics are copied into for rendering
         self._render_state: tuple | None = None  # kinematics robosuite last rendered from (see _make_sim)
@@ -197,7 +201,15 @@ class LiberoEnv(gym.Env):
             active=False,
         ))
         self._env.reset()  # builds the robot, controller and observables
+        self._fast_step = stepping.applies_to(self._env.env)
         self._configure_model(self.model)
+
+    def _sim_step(self, action) -> tuple[dict, float, bool, dict]:
+        """LIBERO's env step: robosuite's observations, reward, LIBERO's success, info."""
+        if self._fast_step:
+            return stepping.step(self._env.env, action)  # the same physics, less repeated MuJoCo work
+        obs, reward, _, info = self._env.step(action)
+        return obs, reward, bool(self._env.check_success()), info
 
     def _configure_model(self, model) -> None:
         """Hook for model edits before the renderer exists (perturbations); none here."""
@@ -212,6 +224,18 @@ class LiberoEnv(gym.Env):
     @property
     def sim(self):
         return self.raw_env.sim
+
+    def privileged_state(self) -> dict[str, np.ndarray]:
+        """The per-step privileged arrays demo files keep (``v2w data collect``): robosuite's joint
+        positions and eef quaternion, and the flattened simulator state."""
+        raw, out = self.raw_obs or {}, {}
+        if "robot0_joint_pos" in raw:
+            out["joint_states"] = np.asarray(raw["robot0_joint_pos"], np.float64)
+        if "robot0_eef_quat" in raw:
+            out["ee_quat"] = np.asarray(raw["robot0_eef_quat"], np.float64)
+        if self._env is not None and hasattr(self.sim, "get_state"):
+            out["sim_states"] = np.asarray(self.sim.get_state().flatten(), np.float64)
+        return out
 
     @property
     def model(self):
@@ -248,7 +272,7 @@ class LiberoEnv(gym.Env):
         if self.render_quality == "fast":
             vis.quality.offsamples = 0  # read when the GL context is created
         try:
-            renderer = mujoco.Renderer(model, self.image_size, self.image_size, max_geom=ROBOSUITE_MAX_GEOM)
+            renderer = new_renderer(model, self.image_size, self.image_size, max_geom=ROBOSUITE_MAX_GEOM)
         finally:
             vis.quality.offsamples = samples
         if self.render_quality == "fast":
@@ -292,7 +316,9 @@ class LiberoEnv(gym.Env):
         proprio = np.concatenate(
             [raw["robot0_eef_pos"], quat_xyzw_to_axis_angle(raw["robot0_eef_quat"]), raw["robot0_gripper_qpos"]]
         ).astype(np.float32)
-        return LazyObs({name: lazy(name) for name in CAMERAS}, {"state": proprio})
+        if not hasattr(self, "_pending_obs"):
+            self._pending_obs = PendingObservations()
+        return self._pending_obs.track(LazyObs({name: lazy(name) for name in CAMERAS}, {"state": proprio}))
 
     def _postprocess_image(self, camera: str, image: np.ndarray, step: int) -> np.ndarray:
         """Hook for image-space perturbations (sensor noise); identity here."""
@@ -333,7 +359,7 @@ class LiberoEnv(gym.Env):
         self._episode.begin_reset()
         super().reset(seed=seed)
         options = validation.check_reset_options(options, ("trial",))
-        self.trial = validation.check_trial(options, protocol.NUM_LIBERO_TRIALS, self.np_random)
+        self.trial = validation.check_trial(options, paper.NUM_LIBERO_TRIALS, self.np_random)
 
         if self._env is None:
             self._make_sim()
@@ -344,9 +370,9 @@ class LiberoEnv(gym.Env):
         for robot in self._env.robots:
             robot.gripper.current_action = np.zeros_like(robot.gripper.current_action)
         self._apply_init_state(self.trial)
-        settle = np.asarray(protocol.SETTLE_ACTION, dtype=np.float64)
-        for _ in range(protocol.SETTLE_STEPS):
-            self.raw_obs, _, _, _ = self._env.step(settle)
+        settle = np.asarray(paper.SETTLE_ACTION, dtype=np.float64)
+        for _ in range(paper.SETTLE_STEPS):
+            self.raw_obs, _, _, _ = self._sim_step(settle)
         self.steps = 0
         success = bool(self._env.check_success())
         self._episode.on_reset()
@@ -358,9 +384,8 @@ class LiberoEnv(gym.Env):
     def step(self, action):
         self._episode.before_step()
         action = validation.check_action(action, self.action_space)
-        self.raw_obs, _, _, _ = self._env.step(action)
+        self.raw_obs, _, success, _ = self._sim_step(action)
         self.steps += 1
-        success = bool(self._env.check_success())
         truncated = self.steps >= self.max_steps and not success
         self._episode.after_step(success, truncated)
         return self._observation(), float(success), success, truncated, self._info(success)
@@ -372,6 +397,8 @@ class LiberoEnv(gym.Env):
 
     def close(self):
         self._episode.on_close()
+        if getattr(self, "_pending_obs", None) is not None:
+            self._pending_obs.render_all()  # observations handed out stay readable after close()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from v2w_envs.protocol import LIBERO_NATIVE_SUITE, LIBERO_TASKS, canonical_suite, check_task_id
+from v2w_envs.protocol import canonical_suite, check_task_id
+from v2w_envs.libero.paper import LIBERO_NATIVE_SUITE, LIBERO_TASKS
 
 
 @dataclass(frozen=True)

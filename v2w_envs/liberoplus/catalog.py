@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from v2w_envs.libero import paper
 from v2w_envs import protocol
 
 FACTORS = ("camera", "robot", "language", "light", "background", "noise", "layout")
@@ -45,7 +46,7 @@ def variant_seed(suite: str, factor: str, variant: int) -> int:
 def generate(suite: str) -> list[dict]:
     """The catalog records of one suite, in factor-major order."""
     suite = protocol.canonical_suite(suite)
-    n_tasks = len(protocol.LIBERO_TASKS[suite])
+    n_tasks = len(paper.LIBERO_TASKS[suite])
     records, g = [], 0
     for factor, n in factor_counts().items():
         rng = np.random.default_rng(variant_seed(suite, factor, -1))
@@ -58,7 +59,7 @@ def generate(suite: str) -> list[dict]:
                 "factor": factor,
                 "variant": v,
                 "task_id": g % n_tasks,  # a running index over all factors: exactly 50 per task
-                "trial": int(rng.integers(protocol.NUM_LIBERO_TRIALS)),
+                "trial": int(rng.integers(paper.NUM_LIBERO_TRIALS)),
                 "seed": variant_seed(suite, factor, v),
                 "strength": STRENGTH_LEVELS[int(levels[v])],
             })
@@ -79,7 +80,7 @@ def write(path: Path = CATALOG_PATH) -> Path:
         f"strength_levels: [{', '.join(map(str, STRENGTH_LEVELS))}]",
         "variants:",
     ]
-    for suite in protocol.LIBERO_TASKS:
+    for suite in paper.LIBERO_TASKS:
         for r in generate(suite):
             lines.append(
                 "  - {"

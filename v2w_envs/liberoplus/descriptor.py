@@ -7,8 +7,9 @@ import hashlib
 import numpy as np
 
 from v2w_envs import protocol
-from v2w_envs.benchmark import TaskUnit
+from v2w_envs.benchmark import TaskUnit, by_field
 from v2w_envs.libero.descriptor import LiberoBenchmark
+from v2w_envs.liberoplus import catalogs
 from v2w_envs.liberoplus.catalog import FACTORS
 
 VARIANT_KEYS = {"catalog", "factors", "per_suite", "per_factor", "seed"}
@@ -26,6 +27,20 @@ class LiberoPlusBenchmark(LiberoBenchmark):
     leaderboard_table = "libero_plus"
     # Leaderboard columns (id, header) after the suites: one per factor.
     factor_columns = tuple(zip(FACTORS, ("Cam.", "Robot", "Lang.", "Light", "BG", "Noise", "Layout")))
+    table_prefix = "libero_plus"
+    position_offset = 10
+    paper_catalog = "official (10,030)"  # the paper's rows: every official LIBERO-Plus variant
+
+    def columns(self, *, factors: bool = True) -> list:
+        """The suite columns, then (``factors``) one per perturbation factor."""
+        cols = super().columns()
+        return cols + ([by_field(k, h, "factor") for k, h in self.factor_columns] if factors else [])
+
+    def catalog_label(self, variants: dict) -> str:
+        return catalogs.label(variants)
+
+    def variant_records(self, variants: dict, search_dirs=()) -> list[dict]:
+        return catalogs.load_catalog(variants.get("catalog", catalogs.DEFAULT_CATALOG), search_dirs)
 
     def check_variants(self, where: str, variants) -> None:
         if not isinstance(variants, dict):

@@ -79,6 +79,7 @@ import zlib
 
 import numpy as np
 
+from v2w_envs.libero import paper
 from v2w_envs import protocol
 from v2w_envs.libero import tasks as libero_tasks
 from v2w_envs.libero.env import LiberoEnv
@@ -99,7 +100,7 @@ class LiberoPlusEnv(LiberoEnv):
         variant: int | None = None,
         image_size: int = 224,
         render_mode: str | None = "rgb_array",
-        step_protocol: str = protocol.DEFAULT_STEP_PROTOCOL,
+        step_protocol: str = paper.DEFAULT_STEP_PROTOCOL,
         max_steps: int | None = None,
         render_quality: str = "libero",
         catalog: str = "official",
@@ -147,7 +148,7 @@ class LiberoPlusEnv(LiberoEnv):
                 protocol.check_split(split)
             split = None
         else:
-            split = split or protocol.DEFAULT_SPLIT
+            split = split or paper.DEFAULT_SPLIT
         super().__init__(suite=suite, task_id=task_id, regime=regime, split=split, image_size=image_size,
                          render_mode=render_mode, step_protocol=step_protocol, max_steps=max_steps,
                          render_quality=render_quality)
@@ -180,7 +181,8 @@ class LiberoPlusEnv(LiberoEnv):
             extra = {"benchmark": "libero-plus", "catalog": "procedural", "factor": factor, "variant": self.variant,
                      "strength": self.strength, "seed": self.variant_seed,
                      "catalog_task_id": int(record["task_id"]), "catalog_trial": int(record["trial"])}
-        self.task = dataclasses.replace(self.task, instruction=self.instruction, extra=extra)
+        # The registry name, as the results rows record it (the scene is a LIBERO task: task.suite / task_id).
+        self.task = dataclasses.replace(self.task, benchmark="libero-plus", instruction=self.instruction, extra=extra)
 
     # ------------------------------------------------------------------ hooks
     def _control_env_class(self):

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from v2w_envs import protocol
+from v2w_envs.libero import paper
 
 TABLE_PATH = Path(__file__).with_name("language_rewrites.yaml")
 KINDS = ("synonym", "paraphrase", "context")
@@ -23,7 +23,7 @@ KINDS = ("synonym", "paraphrase", "context")
 @functools.lru_cache(maxsize=1)
 def table() -> dict:
     data = yaml.safe_load(TABLE_PATH.read_text())
-    for suite, tasks in protocol.LIBERO_TASKS.items():
+    for suite, tasks in paper.LIBERO_TASKS.items():
         for instruction in tasks:
             entry = data.get(suite, {}).get(instruction)
             if not entry or any(not entry.get(k) for k in KINDS):

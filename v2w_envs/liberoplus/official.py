@@ -41,6 +41,7 @@ import re
 from importlib.util import find_spec
 from pathlib import Path
 
+from v2w_envs.libero import paper
 from v2w_envs import protocol
 
 CATEGORIES = ("camera", "robot", "language", "light", "background", "noise", "layout")
@@ -221,10 +222,10 @@ def _instruction_key(text: str) -> str:
 def variants(suite: str) -> tuple[dict, ...]:
     """Every official variant of a suite, indexed by id."""
     suite = protocol.canonical_suite(suite)
-    native = protocol.LIBERO_NATIVE_SUITE[suite]
+    native = paper.LIBERO_NATIVE_SUITE[suite]
     root = package_root()
     bddl_dir, init_dir = root / "bddl_files" / native, root / "init_files"
-    paper_ids = {t: i for i, t in enumerate(protocol.LIBERO_TASKS[suite])}
+    paper_ids = {t: i for i, t in enumerate(paper.LIBERO_TASKS[suite])}
     base_task: dict[str, int] = {}
     out = []
     for vid, name in enumerate(task_map()[native]):
@@ -246,7 +247,7 @@ def variants(suite: str) -> tuple[dict, ...]:
             "suite": suite, "variant": vid, "name": name, "category": info["category"], "task_id": tid,
             "params": info["params"],
             "instruction": (_instruction_key(instruction) if info["category"] == "language"
-                            else protocol.LIBERO_TASKS[suite][tid]),
+                            else paper.LIBERO_TASKS[suite][tid]),
             "bddl": str(bddl_dir / info["bddl"]),
             "init_states": str(init_dir / info["init"].format(suite=native) if info["init"].startswith("libero_newobj")
                                else init_dir / native / info["init"]),
@@ -304,7 +305,7 @@ def counts(assets: Path | None = None) -> dict[str, tuple[int, int]]:
     """Per category over the four suites: (runnable, total)."""
     assets = assets or default_assets()
     out = {c: [0, 0] for c in CATEGORIES}
-    for suite in protocol.LIBERO_TASKS:
+    for suite in paper.LIBERO_TASKS:
         for r in variants(suite):
             out[r["category"]][1] += 1
             out[r["category"]][0] += not missing_files(r, assets)

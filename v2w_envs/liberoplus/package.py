@@ -90,9 +90,9 @@ def link_assets(assets: Path) -> None:
 
 def init_states(record: dict) -> np.ndarray:
     """A variant's init states (LIBERO-Plus's file; layout variants hold one flat state)."""
-    import torch
+    from v2w_envs.tensor_files import load_tensor_file
 
-    states = torch.load(record["init_states"], weights_only=False)
+    states = load_tensor_file(record["init_states"])  # arrays only: a crafted file is refused, not run
     states = np.asarray(states, dtype=np.float64)
     return states.reshape(1, -1) if record["category"] == "layout" else states
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from v2w_envs.libero import paper
 from v2w_envs import protocol
 from v2w_envs.liberoplus import catalog
 
@@ -35,7 +36,7 @@ def render_sheet(out: str, variant: int = 0, task_id: int | None = None, trial: 
     from v2w_envs.libero.env import LiberoEnv
     from v2w_envs.liberoplus.env import LiberoPlusEnv
 
-    suites = [protocol.canonical_suite(s) for s in (suites or protocol.LIBERO_TASKS)]
+    suites = [protocol.canonical_suite(s) for s in (suites or paper.LIBERO_TASKS)]
     cols = ("none",) + catalog.FACTORS
     sheet = Image.new("RGB", (size * len(cols), size * len(suites)), (40, 40, 40))
     for row, suite in enumerate(suites):

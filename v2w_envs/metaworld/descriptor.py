@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from v2w_envs import protocol
-from v2w_envs.benchmark import Benchmark, TaskUnit
+from v2w_envs.benchmark import Benchmark, Column, LeaderboardTable, TaskUnit, total_column
 from v2w_envs.metaworld import tasks as T
 
 
@@ -28,6 +28,18 @@ class MetaWorldBenchmark(Benchmark):
     task_groups = T.TASK_DIFFICULTY
     leaderboard_columns = (("easy", "Easy"), ("medium", "Medium"), ("hard", "Hard"), ("very_hard", "Very hard"),
                            ("seen", "Seen"), ("novel", "Novel"), ("overall", "Overall"))
+
+    def leaderboard_tables(self) -> tuple[LeaderboardTable, ...]:
+        """One table: Seo et al.'s difficulty buckets, seen / novel tasks and overall, sectioned by regime
+        and split. The paper reports no Meta-World numbers, so it has no reference rows."""
+        groups = [Column(k, h, lambda row, k=k: self.task_groups.get(row["task_name"]) == k)
+                  for k, h in self.leaderboard_columns if k not in ("seen", "novel", "overall")]
+        cols = (*groups, Column("seen", "Seen", lambda row: not row["is_novel"]),
+                Column("novel", "Novel", lambda row: bool(row["is_novel"])), total_column())
+        return (LeaderboardTable(
+            "metaworld", "Meta-World (MT50)", cols, position=90,
+            caption="Success rates (%) on Meta-World by difficulty bucket (Seo et al. 2022) and seen/novel tasks. "
+                    "The paper reports no Meta-World numbers, so there are no reference rows."),)
 
     def task_ids(self, suite: str) -> tuple[int, ...]:
         return tuple(range(T.N_TASKS))

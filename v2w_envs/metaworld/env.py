@@ -42,8 +42,9 @@ of :mod:`v2w_envs.validation`, shared with the LIBERO envs.
 Simulator and renderer are created lazily (first ``reset`` / first image), so a
 constructed env pickles cheaply and forks (``AsyncVectorEnv`` with "fork", a fork
 ``Pool``). Fork before the parent process renders its first image, or use the
-"spawn"/"forkserver" contexts: Mesa's EGL is not fork-safe, and children forked
-after the parent has rendered hang when they create their own GL context.
+"spawn"/"forkserver" contexts: Mesa's EGL is not fork-safe. A child forked after
+the parent rendered raises :class:`v2w_envs.gl_context.ForkedGLContextError`
+when it would create its own GL context (which would hang).
 """
 
 from __future__ import annotations
@@ -60,8 +61,9 @@ import numpy as np
 from gymnasium import spaces
 
 from v2w_envs import protocol, validation
+from v2w_envs.gl_context import ForkedGLContextError, new_renderer
 from v2w_envs.metaworld import tasks as T
-from v2w_envs.lazy_obs import LazyObs
+from v2w_envs.lazy_obs import LazyObs, PendingObservations
 
 AGENTVIEW_CAMERA = "corner2"
 AGENTVIEW_CAMERA_POS = (0.75, 0.075, 0.7)  # LeRobot's placement of corner2
@@ -231,7 +233,9 @@ class MetaWorldEnv(gym.Env):
             import mujoco
 
             try:
-                renderer = mujoco.Renderer(self._raw.model, self.image_size, self.image_size)
+                renderer = new_renderer(self._raw.model, self.image_size, self.image_size)
+            except ForkedGLContextError:
+                raise
             except Exception as exc:
                 raise RuntimeError(
                     "could not create an offscreen MuJoCo renderer (MUJOCO_GL="
@@ -297,6 +301,16 @@ class MetaWorldEnv(gym.Env):
         """Same as ``max_steps``: both env families answer to both names."""
         return self.max_steps
 
+    def privileged_state(self) -> dict[str, np.ndarray]:
+        """The per-step privileged arrays demo files keep (``v2w data collect``): the Sawyer's 7 arm joints
+        and the MuJoCo state (qpos, qvel)."""
+        try:
+            data = self.raw_env.data
+        except (AttributeError, RuntimeError):
+            return {}
+        return {"joint_states": np.asarray(data.qpos[:7], np.float64),
+                "sim_states": np.concatenate([data.qpos, data.qvel]).astype(np.float64)}
+
     def _close_renderer(self):
         if self._renderer is not None:
             self._renderer.close()
@@ -305,6 +319,8 @@ class MetaWorldEnv(gym.Env):
 
     def close(self):
         self._episode.on_close()
+        if getattr(self, "_pending_obs", None) is not None:
+            self._pending_obs.render_all()  # observations handed out stay readable after close()
         self._close_renderer()
         if self._raw is not None:
             self._raw.close()
@@ -319,8 +335,10 @@ class MetaWorldEnv(gym.Env):
         self._snapshot = snap
         # Meta-World clips step observations to these bounds, but not the reset one.
         state = np.clip(self.raw_obs[: T.STATE_DIM], STATE_LOW, STATE_HIGH).astype(np.float32)
-        return LazyObs({view: functools.partial(self._render, snap, view) for view in VIEWS},
-                       {"state": state})
+        if not hasattr(self, "_pending_obs"):
+            self._pending_obs = PendingObservations()
+        return self._pending_obs.track(LazyObs({view: functools.partial(self._render, snap, view) for view in VIEWS},
+                                               {"state": state}))
 
     def _render(self, snap: _Snapshot, view: str, segmentation: bool = False) -> np.ndarray:
         """Render ``view`` for ``snap`` into a fresh upright array.

@@ -27,7 +27,10 @@ idm:
 teacher:
   vae: {kind: patch, patch: 4}
   transformer_path: null     # local diffusers Wan I2V folder; null = build from `transformer`
-  transformer: {patch_size: [1, 2, 2], num_attention_heads: 2, attention_head_dim: 32, ffn_dim: 128,
+  # 4 heads x 64 = 256 wide: a token carries 48 latent channels x 1 x 2 x 2 = 192 values, and a stream narrower
+  # than that cannot carry the noise through to remove it (64 wide: every generated frame was per-pixel noise;
+  # tests/test_teacher_overfit.py). Wan's own ratio: 64 values into 1,536-5,120.
+  transformer: {patch_size: [1, 2, 2], num_attention_heads: 4, attention_head_dim: 64, ffn_dim: 512,
                 num_layers: 2, cross_attn_norm: true, qk_norm: rms_norm_across_heads, eps: 1.0e-6,
                 rope_max_seq_len: 256}
   clip_frames: 9             # training clip length in teacher frames
@@ -40,11 +43,16 @@ teacher:
   text_dropout: 0.1
   history_dropout: 0.05
   sample_steps: 8
-  cfg_language: 3.0
-  cfg_history: 1.0
+  # LVP's guidance (3.0 / 1.0) amplifies a small model's errors: on the seen tasks' first frames the fine-tuned
+  # teacher's moving-pixel MSE is 0.041 with it, 0.031 with language guidance 1 and no history guidance
+  # (0.031 with none; copy-first 0.072), see leaderboards/teacher_quality.md.
+  cfg_language: 1.0
+  cfg_history: 0.0
   cutoff_seconds: 8.0
   fps: 20.0
-  train: {steps: 300, batch_size: 8, lr: 1.0e-3, betas: [0.9, 0.95], weight_decay: 0.05,
+  # From random weights; `v2w quickstart` instead fine-tunes the shipped pretrained teacher for fewer steps
+  # (v2w_policies/pretrained/).
+  train: {steps: 1000, batch_size: 8, lr: 1.0e-3, betas: [0.9, 0.95], weight_decay: 0.05,
           warmup_steps: 20, min_lr_ratio: 0.05, grad_clip: 1.0, save_every: 100}
 
 student:

@@ -498,16 +498,18 @@ class WAMTransformer(ModelMixin, ConfigMixin):
     @torch.no_grad()
     def sample_actions(
         self, first_latent, state, text, text_mask=None, num_steps: int = 10, shift: float = 5.0,
-        generator=None, use_cache: bool = True,
+        generator=None, use_cache: bool = True, noise: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Denoise a normalised action chunk ``(B, H, A)`` from noise (Euler, shifted schedule).
 
         Deployment path: always the real source (only the real adapter / real action expert).
+        ``noise`` (B, H, A) replaces the draw from ``generator`` (a batch whose rows have their own generators).
         """
         b = first_latent.shape[0]
-        # Noise drawn on the CPU generator, then moved: same samples on every device.
-        y = torch.randn(b, self.config.chunk_size, self.config.action_dim, generator=generator).to(
-            first_latent.device, first_latent.dtype)
+        if noise is None:
+            # Noise drawn on the CPU generator, then moved: same samples on every device.
+            noise = torch.randn(b, self.config.chunk_size, self.config.action_dim, generator=generator)
+        y = noise.to(first_latent.device, first_latent.dtype)
         ts = shift_timesteps(torch.linspace(1.0, 0.0, num_steps + 1, device=y.device), shift)
         cache = self.encode_context(first_latent, text, text_mask, state) if use_cache else None
         for i in range(num_steps):

@@ -95,6 +95,20 @@ _LVP_BLOCK = {
 }
 
 
+def _load_lvp_file(path: str):
+    """Tensors only (``weights_only=True``): a crafted file is refused rather than run. A Lightning checkpoint
+    whose hyperparameters are Python objects is refused too, unless V2W_TRUST_CHECKPOINT_CODE=1 says it
+    comes from a trusted source (then it is unpickled in full, which runs any code it names)."""
+    from v2w_envs.tensor_files import UntrustedFileError, load_tensor_file
+
+    try:
+        return load_tensor_file(path, mmap=True)
+    except UntrustedFileError as err:
+        if os.environ.get("V2W_TRUST_CHECKPOINT_CODE") == "1":
+            return torch.load(path, map_location="cpu", mmap=True, weights_only=False)
+        raise UntrustedFileError(f"{err} For an LVP .ckpt you trust, set V2W_TRUST_CHECKPOINT_CODE=1.") from err
+
+
 def _lvp_state_dict(src) -> dict:
     """The WanModel state dict inside an LVP checkpoint: a Lightning ``.ckpt`` (``state_dict`` with the
     ``model.`` prefix, as LVP's ``_load_tuned_state_dict`` reads it), a plain state dict (.pt / .pth) or
@@ -108,8 +122,7 @@ def _lvp_state_dict(src) -> dict:
 
             src = load_file(path)
         else:
-            # A Lightning checkpoint holds more than tensors (hyperparameters, loops): load only files you trust.
-            src = torch.load(path, map_location="cpu", mmap=True, weights_only=False)
+            src = _load_lvp_file(path)
     sd = src.get("state_dict", src) if isinstance(src, dict) else None
     if not isinstance(sd, dict):
         raise ValueError(f"an LVP checkpoint is a dict (optionally under 'state_dict'), got {type(src).__name__}")

@@ -23,6 +23,7 @@ import functools
 import json
 import math
 import os
+import pickle
 import random
 import re
 import shutil
@@ -370,6 +371,14 @@ class CheckpointError(RuntimeError):
     pass
 
 
+def _write_json_atomic(path: str, obj) -> None:
+    with open(path + ".part", "w") as f:
+        json.dump(obj, f, indent=2)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(path + ".part", path)
+
+
 @contextlib.contextmanager
 def _quiet_single_process():
     """DCP warns that it saves "in a single process" on every unsharded save; that is intended here."""
@@ -380,19 +389,110 @@ def _quiet_single_process():
         yield
 
 
+class _SafeMetadataUnpickler(pickle.Unpickler):
+    """Reads ``torch.distributed.checkpoint``'s ``.metadata`` pickle, refusing any global but its own
+    record classes, torch sizes/dtypes and paths: a crafted file cannot run code on resume."""
+
+    _MODULES = ("torch.distributed.checkpoint.metadata", "torch.distributed.checkpoint.filesystem")
+    _NAMES = {("torch", "Size"), ("torch.serialization", "_get_layout"), ("pathlib", "PosixPath"),
+              ("pathlib", "PurePosixPath"), ("pathlib", "WindowsPath"), ("pathlib", "PureWindowsPath"),
+              ("collections", "OrderedDict")}
+
+    def find_class(self, module, name):
+        obj = None
+        if module in self._MODULES and not name.startswith("__"):
+            obj = super().find_class(module, name)
+            if not isinstance(obj, type):
+                obj = None
+        elif (module, name) in self._NAMES:
+            obj = super().find_class(module, name)
+        elif module == "torch" and isinstance(getattr(torch, name, None), torch.dtype):
+            obj = getattr(torch, name)
+        if obj is None:
+            raise pickle.UnpicklingError(f"global {module}.{name} is not allowed in a checkpoint's .metadata")
+        return obj
+
+
+def _safe_reader(path: str):
+    """A ``FileSystemReader`` whose metadata is unpickled by :class:`_SafeMetadataUnpickler`."""
+    from torch.distributed.checkpoint import FileSystemReader
+    from torch.distributed.checkpoint.metadata import StorageMeta
+
+    class SafeReader(FileSystemReader):
+        def read_metadata(self, *args, **kwargs):
+            with self.fs.create_stream(self._get_metadata_path(kwargs.get("rank")), "rb") as f:
+                metadata = _SafeMetadataUnpickler(f).load()
+            if getattr(metadata, "storage_meta", None) is None:
+                metadata.storage_meta = StorageMeta()
+            metadata.storage_meta.load_id = self.load_id
+            return metadata
+
+    return SafeReader(path)
+
+
+def _rng_state() -> dict:
+    """This process's RNG state as JSON-able lists (no pickle on disk)."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, internal, gauss_next = random.getstate()
+    return {"torch": torch.get_rng_state().tolist(),
+            "numpy": [kind, keys.tolist(), int(pos), int(has_gauss), float(gauss)],
+            "python": [version, list(internal), gauss_next]}
+
+
+def _set_rng_state(r: dict) -> None:
+    torch.set_rng_state(torch.tensor(r["torch"], dtype=torch.uint8))
+    kind, keys, pos, has_gauss, gauss = r["numpy"]
+    np.random.set_state((kind, np.asarray(keys, dtype=np.uint32), pos, has_gauss, gauss))
+    version, internal, gauss_next = r["python"]
+    random.setstate((version, tuple(internal), gauss_next))
+
+
 class Checkpointer:
     """``out/checkpoint-last/``: ``state/`` (``torch.distributed.checkpoint``: every model and the optimizer,
-    each rank writing its shards; loads onto any number of ranks, sharded or not), ``rng_rank{r}.pt`` and
-    ``trainer_state.json`` (step = data position, scheduler, batch plan). Written to a temporary folder and
-    renamed, so a kill mid-save leaves the previous checkpoint intact. Also resumes checkpoints of the
-    earlier layout (``NAME/diffusion_pytorch_model*.safetensors`` + ``optimizer.pt``, sharded or not)."""
+    each rank writing its shards; loads onto any number of ranks, sharded or not), ``rng_rank{r}.json`` and
+    ``trainer_state.json`` (step = data position, scheduler, batch plan). Nothing in it is unpickled
+    unchecked: tensors load with ``weights_only=True``, the DCP metadata through an allow-list.
+
+    A save writes ``checkpoint-last.tmp/`` (``trainer_state.json`` last), renames ``checkpoint-last`` to
+    ``.old``, ``.tmp`` to ``checkpoint-last`` and deletes ``.old``. A kill at any point leaves at least one
+    complete checkpoint among the three; :meth:`exists` promotes the newest complete one to
+    ``checkpoint-last``. Also resumes checkpoints of the earlier layout
+    (``NAME/diffusion_pytorch_model*.safetensors`` + ``optimizer.pt`` + ``rng_rank{r}.pt``)."""
 
     def __init__(self, out_dir: str, env: DistEnv | None = None):
         self.out = out_dir
         self.env = env or DistEnv()
         self.last = os.path.join(out_dir, "checkpoint-last")
 
+    def _step_of(self, folder: str) -> int | None:
+        """The step of a complete checkpoint folder, else None (missing, half-written, or a shard short)."""
+        try:
+            with open(os.path.join(folder, "trainer_state.json")) as f:
+                step = int(json.load(f)["step"])
+            if not os.path.exists(os.path.join(folder, "optimizer.pt")):  # the earlier layout has no state/
+                self.check(folder)
+        except (OSError, ValueError, KeyError, TypeError, CheckpointError):
+            return None
+        return step
+
+    def recover(self) -> None:
+        """Make ``checkpoint-last`` the newest complete checkpoint of a save that was interrupted."""
+        if self.env.is_main:
+            candidates = [(self._step_of(f), i, f) for i, f in enumerate((self.last, self.last + ".tmp",
+                                                                           self.last + ".old"))]
+            complete = [c for c in candidates if c[0] is not None]
+            if complete:
+                step, _, best = max(complete, key=lambda c: (c[0], -c[1]))  # ties: checkpoint-last, then .tmp
+                if best != self.last:
+                    if os.path.exists(self.last):
+                        shutil.rmtree(self.last)  # incomplete (or older): the newer complete one replaces it
+                    os.replace(best, self.last)
+                    print(f"recovered the checkpoint of step {step} from {os.path.basename(best)} (a save was "
+                          "interrupted)", flush=True)
+        self._barrier()
+
     def exists(self) -> bool:
+        self.recover()
         return os.path.exists(os.path.join(self.last, "trainer_state.json"))
 
     def _barrier(self):
@@ -411,13 +511,13 @@ class Checkpointer:
         msd, osd = get_state_dict(torch.nn.ModuleDict(models), opt)  # keys "NAME.param", the same sharded or not
         with _quiet_single_process():
             dcp.save({"model": msd, "optimizer": osd}, checkpoint_id=os.path.join(tmp, "state"))
-        torch.save({"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()},
-                   os.path.join(tmp, f"rng_rank{self.env.rank}.pt"))
+        with open(os.path.join(tmp, f"rng_rank{self.env.rank}.json"), "w") as f:
+            json.dump(_rng_state(), f)
         self._barrier()
         if self.env.is_main:
-            with open(os.path.join(tmp, "trainer_state.json"), "w") as f:
-                json.dump({"step": step, "time": time.time(), "world_size": self.env.world_size,
-                           "models": list(models), "scheduler": sched.state_dict(), **(extra or {})}, f, indent=2)
+            _write_json_atomic(os.path.join(tmp, "trainer_state.json"), {
+                "step": step, "time": time.time(), "world_size": self.env.world_size, "models": list(models),
+                "scheduler": sched.state_dict(), **(extra or {})})
             old = self.last + ".old"
             shutil.rmtree(old, ignore_errors=True)
             if os.path.exists(self.last):
@@ -426,29 +526,28 @@ class Checkpointer:
             shutil.rmtree(old, ignore_errors=True)
         self._barrier()
 
-    def check(self) -> None:
+    def check(self, folder: str | None = None) -> None:
         """Every shard the checkpoint's metadata names exists and is long enough, or an error naming the folder."""
-        from torch.distributed.checkpoint import FileSystemReader
-
-        state = os.path.join(self.last, "state")
+        folder = folder or self.last
+        state = os.path.join(folder, "state")
         if not os.path.exists(os.path.join(state, ".metadata")):
-            raise CheckpointError(f"checkpoint {self.last} is incomplete: {state}/.metadata is missing; "
+            raise CheckpointError(f"checkpoint {folder} is incomplete: {state}/.metadata is missing; "
                                   "delete the folder or pass --no-resume to start over")
         try:
-            meta = FileSystemReader(state).read_metadata()
-        except Exception as err:  # a truncated pickle
-            raise CheckpointError(f"checkpoint {self.last}: cannot read {state}/.metadata ({err})") from err
+            meta = _safe_reader(state).read_metadata()
+        except Exception as err:  # a truncated pickle, or one that names code
+            raise CheckpointError(f"checkpoint {folder}: cannot read {state}/.metadata ({err})") from err
         need: dict[str, int] = {}
         for info in meta.storage_data.values():
             need[info.relative_path] = max(need.get(info.relative_path, 0), info.offset + info.length)
         for rel, size in sorted(need.items()):
             path = os.path.join(state, rel)
             if not os.path.exists(path):
-                raise CheckpointError(f"checkpoint {self.last} is missing shard {rel} (written by one of "
+                raise CheckpointError(f"checkpoint {folder} is missing shard {rel} (written by one of "
                                       f"{len(need)} ranks); delete the folder or pass --no-resume to start over")
             have = os.path.getsize(path)
             if have < size:
-                raise CheckpointError(f"checkpoint {self.last}: shard {rel} is truncated ({have} of {size} bytes); "
+                raise CheckpointError(f"checkpoint {folder}: shard {rel} is truncated ({have} of {size} bytes); "
                                       "delete the folder or pass --no-resume to start over")
 
     def load(self, models: dict, opt, sched) -> dict:
@@ -466,19 +565,26 @@ class Checkpointer:
         sd = {"model": msd, "optimizer": osd}
         try:
             with _quiet_single_process():
-                dcp.load(sd, checkpoint_id=os.path.join(self.last, "state"))
+                dcp.load(sd, storage_reader=_safe_reader(os.path.join(self.last, "state")))
         except Exception as err:
             raise CheckpointError(f"checkpoint {self.last} does not load into this run's models "
                                   f"({', '.join(models)}): {err}") from err
         set_state_dict(target, opt, model_state_dict=sd["model"], optim_state_dict=sd["optimizer"])
         sched.load_state_dict(state["scheduler"])
-        rng = os.path.join(self.last, f"rng_rank{self.env.rank}.pt")
-        if os.path.exists(rng):  # not there when resuming on more ranks than wrote it
-            r = torch.load(rng, weights_only=False)
-            torch.set_rng_state(r["torch"])
-            np.random.set_state(r["numpy"])
-            random.setstate(r["python"])
+        self._load_rng()
         return state
+
+    def _load_rng(self) -> None:
+        # Not there when resuming on more ranks than wrote it.
+        rng = os.path.join(self.last, f"rng_rank{self.env.rank}")
+        if os.path.exists(rng + ".json"):
+            with open(rng + ".json") as f:
+                _set_rng_state(json.load(f))
+        elif os.path.exists(rng + ".pt"):  # the earlier, pickled form: tensors and arrays only
+            from v2w_envs.tensor_files import load_tensor_file
+
+            r = load_tensor_file(rng + ".pt")
+            _set_rng_state({"torch": r["torch"].tolist(), "numpy": list(r["numpy"]), "python": list(r["python"])})
 
     def _load_legacy(self, models, opt, sched) -> None:
         if any(is_sharded(m) for m in models.values()):
@@ -486,12 +592,32 @@ class Checkpointer:
                                   "sharding (one process on the CPU, or train.shard=false), then continue sharded")
         for name, m in models.items():
             m.load_state_dict(load_safetensors_folder(os.path.join(self.last, name)), strict=True)
-        st = torch.load(os.path.join(self.last, "optimizer.pt"), map_location="cpu", weights_only=False)
+        from v2w_envs.tensor_files import load_tensor_file
+
+        st = load_tensor_file(os.path.join(self.last, "optimizer.pt"))
         opt.load_state_dict(st["optimizer"])
         sched.load_state_dict(st["scheduler"])
+        self._load_rng()
 
 
 # ----------------------------------------------------------------------------- the loop
+class NonFiniteLossError(ValueError):
+    """Training hit a NaN/inf loss: stopped at that step rather than training on (and saving) garbage."""
+
+
+def _batch_sources(batch) -> list[str]:
+    """The demo files a batch was drawn from, where the sampler records them (``source_files``)."""
+    found: list[str] = []
+    stack = [batch]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict):
+            found += [str(f) for f in item.get("source_files", ()) if f]
+        elif isinstance(item, (tuple, list)) and len(item) <= 8:
+            stack += list(item)
+    return sorted(set(found))
+
+
 def wants_sharding(tcfg: dict, env: DistEnv) -> bool:
     """``train.shard``: true, false or auto (default: shard on several ranks or on a GPU)."""
     mode = tcfg.get("shard", "auto")
@@ -578,18 +704,25 @@ def train_loop(
             break
         opt.zero_grad(set_to_none=True)
         sums: dict = {}
+        bad_loss = None  # (value, micro-batch, source files) of this update's first non-finite loss
         for j in range(plan.grad_accum):
             micro = env.rank * plan.grad_accum + j  # index of this micro-batch in the global batch
             torch.manual_seed(seed * 31 + step * 17 + micro * 7)  # dropout etc. also replay on resume
             g = step_generator(seed, step, micro)
             with torch.autocast(env.device.split(":")[0], dtype=torch.bfloat16, enabled=use_bf16):
                 if batches is None:
+                    next_batch = None
                     loss, micro_logs = step_fn(step, g, plan.micro_batch)
                 else:
-                    loss, micro_logs = step_fn(step, g, plan.micro_batch, next(batches))
+                    next_batch = next(batches)
+                    loss, micro_logs = step_fn(step, g, plan.micro_batch, next_batch)
+            if not bool(torch.isfinite(loss.detach()).all()) and not bad_loss:
+                bad_loss = (float(loss.detach().float().mean()), j,
+                            _batch_sources(next_batch) if batches is not None else [])
             (loss / plan.grad_accum).backward()
             for k, v in micro_logs.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
+        _stop_on_non_finite(bad_loss, step, desc, env)
         sync_running_stats(models.values(), env)
         if clip > 0:
             torch.nn.utils.clip_grad_norm_(params, clip)
@@ -619,6 +752,26 @@ def train_loop(
                 res.setdefault("first_tenth", {})[name] = sum(h[name] for h in history[:k]) / k
                 res.setdefault("last_tenth", {})[name] = sum(h[name] for h in history[-k:]) / k
     return res
+
+
+def _stop_on_non_finite(bad_loss, step: int, desc: str, env: DistEnv) -> None:
+    """Raise (on every rank, so none waits in a collective) if any rank's loss was NaN/inf this update;
+    before the optimizer step, so no checkpoint ever holds the damaged weights."""
+    flag = torch.tensor([1.0 if bad_loss else 0.0])
+    if env.world_size > 1:
+        flag = flag.to(env.device)
+        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+    if not float(flag.max()):
+        return
+    if bad_loss:
+        value, micro, files = bad_loss
+        where = f"batch drawn from {', '.join(files)}" if files else "batch sources not recorded by this stage"
+        raise NonFiniteLossError(
+            f"[{desc}] update {step + 1}: the loss is {value} (micro-batch {micro} on rank {env.rank}; {where}). "
+            "Training stopped before the optimizer step; nothing of this update was saved. Check the data with "
+            "`v2w data info --verify`, or lower the learning rate.")
+    raise NonFiniteLossError(f"[{desc}] update {step + 1}: another rank's loss is NaN or inf (its message names "
+                             "the batch); training stopped before the optimizer step")
 
 
 def _mean_logs(sums: dict, accum: int, env: DistEnv) -> dict:

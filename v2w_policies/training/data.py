@@ -207,10 +207,12 @@ def real_window(frames, ep, t0, n_future, stride, chunk):
 
 
 def sample_real_batch(cache: FramesCache, batch_size, n_future, stride, chunk, g):
-    out = {"frames": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": []}
+    out = {"frames": [], "latent_mask": [], "actions": [], "action_mask": [], "state": [], "instr": [],
+           "source_files": []}
     for _ in range(batch_size):
         i = int(torch.randint(len(cache.frames), (1,), generator=g))
         f, ep = cache.frames[i], cache.episodes[i]
+        out["source_files"].append(f"{ep.meta.get('file', '?')}:{ep.meta.get('demo', '?')}" if ep.meta else "")
         t0 = int(torch.randint(len(f), (1,), generator=g))
         fr, fm, a, am, s = real_window(f, ep, t0, n_future, stride, chunk)
         for k, v in zip(

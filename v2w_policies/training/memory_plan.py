@@ -198,7 +198,7 @@ class StagePlan:
 def plan(cfg: dict, gpus: int, gpu_mem_gb: float, cpu_offload: bool = False, activation_checkpointing: bool = True,
          variant: str = "vid2wam") -> list[StagePlan]:
     """Per-GPU memory of the five stages for ``gpus`` GPUs of ``gpu_mem_gb`` GB each."""
-    from v2w_policies.training.pipeline import check_variant
+    from v2w_policies.training.variants import check_variant
 
     if gpus < 1 or gpu_mem_gb <= 0:
         raise ValueError(f"--gpus must be >= 1 and --gpu-mem > 0, got {gpus} and {gpu_mem_gb}")

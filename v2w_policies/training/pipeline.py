@@ -44,28 +44,8 @@ from v2w_policies.training.data import (
     sample_teacher_batch,
 )
 from v2w_policies.training.text_cache import cache_text_features
+from v2w_policies.training.variants import VARIANTS, check_variant  # noqa: F401  (re-exported)
 
-# Paper Table "ablation implementation". pseudo: uses the distillation buffer at all.
-VARIANTS = {
-    "vid2wam": dict(use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
-    "no-adapter": dict(use_adapters=False, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=True),
-    "dual-action-dit": dict(
-        use_adapters=False, num_action_experts=2, pseudo=True, pseudo_action=True, pseudo_video=True
-    ),
-    "pseudo-action-only": dict(
-        use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=True, pseudo_video=False
-    ),
-    "future-latent-only": dict(
-        use_adapters=True, num_action_experts=1, pseudo=True, pseudo_action=False, pseudo_video=True
-    ),
-    "fastwam": dict(use_adapters=False, num_action_experts=1, pseudo=False, pseudo_action=False, pseudo_video=False),
-}
-
-
-def check_variant(variant: str) -> dict:
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown student variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
-    return VARIANTS[variant]
 
 
 def frame_size(cfg) -> tuple[int, int]:
@@ -234,12 +214,29 @@ def build_teacher(cfg: dict, device: str = "cpu") -> VideoTeacher:
 
 
 def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, resume: bool = True,
-                  stop_after: int | None = None) -> dict:
+                  stop_after: int | None = None, init_from: str | None = None, withheld: tuple | None = None) -> dict:
+    """Fine-tune (or pretrain) the video teacher on ``episodes``.
+
+    ``init_from``: a teacher checkpoint to start from (the pretrained teacher; its architecture must be
+    ``cfg``'s). ``withheld``: ``(benchmark, suite, task_ids)`` of the regime; a start checkpoint trained on
+    any of them raises :class:`LeakError`. The saved model records ``trained_on``: these episodes' tasks
+    plus the start checkpoint's.
+    """
+    from v2w_policies.training.lineage import merge, read_trained_on, refuse_leak, tasks_of
+
     env = env or DistEnv()
     seed = int(cfg.get("seed", 0))
     seed_everything(seed)
     tc, tcfg = cfg["teacher"], cfg["teacher"]["train"]
     teacher = build_teacher(cfg, "cpu")  # the transformer goes to the device in train_loop (sharded or not)
+    trained_on, lineage = tasks_of(episodes), {}
+    if init_from:
+        start = read_trained_on(init_from)
+        if withheld is not None:
+            refuse_leak(start, *withheld, what=f"the start checkpoint {init_from}")
+        load_teacher_weights(teacher, init_from)
+        trained_on = merge(trained_on, start)
+        lineage = {"init_from": os.path.abspath(init_from), "init_trained_on": start}
     teacher.vae.to(env.device)
     if teacher.image_encoder is not None:
         teacher.image_encoder.to(env.device)
@@ -268,8 +265,31 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
                      max_micro=auto_micro_batch(cfg, "teacher", env), sample_fn=sample_fn, workers=data_workers(cfg))
     if env.is_main and res["finished"]:
         teacher.transformer = res["models"]["transformer"]  # unsharded
-        teacher.save_pretrained(os.path.join(out, "model"))
+        teacher.save_pretrained(os.path.join(out, "model"), extra={"trained_on": trained_on, **lineage})
     return res
+
+
+def load_teacher_weights(teacher: VideoTeacher, checkpoint: str) -> None:
+    """Copy a saved teacher's transformer weights into ``teacher`` (same architecture and latent space)."""
+    from v2w_policies.models.teacher import checkpoint_dir
+
+    src = VideoTeacher.from_pretrained(checkpoint_dir(checkpoint))
+    if src.vae.to_config() != teacher.vae.to_config():
+        raise ValueError(f"teacher checkpoint {checkpoint} has VAE {src.vae.to_config()}, the config asks for "
+                         f"{teacher.vae.to_config()}")
+    def plain(cfg):  # tuples and lists compare alike (a JSON round trip turns one into the other)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dict(cfg).items()}
+
+    ours, theirs = plain(teacher.transformer.config), plain(src.transformer.config)
+    diff = sorted(k for k in set(ours) | set(theirs)
+                  if not k.startswith("_") and ours.get(k) != theirs.get(k))
+    if diff:
+        raise ValueError(f"teacher checkpoint {checkpoint} does not fit teacher.transformer: "
+                         + ", ".join(f"{k}={theirs.get(k)!r} (config: {ours.get(k)!r})" for k in diff))
+    if src.text_encoder.to_config() != teacher.text_encoder.to_config():
+        raise ValueError(f"teacher checkpoint {checkpoint} was trained with text encoder "
+                         f"{src.text_encoder.to_config()}, the config asks for {teacher.text_encoder.to_config()}")
+    teacher.transformer.load_state_dict(src.transformer.state_dict(), strict=True)
 
 
 # ============================================================================ distillation

@@ -31,10 +31,10 @@ from __future__ import annotations
 import numpy as np
 
 from v2w_envs.data.builder import LeakError
+from v2w_policies.configs.schema import PlayConfig, defaults_of
 from v2w_envs.data.episode import Episode
 
-DEFAULTS = {"episodes_per_task": 0, "noise": 0.3, "hold": 5, "random_prob": 0.05, "random_len": 10,
-            "max_steps": 80, "trial_start": 20, "seed": 0, "other_tasks": [], "episodes_per_other_task": 5}
+DEFAULTS = defaults_of(PlayConfig)  # the schema holds the keys, their docs and defaults
 
 
 def play_config(cfg_idm: dict) -> dict:

@@ -33,7 +33,7 @@ from v2w_policies.models.idm import val_accuracy
 MOVING_THRESHOLD = 0.1
 
 
-def _stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
+def stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
     """Time-aligned mean of sequences (each padded with its last element to ``length``)."""
     if not arrays:
         return None
@@ -76,8 +76,8 @@ class QualityGate:
         # not be part of the baseline it is compared against.
         task_eps = [e for e in self.real.get(ep.task_id, []) if e.trial != ep.trial] or \
             [e for eps in self.real.values() for e in eps if (e.task_id, e.trial) != (ep.task_id, ep.trial)]
-        mean_future = _stack_mean([compose(e.agentview, e.wrist, (H, W2 // 2)) for e in task_eps], n)
-        mean_action = _stack_mean([e.actions for e in task_eps], n)
+        mean_future = stack_mean([compose(e.agentview, e.wrist, (H, W2 // 2)) for e in task_eps], n)
+        mean_action = stack_mean([e.actions for e in task_eps], n)
         k = min(n, len(actions), len(expert_actions)) - 1  # the expert's last action is padding
         row = {
             "task_id": int(ep.task_id), "trial": int(ep.trial), "withheld": withheld,
@@ -107,6 +107,7 @@ class QualityGate:
 
     def report(self, out_dir: str, teacher_name: str) -> str:
         summary = self.summary()
+        summary["beats_copy_first"] = beats_copy_first(summary)
         Path(out_dir, "quality.json").write_text(json.dumps({"teacher": teacher_name, "summary": summary,
                                                              "rollouts": self.rows}, indent=2))
         lines = [f"quality gates for teacher {teacher_name!r} ({summary['rollouts']} rollouts vs the expert "
@@ -122,13 +123,40 @@ class QualityGate:
             if s["n"]:
                 lines.append(f"{part:<10}{s['n']:>3}{fmt(s['teacher_mse'])}{fmt(s['copy_first_mse'])}"
                              f"{fmt(s['mean_future_mse'])}   {fmt(s['idm_l1'], 8)}{fmt(s['task_step_mean_l1'])}")
-        s = summary["all"]
-        if s["n"] and s["teacher_mse"] is not None:
-            best = min(v for v in (s["copy_first_mse"], s["mean_future_mse"]) if v is not None)
-            lines.append("teacher beats both video baselines" if s["teacher_mse"] < best else
-                         "teacher does NOT beat the best video baseline (moving-pixel MSE)")
+        lines += verdict_lines(summary)
         if s["n"] and s["idm_l1"] is not None and s["task_step_mean_l1"] is not None:
             lines.append("IDM beats the task-and-step average" if s["idm_l1"] < s["task_step_mean_l1"] else
                          "IDM does NOT beat the task-and-step average action on these frames")
         return "\n".join(lines)
 
+
+
+def beats_copy_first(summary: dict) -> dict:
+    """Per group: does the teacher's moving-pixel MSE beat copying the first frame (None: not measured)?"""
+    out = {}
+    for part in ("seen", "withheld", "all"):
+        p = summary.get(part) or {}
+        if p.get("n") and p.get("teacher_mse") is not None and p.get("copy_first_mse") is not None:
+            out[part] = bool(p["teacher_mse"] < p["copy_first_mse"])
+        else:
+            out[part] = None
+    return out
+
+
+def verdict_lines(summary: dict) -> list[str]:
+    """The loud part of the report: a teacher whose futures are worse than a still image teaches nothing.
+
+    The mean real future is a reference, not a bar: a sharp sample is not expected to beat a blurred mean."""
+    lines = []
+    for part, ok in beats_copy_first(summary).items():
+        if ok is None or part == "all":
+            continue
+        p = summary[part]
+        if ok:
+            lines.append(f"{part}: the teacher beats copying the first frame ({p['teacher_mse']:.4f} vs "
+                         f"{p['copy_first_mse']:.4f} moving-pixel MSE)")
+        else:
+            lines.append(f"WARNING {part}: the teacher's rollouts do NOT beat copying the first frame "
+                         f"({p['teacher_mse']:.4f} vs {p['copy_first_mse']:.4f} moving-pixel MSE): its pseudo data "
+                         "shows less of the future than a still image (benchmarks/teacher_quality.py shows why)")
+    return lines

@@ -89,6 +89,18 @@ def micro_config(**over) -> dict:
     return cfg
 
 
+def micro_teacher(**opts):
+    """A :class:`~v2w_policies.models.teacher.VideoTeacher` of :func:`micro_config` (seeded), with teacher options."""
+    import torch
+
+    from v2w_policies.training.pipeline import build_teacher
+
+    torch.manual_seed(0)
+    cfg = micro_config()
+    cfg["teacher"].update(opts)
+    return build_teacher(cfg)
+
+
 def perturb_(module, std: float = 0.05, seed: int = 0) -> None:
     """Add noise to every weight (zero-initialised adapters / heads become non-trivial)."""
     import torch

@@ -248,15 +248,45 @@ def _inspect(path: str, suite_hint: str | None) -> FileInfo:
     return info
 
 
+def check_finite(path: str, demo: str, arrays: dict) -> None:
+    """A DemoFileError naming the file, demo, dataset, step and dim of the first NaN/inf value."""
+    for name, arr in arrays.items():
+        if arr is None or not np.issubdtype(np.asarray(arr).dtype, np.floating):
+            continue
+        bad = np.argwhere(~np.isfinite(arr))
+        if bad.size:
+            t, *d = (int(x) for x in bad[0])
+            raise DemoFileError(f"{path}: {demo}: {name} holds {int(len(bad))} NaN/inf value(s), the first at step "
+                                f"{t}{f', dim {d[0]}' if d else ''} ({arr[tuple(bad[0])]}); re-record the demo "
+                                f"(`v2w data repair` drops it) before training on this file")
+
+
+def check_action_box(path: str, demo: str, actions: np.ndarray, low: float = -1.0, high: float = 1.0) -> None:
+    """The recorded actions lie in the env's action box (every Vid2WAM env's is [-1, 1])."""
+    from v2w_envs.validation import out_of_range
+
+    bad = out_of_range(actions, low, high)
+    if bad.size:
+        t, d = (int(x) for x in bad[0])
+        raise DemoFileError(f"{path}: {demo}: actions leave the action box [{low:g}, {high:g}] at {len(bad)} "
+                            f"value(s), the first at step {t}, dim {d} ({float(actions[t, d]):g})")
+
+
 def verify(path: str) -> FileInfo:
-    """:func:`inspect` plus reading every byte (fletcher32 checksums catch damaged data)."""
+    """:func:`inspect` plus reading every byte (fletcher32 checksums catch damaged data), and checking the
+    values: actions and states finite, actions inside the [-1, 1] action box."""
     info = inspect(path)
     with open_file(path) as f:
         for demo in info.demos:
             try:
-                read_all(f["data"][demo.key])
+                group = f["data"][demo.key]
+                read_all(group)
+                actions = group["actions"][()]
+                states = {name: group[f"obs/{name}"][()] for name, _ in info.state_layout}
             except Exception as err:  # noqa: BLE001
                 raise DemoFileError(f"{path}: {demo.key}: data is damaged ({type(err).__name__}: {err})") from None
+            check_finite(path, demo.key, {"actions": actions, **{f"obs/{k}": v for k, v in states.items()}})
+            check_action_box(path, demo.key, actions)
     return info
 
 

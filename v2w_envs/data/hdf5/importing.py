@@ -41,8 +41,9 @@ def import_files(paths, out_dir: str, *, suite: str | None = None, progress: boo
                 ep.meta.update(source_file=os.path.basename(src), source_demo=d.key)
                 yield ep, d.success
 
-        if todo:
-            writer.append_many(episodes())
+        with writer:
+            if todo:
+                writer.append_many(episodes())
         results.append({"source": src, "dest": dst, "suite": info.suite, "task_id": info.task_id,
                         "imported": len(todo), "skipped": len(info.demos) - len(todo),
                         "source_orientation": info.image_orientation})

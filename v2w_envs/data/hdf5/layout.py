@@ -9,9 +9,11 @@ import numpy as np
 
 from v2w_envs import protocol
 from v2w_envs.benchmark import BENCHMARKS, get_benchmark
-from v2w_envs.libero.descriptor import LIBERO_STATE_LAYOUT
 
-__all__ = ["LIBERO_STATE_LAYOUT"]  # re-exported: the official files' state layout
+# The state layout of robomimic-format files (LIBERO's official demos: eef position, axis-angle orientation,
+# two finger joints): what a file without a ``state_layout`` attribute holds. A benchmark's own layout comes
+# from its descriptor (Benchmark.state_layout).
+LIBERO_STATE_LAYOUT = (("ee_pos", 3), ("ee_ori", 3), ("gripper_states", 2))
 
 FORMAT = "vid2wam-demos/1"
 FILE_SUFFIX = "_demo.hdf5"  # LIBERO's own naming: <task>_demo.hdf5
@@ -70,11 +72,12 @@ def from_upright(frames: np.ndarray, orientation: str) -> np.ndarray:
 
 
 def state_layout_for(benchmark: str, state_dim: int) -> tuple[tuple[str, int], ...]:
-    """How an Episode's state vector is split into the layout's ``obs/*`` keys."""
-    if state_dim == 8:
-        return LIBERO_STATE_LAYOUT
+    """How an Episode's state vector is split into the layout's ``obs/*`` keys: the benchmark's descriptor
+    says; for a benchmark not registered, an 8-d state is the robomimic layout."""
     if benchmark in BENCHMARKS:
         return get_benchmark(benchmark).state_layout(state_dim)
+    if state_dim == 8:
+        return LIBERO_STATE_LAYOUT
     return (("state", int(state_dim)),)
 
 

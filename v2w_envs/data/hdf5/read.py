@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from v2w_envs.data.episode import Episode
-from v2w_envs.data.hdf5.files import DemoInfo, FileInfo, json_attr, open_file, inspect
+from v2w_envs.data.hdf5.files import DemoInfo, FileInfo, check_finite, inspect, json_attr, open_file
 from v2w_envs.data.hdf5.layout import EXTRA_DATASETS, IMAGE_DATASETS, DemoFileError, to_upright
 
 
@@ -98,8 +98,8 @@ def read_demo_group(f, path: str, d: DemoInfo, info: FileInfo, extras: bool, laz
                 images[name] = H5Frames(path, f"data/{demo}/{key}", g[key].shape, info.image_orientation)
             else:
                 images[name] = to_upright(g[key][window], info.image_orientation)
-        states = np.concatenate([g[f"obs/{k}"][window].astype(np.float32).reshape(-1, n)
-                                 for k, n in info.state_layout], axis=1)
+        parts = {f"obs/{k}": g[f"obs/{k}"][window].astype(np.float32).reshape(-1, n) for k, n in info.state_layout}
+        states = np.concatenate(list(parts.values()), axis=1)
         actions = None if first_frame_only else g["actions"][()].astype(np.float32)
         ext = {}
         if extras:
@@ -109,6 +109,7 @@ def read_demo_group(f, path: str, d: DemoInfo, info: FileInfo, extras: bool, laz
         meta = json_attr(g, "meta", {})
     except Exception as err:  # noqa: BLE001 - checksum failures, unreadable chunks
         raise DemoFileError(f"{path}: {demo}: data is damaged ({type(err).__name__}: {err})") from None
+    check_finite(path, demo, {"actions": actions, **parts})  # NaN data must never reach training
     meta.update(file=path, demo=demo, success=d.success, official=info.official,
                 stored_orientation=info.image_orientation)
     return Episode(benchmark=info.benchmark, suite=info.suite, task_id=info.task_id, instruction=info.instruction,

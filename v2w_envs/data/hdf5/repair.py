@@ -67,9 +67,9 @@ def repair(path: str) -> dict:
                             problem_name=json.loads(attrs.get("problem_info") or "{}").get("problem_name", ""),
                             bddl_file=attrs.get("bddl_file_name"),
                             render_settings=json.loads(attrs.get("render_settings") or "null"))
-        with h5py.File(source, "r") as f:
+        with writer, h5py.File(source, "r") as f:
             writer.append_many((read_demo_group(f, source, d, info, True, False, False), d.success) for d in info.demos)
-        writer.set_failed_trials(info.failed_trials)
+            writer.set_failed_trials(info.failed_trials)
         os.replace(path, path + ".damaged")
         shutil.move(fixed, path)
     return {"path": path, "kept": [d.key for d in info.demos], "lost": lost, "damaged_copy": path + ".damaged"}

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import glob
+import io
 import json
 import os
 import shutil
+import sys
 
 import numpy as np
 
@@ -24,12 +26,21 @@ def _fsync(path: str) -> None:
         os.close(fd)
 
 
+def _lock_path(path: str) -> str:
+    head, tail = os.path.split(os.path.abspath(path))
+    return os.path.join(head, f".{tail}.lock")
+
+
 class DemoWriter:
     """Appends demos of one task to its file, one atomic commit per demo.
 
     Opening an existing file validates it and checks it holds the same task, so
     a resumed recording can never mix tasks; ``attempted_trials`` tells the
-    recorder what to skip.
+    recorder what to skip. A writer holds an exclusive lock on the file (a
+    ``.NAME.lock`` beside it) until :meth:`close`: a second writer of the same
+    file (a concurrent ``v2w data collect``) waits, then reads what the first
+    recorded and skips it, so no trial is ever recorded twice and no commit
+    replaces another's.
     """
 
     def __init__(self, path: str, *, benchmark: str, suite: str, task_id: int, instruction: str,
@@ -43,6 +54,7 @@ class DemoWriter:
         self.env_args = env_args or {"env_name": f"{benchmark}/{suite}", "type": 1, "env_kwargs": {}}
         self.problem_name, self.bddl_file = problem_name, bddl_file
         self.render_settings = render_settings
+        self._lock = _acquire_lock(self.path)
         for stale in glob.glob(glob.escape(self.path) + ".tmp-*"):
             os.remove(stale)  # left by a writer that was killed mid-commit; the original is intact
         self.info: FileInfo | None = None
@@ -59,6 +71,18 @@ class DemoWriter:
                                     f"{self.info.render_settings or 'unrecorded settings'}; refusing to append frames "
                                     f"rendered with {render_settings}. Use another --out directory.")
 
+    def close(self) -> None:
+        """Release the file's lock (a closed writer appends nothing more)."""
+        if self._lock is not None:
+            self._lock.close()  # closing the descriptor releases the flock
+            self._lock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     @property
     def attempted_trials(self) -> set[int]:
         return self.info.attempted_trials if self.info else set()
@@ -68,13 +92,23 @@ class DemoWriter:
         return len(self.info.successful) if self.info else 0
 
     def _commit(self, changes) -> None:
+        if self._lock is None:
+            raise RuntimeError(f"DemoWriter for {self.path} is closed")
+        self._commit_locked(changes)
+
+    def _commit_locked(self, changes) -> None:
         """Apply `changes` (callables taking the ``data`` group) to a copy of the file,
         then rename the copy over it: readers see all of them or none."""
         tmp = f"{self.path}.tmp-{os.getpid()}"
         os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
-        if os.path.exists(self.path):
-            shutil.copyfile(self.path, tmp)
+        # A failed write (disk full, ulimit -f) makes h5py print a traceback per object it frees: stderr is
+        # held while HDF5 writes, passed on after a commit and dropped after a failure (one DemoFileError).
+        real_stderr, held = sys.stderr, io.StringIO()
+        sys.stderr = held
+        failed = False
         try:
+            if os.path.exists(self.path):
+                shutil.copyfile(self.path, tmp)
             # One HDF5 session per change: closing flushes that demo's index entries
             # before the next demo's data, so a truncated file still lists its demos.
             for change in changes:
@@ -87,9 +121,23 @@ class DemoWriter:
                     data.attrs["total"] = int(sum(data[k]["actions"].shape[0] for k in demo_keys(data)))
             _fsync(tmp)
             os.replace(tmp, self.path)
+        except (OSError, RuntimeError) as err:
+            failed = True
+            kept = len(self.info.demos) if self.info else 0
+            reason = " ".join(str(err).split())[:200]
+            raise DemoFileError(f"could not write {self.path} ({type(err).__name__}: {reason}); the file is unchanged "
+                                f"({kept} demos). Free disk space or raise the file-size limit (ulimit -f), then "
+                                "re-run the same command: recording resumes") from None
         finally:
             if os.path.exists(tmp):
                 os.remove(tmp)
+            if failed:
+                import gc
+
+                gc.collect()  # frees the failed session's HDF5 objects while their tracebacks are still held
+            sys.stderr = real_stderr
+            if not failed and held.getvalue():
+                real_stderr.write(held.getvalue())
         self.info = inspect(self.path)
 
     def _write_file_attrs(self, data) -> None:
@@ -131,10 +179,33 @@ class DemoWriter:
         def changes():
             for item in episodes:
                 ep, success = item if isinstance(item, tuple) else (item, True)
+                self._check_room(ep)
                 yield lambda data, ep=ep, success=success: keys.append(self._write_demo(data, ep, bool(success)))
 
         self._commit(changes())
         return keys
+
+    def _check_room(self, ep: Episode) -> None:
+        """Refuse a demo that cannot fit (disk space, ``ulimit -f``) before HDF5 writes any of it: an HDF5
+        file whose write failed can crash the process when the library shuts down."""
+        import resource
+
+        need = sum(np.asarray(a).nbytes for a in (ep.agentview, ep.wrist, ep.states, ep.actions) if a is not None)
+        need += sum(np.asarray(v).nbytes for v in ep.extras.values()) + (64 << 10)  # uncompressed, plus headers
+        tmp = f"{self.path}.tmp-{os.getpid()}"
+        size = os.path.getsize(tmp) if os.path.exists(tmp) else (os.path.getsize(self.path)
+                                                                  if os.path.exists(self.path) else 0)
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        free = shutil.disk_usage(os.path.dirname(os.path.abspath(self.path))).free
+        room = min(limit - size if limit != resource.RLIM_INFINITY else free, free)
+        if need > room:
+            why = ("the file-size limit (ulimit -f)" if limit != resource.RLIM_INFINITY and limit - size < free
+                   else "the free disk space")
+            kept = len(self.info.demos) if self.info else 0
+            raise DemoFileError(f"could not write {self.path}: the next demo needs up to {need / 1e6:.1f} MB but "
+                                f"{why} leaves {max(room, 0) / 1e6:.1f} MB; the file is unchanged ({kept} demos). "
+                                "Free disk space or raise the file-size limit (ulimit -f), then re-run the same "
+                                "command: recording resumes")
 
     def _write_demo(self, data, ep: Episode, success: bool) -> str:
         if ep.actions is None:
@@ -226,7 +297,30 @@ def write_episodes(path: str, episodes, *, overwrite: bool = False, **writer_kwa
     first = episodes[0]
     writer = DemoWriter(path, benchmark=first.benchmark, suite=first.suite, task_id=first.task_id,
                         instruction=first.instruction, **writer_kwargs)
-    writer.append_many((ep, bool(ep.meta.get("success", True))) for ep in episodes)
+    with writer:
+        writer.append_many((ep, bool(ep.meta.get("success", True))) for ep in episodes)
     return writer.info
 
 
+
+
+def _acquire_lock(path: str):
+    """An exclusive ``flock`` on ``path``'s lock file, waiting (with one message) while another writer holds it."""
+    import fcntl
+    import sys
+
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    f = open(_lock_path(path), "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "another process"
+        print(f"{path}: waiting for {holder}, which is writing this file; its trials will be skipped",
+              file=sys.stderr, flush=True)
+        fcntl.flock(f, fcntl.LOCK_EX)
+    f.seek(0)
+    f.truncate()
+    f.write(f"pid {os.getpid()}\n")
+    f.flush()
+    return f

@@ -1,0 +1,10 @@
+# A first look at the Meta-World novel-task regime, split very-hard: its 5 withheld tasks, 1 trial each,
+# 64 px, at most 150 policy steps (the scripted expert needs about 60-120).
+description: "Smoke: Meta-World novel very-hard, the 5 withheld tasks, 1 trial, 150-step cap, 64 px."
+benchmark: metaworld
+regime: novel
+split: very-hard
+tasks: novel
+trials: 1
+image_size: 64
+max_steps: 150
