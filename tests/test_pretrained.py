@@ -32,6 +32,11 @@ def test_each_shipped_checkpoint_verifies_loads_and_never_saw_a_withheld_task(m)
         cfg = json.loads((model / "teacher_config.json").read_text())
         assert cfg["trained_on"] == m["trained_on"]
         assert teacher.transformer.config.num_attention_heads * teacher.transformer.config.attention_head_dim >= 256
+    else:
+        from v2w_policies.models.idm import load_idm
+
+        idm = load_idm(m["path"])  # what `--idm` / `v2w distill --idm` is given
+        assert sum(p.numel() for p in idm.parameters()) > 0
     withheld = set(resolve_regime(m["benchmark"], m["regime"], m.get("split")).novel_task_ids)
     seen = {t for g in m["trained_on"] if (g["benchmark"], g["suite"]) == (m["benchmark"], m["suite"])
             for t in g["task_ids"]}
