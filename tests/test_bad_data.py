@@ -89,3 +89,29 @@ def test_training_stops_at_the_first_non_finite_loss_naming_update_and_sources(t
 
         assert json.loads((tmp_path / "checkpoint-last" / "trainer_state.json").read_text())["step"] == bad_at
         assert all(torch.isfinite(v).all() for v in net.state_dict().values())
+
+
+def test_idm_and_teacher_batches_name_their_demo_files(tmp_path):
+    """The IDM's and the teacher's samplers carry the demos a batch came from, so a NaN loss in either
+    stage names them (as the student's does); play episodes made in memory are named by task and trial."""
+    from v2w_policies.training.common import _batch_sources
+    from v2w_policies.training.data import FramesCache, IDMSamples, sample_teacher_batch
+
+    path = str(tmp_path / "libero_goal_task09_demo.hdf5")
+    hdf5.write_episodes(path, [make_episode(trial=k, seed=k, T=6) for k in range(3)])
+    demos = hdf5.read_episodes(path)
+    play = make_episode(task_id=4, trial=17, T=6)
+    cache = FramesCache(demos + [play], (8, 8))
+    g = torch.Generator().manual_seed(0)
+    named = {f"{path}:demo_{k}" for k in range(3)} | {"task 4 trial 17 (in memory)"}
+
+    samples = IDMSamples(cache, "action", 1, seed=0, split_episodes=3, play_share=0.5)
+    x, y, sources = samples.sample(16, g)
+    assert len(x) == len(y) == 16
+    found = set(_batch_sources((x, y, sources)))
+    assert "task 4 trial 17 (in memory)" in found and found <= named and len(found) >= 2
+
+    clips, valid, texts, sources = sample_teacher_batch(cache, 12, 5, 1, g)
+    assert clips.shape[:2] == (12, 5) and len(texts) == 12
+    found = set(_batch_sources((clips, valid, texts, sources)))
+    assert found <= named and len(found) >= 2

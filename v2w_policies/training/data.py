@@ -100,6 +100,14 @@ def make_frames(episodes, cfg: dict, view_size=None):
     return (StreamingFrames if stream else FramesCache)(episodes, tuple(view_size or cfg["view_size"]))
 
 
+def episode_source(ep) -> str:
+    """Where an episode came from, for error messages: ``FILE:demo_N``, or the task and trial of an
+    episode made in memory (play, a pseudo rollout)."""
+    if ep.meta and ep.meta.get("file"):
+        return f"{ep.meta['file']}:{ep.meta.get('demo', '?')}"
+    return f"task {ep.task_id} trial {ep.trial} (in memory)"
+
+
 # ----------------------------------------------------------------------------- IDM
 def idm_split(episodes, seed: int, split_episodes: int | None = None):
     """The paper's frame-level split of the first ``split_episodes`` episodes (default all):
@@ -157,6 +165,12 @@ class IDMSamples:
         return torch.from_numpy(np.stack(frames)), torch.from_numpy(np.stack(ys).astype(np.float32))
 
     def sample(self, batch_size, g):
+        """``(frames, targets, {"source_files": ...})``: a training batch and the episodes it came from."""
+        rows = self._sample_rows(batch_size, g)
+        x, y = self.batch(rows)
+        return x, y, {"source_files": sorted({episode_source(self.cache.episodes[i]) for i, _ in rows})}
+
+    def _sample_rows(self, batch_size, g):
         if self.play_share is None or not len(self.train_extra):
             rows = self.train[torch.randint(len(self.train), (batch_size,), generator=g).numpy()]
         else:
@@ -164,7 +178,7 @@ class IDMSamples:
             rows = np.concatenate([
                 self.train_extra[torch.randint(len(self.train_extra), (k,), generator=g).numpy()],
                 self.train_demo[torch.randint(len(self.train_demo), (batch_size - k,), generator=g).numpy()]])
-        return self.batch(rows)
+        return rows
 
 
 # ----------------------------------------------------------------------------- teacher
@@ -176,7 +190,8 @@ def teacher_clip(frames: np.ndarray, start: int, length: int, stride: int):
 
 
 def sample_teacher_batch(cache: FramesCache, batch_size, length, stride, g):
-    clips, valid, texts = [], [], []
+    """``(clips, valid, texts, {"source_files": ...})``: teacher training clips and the episodes they came from."""
+    clips, valid, texts, sources = [], [], [], []
     for _ in range(batch_size):
         i = int(torch.randint(len(cache.frames), (1,), generator=g))
         f = cache.frames[i]
@@ -186,7 +201,9 @@ def sample_teacher_batch(cache: FramesCache, batch_size, length, stride, g):
         clips.append(c)
         valid.append(v)
         texts.append(cache.episodes[i].instruction)
-    return torch.from_numpy(np.stack(clips)), torch.from_numpy(np.stack(valid)), texts
+        sources.append(episode_source(cache.episodes[i]))
+    return (torch.from_numpy(np.stack(clips)), torch.from_numpy(np.stack(valid)), texts,
+            {"source_files": sorted(set(sources))})
 
 
 # ----------------------------------------------------------------------------- student
@@ -212,7 +229,7 @@ def sample_real_batch(cache: FramesCache, batch_size, n_future, stride, chunk, g
     for _ in range(batch_size):
         i = int(torch.randint(len(cache.frames), (1,), generator=g))
         f, ep = cache.frames[i], cache.episodes[i]
-        out["source_files"].append(f"{ep.meta.get('file', '?')}:{ep.meta.get('demo', '?')}" if ep.meta else "")
+        out["source_files"].append(episode_source(ep))
         t0 = int(torch.randint(len(f), (1,), generator=g))
         fr, fm, a, am, s = real_window(f, ep, t0, n_future, stride, chunk)
         for k, v in zip(

@@ -118,17 +118,17 @@ def train_idm(episodes, cfg: dict, out: str, target: str = "action", env: DistEn
     reverse = reverse_sign(tcfg.get("reverse_prob", 0.0), target, model.config.out_dim)
 
     def sample_fn(g, bs):  # in a DataLoader worker
-        x, y = samples.sample(bs, g)
+        x, y, sources = samples.sample(bs, g)
         if reverse is not None:  # time reversal: (t+d, t, t-d) shows the opposite motion
             flip = torch.rand(len(x), generator=g) < float(tcfg["reverse_prob"])
             x = torch.where(flip[:, None, None, None, None], x.flip(1), x)
             y = torch.where(flip[:, None], y * reverse, y)
         if augment > 0:  # generation-like artefacts, so the IDM copes with teacher frames
             x = augment_idm_windows(x, augment, int(torch.randint(2**31, (1,), generator=g)))
-        return x, y
+        return x, y, sources  # the sources name the demos in a NaN-loss error
 
     def step_fn(step, g, bs, batch):
-        x, y = batch
+        x, y, _ = batch
         loss = model.loss(x.to(env.device), y.to(env.device), saturate=saturate)
         return loss, {"loss": loss.detach()}
 
@@ -252,7 +252,7 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
         return sample_teacher_batch(cache, bs, length, int(tc.get("frame_stride", 1)), g)
 
     def step_fn(step, g, bs, batch):
-        clips, valid, texts = batch
+        clips, valid, texts, _ = batch  # the fourth item names the demos in a NaN-loss error
         z = teacher.vae.encode(clips.to(env.device))
         image = teacher.image_tokens(clips[:, 0]) if teacher.uses_image else None
         loss = teacher.training_loss(z, teacher.text_encoder.encode(texts).to(env.device),
