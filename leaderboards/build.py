@@ -726,12 +726,12 @@ CSS = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{
 DUMP_TABLES = ("summary",)
 # Figures of the board written by other commands, shown with a caption when present.
 EXTRA_FIGURES = {
-    "figures/teacher_rollouts.png": (
-        "The video teacher against the real future (benchmarks/teacher_figures.py): each pair of rows is the "
-        "scripted expert's future in the simulator from one initial state (top) and the learned tiny teacher's "
-        "generated rollout from the same first frame and instruction (bottom), frames left to right, for seen and "
-        "withheld tasks. At CPU scale the teacher generates noise: its moving-pixel error is worse than copying "
-        "the first frame (leaderboards/teacher_quality.md, leaderboards/REPRODUCTION.md)."),
+    "figures/teacher_quality_sheet.png": (
+        "The video teachers against the real future (benchmarks/teacher_quality.py, leaderboards/teacher_quality.md): "
+        "for 2 seen and 2 withheld tasks, the scripted expert's future in the simulator from a held-out initial "
+        "state (upper row of each pair) and a learned teacher's generated rollout from the same first frame and "
+        "instruction (lower row), frames left to right, one pair per teacher: the former 64-wide teacher (noise), "
+        "the 256-wide teacher trained on the seen demos only, and the pretrained + fine-tuned one."),
 }
 
 

@@ -207,8 +207,9 @@ def test_pluggable_teachers_feed_the_buffer(tmp_path):
         make_teacher("nope")
 
 
-def test_latency_benchmark_runs(capsys):
+def test_latency_benchmark_runs(capsys, tmp_path):
     import importlib.util
+    import json
     import os
 
     path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "latency.py")
@@ -216,9 +217,14 @@ def test_latency_benchmark_runs(capsys):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.main(["--repeats", "2", "--teacher-repeats", "1", "--warmup", "1", "--set", "text_encoder.kind=hash",
-                     "--set", "teacher.sample_steps=1", "--set", "teacher.chunk_latent_frames=3"]) == 0
+                     "--set", "teacher.sample_steps=1", "--set", "teacher.chunk_latent_frames=3",
+                     "--json", str(tmp_path / "latency.json")]) == 0  # not into the repo's benchmarks/
     out = capsys.readouterr().out
     assert "ratio Vid2WAM / Fast-WAM" in out and "Teacher+IDM" in out
+    written = json.loads((tmp_path / "latency.json").read_text())
+    assert written["schema"] == "vid2wam-latency/1"
+    assert {r["method"] for r in written["results"]} == {"Fast-WAM", "Vid2WAM", "Teacher+IDM"}
+    assert all(r["n"] >= 1 and r["mean_ms"] > 0 for r in written["results"])
 
 
 def test_pseudo_windows_start_anywhere_with_a_temporal_vae():
