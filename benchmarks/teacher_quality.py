@@ -85,11 +85,17 @@ def render(rows: list[dict], header: str) -> str:
         lines.append(f"| {r['teacher']} | {r['group']} | {r['n']} | {f(r['teacher_mse'])} | "
                      f"{f(r['copy_first_mse'])} | {f(ratio, 2)} | {f(r['mean_future_mse'])} |")
     lines += ["", "## Labels: each IDM's action L1 on the teacher's frames", "",
-              "| teacher | tasks | IDM | IDM L1 (teacher frames) | IDM L1 (oracle frames) | blind label L1 |",
-              "|---|---|---|---:|---:|---:|"]
+              "| teacher | tasks | IDM | IDM L1 (teacher frames) | per action dim | IDM L1 (oracle frames) "
+              "| blind label L1 | blind, per action dim |",
+              "|---|---|---|---:|---|---:|---:|---|"]
+
+    def dims(v):
+        return "–" if not v else " / ".join(f"{x:.2f}" for x in v)
+
     for r in sorted(rows, key=lambda r: idms.index(r["idm"])):
         lines.append(f"| {r['teacher']} | {r['group']} | `{r['idm']}` | {f(r['idm_l1'], 3)} | "
-                     f"{f(oracle_l1.get((r['idm'], r['group'])), 3)} | {f(r['task_step_mean_l1'], 3)} |")
+                     f"{dims(r.get('idm_l1_dims'))} | {f(oracle_l1.get((r['idm'], r['group'])), 3)} | "
+                     f"{f(r['task_step_mean_l1'], 3)} | {dims(r.get('task_step_mean_l1_dims'))} |")
     lines += ["", "## Bars (issue 30)", "",
               "Seen teacher MSE at most half of copy-first; withheld teacher MSE below copy-first; an IDM's L1 "
               "on the withheld teacher frames below the blind label (shown beside its L1 on the oracle's own "

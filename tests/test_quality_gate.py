@@ -36,6 +36,14 @@ def test_gate_reports_idm_val_acc_beside_l1(monkeypatch):
     assert row["idm_l1"] == pytest.approx(0.2 * 2 / 5)
     assert row["task_step_mean_val_acc"] == 0.0  # the demos' mean action (0) is 0.1 off in every dimension
     assert gate.summary()["withheld"]["idm_val_acc"] == pytest.approx(0.6)
+    # per action dimension: both dims are off by 0.2 on 2 of 5 steps; the blind label (0) by 0.1 everywhere
+    assert row["idm_l1_dims"] == pytest.approx([0.08, 0.08])
+    assert row["task_step_mean_l1_dims"] == pytest.approx([0.1, 0.1])
+    idm2 = expert_actions.copy()
+    idm2[:, 1] = 1.0  # only the second dimension wrong, by 1.1 at every step
+    gate(SimpleNamespace(task_id=0, trial=2, meta={"withheld": True}), both, idm2)
+    assert gate.rows[1]["idm_l1_dims"] == pytest.approx([0.0, 1.1])
+    assert gate.summary()["withheld"]["idm_l1_dims"] == pytest.approx([0.04, 0.59])
 
 
 def test_the_verdict_says_loudly_when_a_teacher_loses_to_copying_the_first_frame():

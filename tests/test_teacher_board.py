@@ -52,8 +52,11 @@ def test_render_has_one_future_row_per_teacher_and_one_label_row_per_idm():
     assert "| A | seen | 20 | 0.0400 | 0.0800 | 0.50 | 0.0100 |" in futures
     assert labels.count("| A | withheld |") == 2
     # each label row carries its own IDM's L1 on the oracle's frames
-    assert "| A | withheld | `broad` | 0.300 | 0.170 | 0.340 |" in labels
-    assert "| A | withheld | `tiny` | 0.410 | 0.330 | 0.340 |" in labels
+    assert "| A | withheld | `broad` | 0.300 | – | 0.170 | 0.340 | – |" in labels
+    assert "| A | withheld | `tiny` | 0.410 | – | 0.330 | 0.340 | – |" in labels
+    rows[-1]["idm_l1_dims"], rows[-1]["task_step_mean_l1_dims"] = [0.1, 0.2, 0.05, 1.5], [0.1, 0.1, 0.1, 0.9]
+    assert "| B | withheld | `broad` | 0.500 | 0.10 / 0.20 / 0.05 / 1.50 | 0.170 | 0.340 | 0.10 / 0.10 / 0.10 / 0.90 |" \
+        in board.render(rows, "# Board")
     assert md.count("- **") == 2
 
 

@@ -11,7 +11,7 @@ teacher generated and what the IDM read from it:
   time-aligned mean of the real demos of the task; of all real demos for a task
   without any, i.e. a withheld task).
 * **IDM L1 on generated frames**: mean absolute error between the IDM's actions
-  and the expert's actions at the same step, beside the *task-and-step average*
+  and the expert's actions at the same step (also per action dimension), beside the *task-and-step average*
   action of the real demos (a labeller that ignores the frames); and the paper's ValAcc
   (App. A: the share of steps whose every action dimension is within 0.05) of both.
 
@@ -85,6 +85,10 @@ class QualityGate:
             "teacher_mse": mse(gen), "copy_first_mse": mse(np.repeat(ref[:1], n, 0)),
             "mean_future_mse": mse(mean_future / 255) if mean_future is not None else None,
             "idm_l1": float(np.abs(actions[:k] - expert_actions[:k]).mean()) if k > 0 else None,
+            # per action dimension: which one the labels get wrong (a flipped gripper costs 2 a step)
+            "idm_l1_dims": np.abs(actions[:k] - expert_actions[:k]).mean(0).tolist() if k > 0 else None,
+            "task_step_mean_l1_dims": (np.abs(mean_action[:k] - expert_actions[:k]).mean(0).tolist()
+                                       if mean_action is not None and k > 0 else None),
             "task_step_mean_l1": (float(np.abs(mean_action[:k] - expert_actions[:k]).mean())
                                   if mean_action is not None and k > 0 else None),
             # the paper's ValAcc (App. A) on these frames: every action dimension within 0.05
@@ -102,6 +106,9 @@ class QualityGate:
                            ("withheld", [r for r in self.rows if r["withheld"]])):
             out[part] = {k: (float(np.mean([r[k] for r in rows if r[k] is not None]))
                              if any(r[k] is not None for r in rows) else None) for k in keys}
+            for k in ("idm_l1_dims", "task_step_mean_l1_dims"):
+                dims = [r[k] for r in rows if r.get(k) is not None]
+                out[part][k] = np.mean(dims, axis=0).round(4).tolist() if dims else None
             out[part]["n"] = len(rows)
         return out
 
