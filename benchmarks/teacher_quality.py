@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import time
 from pathlib import Path
 
@@ -192,8 +193,8 @@ def main(argv=None) -> int:
     header = "\n".join([
         "# Teacher quality: generated futures against the simulator's, from held-out init states", "",
         f"Command: `python benchmarks/teacher_quality.py --data {args.data} "
-        + " ".join(f"--idm {n}={p}" for n, p in idm_specs) + " "
-        + " ".join(f"--teacher '{n}'={c}" for n, c in teachers)
+        + " ".join(f"--idm {shlex.quote(f'{n}={p}')}" for n, p in idm_specs) + " "
+        + " ".join(f"--teacher {shlex.quote(f'{n}={c}')}" for n, c in teachers)
         + f" --rollouts {args.rollouts} --frames {args.frames} --trial-start {args.trial_start}`; machine: {machine}, "
           f"{time.strftime('%Y-%m-%d')}, {round((time.time() - started) / 60)} min with other jobs on the cores. "
           f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}; first frames at "

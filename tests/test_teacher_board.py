@@ -55,8 +55,8 @@ def test_render_has_one_future_row_per_teacher_and_one_label_row_per_idm():
     assert "| A | withheld | `broad` | 0.300 | – | 0.170 | 0.340 | – |" in labels
     assert "| A | withheld | `tiny` | 0.410 | – | 0.330 | 0.340 | – |" in labels
     rows[-1]["idm_l1_dims"], rows[-1]["task_step_mean_l1_dims"] = [0.1, 0.2, 0.05, 1.5], [0.1, 0.1, 0.1, 0.9]
-    assert "| B | withheld | `broad` | 0.500 | 0.10 / 0.20 / 0.05 / 1.50 | 0.170 | 0.340 | 0.10 / 0.10 / 0.10 / 0.90 |" \
-        in board.render(rows, "# Board")
+    want = "| B | withheld | `broad` | 0.500 | 0.10 / 0.20 / 0.05 / 1.50 | 0.170 | 0.340 | 0.10 / 0.10 / 0.10 / 0.90 |"
+    assert want in board.render(rows, "# Board")
     assert md.count("- **") == 2
 
 
