@@ -56,6 +56,14 @@ def test_late_fusion_round_trips_through_a_saved_idm(tmp_path, fusion):
     assert back.label_video(video, batch_size=4).shape == (9, 7)
 
 
+@pytest.mark.parametrize("saved, asked", [("state", "action"), ("action", "state")])
+def test_a_single_model_folder_of_the_other_target_is_refused(tmp_path, saved, asked):
+    IDMResNet(**KW, target=saved).save_pretrained(tmp_path / "model")
+    assert load_idm(str(tmp_path), saved).config.target == saved
+    with pytest.raises(FileNotFoundError, match=f"no {asked} IDM under .*holds the {saved} IDM"):
+        load_idm(str(tmp_path), asked)
+
+
 def test_bad_fusion_names_the_valid_choices():
     with pytest.raises(ValueError, match="early, late, motion"):
         IDMResNet(**KW, fusion="middle")

@@ -35,8 +35,10 @@ def test_each_shipped_checkpoint_verifies_loads_and_never_saw_a_withheld_task(m)
     else:
         from v2w_policies.models.idm import load_idm
 
-        idm = load_idm(m["path"])  # what `--idm` / `v2w distill --idm` is given
-        assert sum(p.numel() for p in idm.parameters()) > 0
+        idm = load_idm(m["path"])  # the action IDM (teacher_quality.py's --idm, teacher-idm's idm=)
+        assert idm.config.target == "action" and sum(p.numel() for p in idm.parameters()) > 0
+        with pytest.raises(FileNotFoundError, match="holds the action IDM"):
+            load_idm(m["path"], "state")  # never an action model where a state IDM is asked for
     withheld = set(resolve_regime(m["benchmark"], m["regime"], m.get("split")).novel_task_ids)
     seen = {t for g in m["trained_on"] if (g["benchmark"], g["suite"]) == (m["benchmark"], m["suite"])
             for t in g["task_ids"]}

@@ -385,7 +385,17 @@ def load_idm(path: str, target: str = "action", device: str = "cpu") -> "IDMResN
 
     from v2w_policies.models.vae import load_diffusers_model
 
+    import json
+
     for cand in (os.path.join(path, target, "model"), os.path.join(path, "model"), path):
-        if os.path.exists(os.path.join(cand, "config.json")):
+        config = os.path.join(cand, "config.json")
+        if os.path.exists(config):
+            # A folder holding one model (a shipped IDM, a model/ dir) may be the other target's: refuse it
+            # rather than label states with an action model (both have 4 dims on Meta-World).
+            found = json.loads(open(config).read()).get("target", "action")
+            if found != target:
+                raise FileNotFoundError(f"no {target} IDM under {path}: {cand} holds the {found} IDM (a "
+                                        f"`v2w train idm --out` folder has action/ and state/; train the {target} "
+                                        f"one with `v2w train idm --target {target}`)")
             return load_diffusers_model(IDMResNet, cand).to(device).eval()
     raise FileNotFoundError(f"no {target} IDM under {path} (expected {path}/{target}/model/config.json)")
