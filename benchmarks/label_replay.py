@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import glob
-import json
 import os
 from pathlib import Path
 
@@ -26,20 +25,22 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 QUICKSTART = dict(benchmark="metaworld", suite="mt50", regime="novel", split="siblings", tasks="4,18,20,21,48,49")
 
 
-def replay(buffer: str, firsts: dict, sim, view) -> dict:
-    import h5py
+def replay(buffer: str, firsts: dict, sim) -> dict:
+    """Replay every withheld rollout of ``buffer`` (one in ``firsts``, keyed by (task, trial)) in ``sim``'s envs."""
     import numpy as np
 
     from v2w_policies.models.frames import compose
+    from v2w_policies.training.buffer import PseudoBuffer
 
+    buf = PseudoBuffer(buffer)
     solved, mse, still = [], [], []
-    for path in sorted(glob.glob(os.path.join(buffer, "rollout_*.h5"))):
-        with h5py.File(path, "r") as f:
-            meta = json.loads(f.attrs["meta"])
-            first = firsts.get((meta["task_id"], meta["trial"]))
-            if first is None:  # a seen task's rollout, or an init state outside --trials
-                continue
-            actions, video = f["actions"][()], f["frames"][()]
+    for index in buf.indices():
+        rec = buf.read(index)
+        first = firsts.get((rec["task_id"], rec["trial"]))
+        if first is None:  # a seen task's rollout, or an init state outside --trials
+            continue
+        actions, video = rec["actions"], rec["frames"]
+        view = (video.shape[1], video.shape[2] // 2)  # the composite is [agentview | wrist]
         env = sim._env(first.benchmark, first.suite, first.task_id)
         obs, info = env.reset(options={"trial": int(first.trial)})
         frames, ok = [compose(obs["agentview"], obs["wrist"], view)], False
@@ -81,12 +82,9 @@ def main(argv=None) -> int:
                        tasks=[int(t) for t in args.tasks.split(",")])
     firsts = {(f.task_id, f.trial): f for f in ds.first_frames(source="env", trials=range(args.trials),
                                                                which="withheld")}
+    sim = OracleTeacher()  # its envs, cached per task; no expert runs here
     for b in args.buffer:
-        import h5py
-
-        with h5py.File(sorted(glob.glob(os.path.join(b, "rollout_*.h5")))[0], "r") as f:
-            h, w2 = f["frames"].shape[1:3]
-        r = replay(b, firsts, OracleTeacher(view_size=(h, w2 // 2)), (h, w2 // 2))
+        r = replay(b, firsts, sim)
         print(f"{Path(b).name}: {r['rollouts']} withheld rollouts; labels replayed open-loop solve {r['solved']}; "
               f"replayed vs buffer frames, moving-pixel MSE {r['replay_mse']:.4f} (buffer's first frame held: "
               f"{r['still_mse']:.4f}, ratio {r['replay_mse'] / r['still_mse']:.2f})", flush=True)

@@ -3,12 +3,10 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from types import SimpleNamespace
 
-import h5py
 import numpy as np
 import pytest
 
@@ -18,10 +16,13 @@ import label_replay  # noqa: E402
 
 
 def _buffer(folder: Path, frames, actions, task_id, trial):
-    folder.mkdir(parents=True, exist_ok=True)
-    with h5py.File(folder / "rollout_000000.h5", "w") as f:
-        f["frames"], f["actions"] = frames, actions
-        f.attrs["meta"] = json.dumps({"task_id": task_id, "trial": trial})
+    from v2w_policies.training.buffer import PseudoBuffer
+
+    T = len(frames)
+    PseudoBuffer(str(folder)).write(0, {
+        "first_frame": frames[0], "frames": frames, "actions": actions, "states": np.zeros((T, 4), np.float32),
+        "action_mask": np.ones(T, np.uint8), "latents": np.zeros((1, 1, 1, 1)), "latent_mask": np.ones(1, np.uint8),
+        "instruction": "turn the faucet handle to close the faucet", "task_id": task_id, "trial": trial})
 
 
 @pytest.mark.parametrize("trial", [0, 3])
@@ -34,8 +35,8 @@ def test_true_actions_replay_onto_their_frames_and_zero_actions_do_not(tmp_path,
     _buffer(tmp_path / "true", frames, actions, 21, trial)
     _buffer(tmp_path / "still", frames, np.zeros_like(actions), 21, trial)
     firsts = {(21, trial): first}
-    true = label_replay.replay(str(tmp_path / "true"), firsts, sim, (32, 32))
-    still = label_replay.replay(str(tmp_path / "still"), firsts, sim, (32, 32))
+    true = label_replay.replay(str(tmp_path / "true"), firsts, sim)
+    still = label_replay.replay(str(tmp_path / "still"), firsts, sim)
     assert true["rollouts"] == still["rollouts"] == 1
     assert true["replay_mse"] == pytest.approx(0.0, abs=1e-6) and true["solved"] == 1
     # zero actions: the arm stays put, so the replay is the held first frame exactly
@@ -48,4 +49,4 @@ def test_a_folder_without_rollouts_is_named(tmp_path, capsys):
         label_replay.main(["--data", str(tmp_path), "--buffer", str(tmp_path)])
     assert "no rollout_*.h5 there" in capsys.readouterr().err
     with pytest.raises(SystemExit, match="no withheld-task rollout"):
-        label_replay.replay(str(tmp_path), {}, None, (32, 32))
+        label_replay.replay(str(tmp_path), {}, None)
