@@ -40,6 +40,30 @@ QUICKSTART = dict(benchmark="metaworld", suite="mt50", regime="novel", split="si
 SEEN_BAR = 0.5  # issue 30: seen teacher MSE at most half of copy-first
 
 
+def generated(teacher, checkpoint: str | None, ep, frames: int, cache: str | None) -> np.ndarray:
+    """``teacher.generate(ep, frames)``, read from / written to ``cache`` for a learned teacher. The file name
+    holds what the video depends on: the checkpoint's weights (path, size, mtime), the task, the init state,
+    the length; sampling is seeded per first frame, so a cached video is the one a new call would generate."""
+    import hashlib
+
+    import numpy as np
+
+    if cache is None or checkpoint is None:
+        return np.asarray(teacher.generate(ep, frames))
+    weights = sorted(Path(checkpoint).rglob("*.safetensors")) or [Path(checkpoint)]
+    stamp = [(str(w.resolve()), w.stat().st_size, w.stat().st_mtime_ns) for w in weights]
+    digest = hashlib.sha1(json.dumps(stamp).encode()).hexdigest()[:12]
+    path = Path(cache) / f"{digest}-{ep.benchmark}-{ep.suite}-task{ep.task_id}-trial{ep.trial}-{frames}f.npy"
+    if path.exists():
+        return np.load(path)
+    video = np.asarray(teacher.generate(ep, frames))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}.npy")
+    np.save(tmp, video)
+    os.replace(tmp, path)
+    return video
+
+
 def bars(rows: list[dict]) -> list[str]:
     """Each learned teacher's verdict on the board's three bars, from its rows (``bar`` lines of the board).
 
@@ -136,6 +160,9 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--trial-start", type=int, default=20, help="first held-out init state (demos use 0-9)")
     ap.add_argument("--out", default="leaderboards")
+    ap.add_argument("--video-cache", default=None, metavar="DIR",
+                    help="keep each learned teacher's generated videos in DIR and reuse them on the next call (same "
+                         "checkpoint file, first frame and length), so comparing IDMs does not generate again")
     for k, v in QUICKSTART.items():
         ap.add_argument(f"--{k}", default=v)
     args = ap.parse_args(argv)
@@ -172,7 +199,7 @@ def main(argv=None) -> int:
         for group, eps in (("seen", seen), ("withheld", withheld)):
             shown = set()
             for ep in eps:
-                video = np.asarray(teacher.generate(ep, args.frames))
+                video = generated(teacher, ckpt, ep, args.frames, args.video_cache)
                 for idm_name, idm in idms:
                     gates[idm_name](ep, video, idm.label_video(resize_uint8(video, tuple(idm.config.image_size))))
                 if ckpt is not None and ep.task_id not in shown and len(shown) < 2:
@@ -207,8 +234,11 @@ def main(argv=None) -> int:
     (out / "teacher_quality.json").write_text(json.dumps({"rows": rows, "args": vars(args)}, indent=2, default=str))
 
     cols = 8
-    fig, axes = plt.subplots(2 * len(sheets), cols, figsize=(cols * 1.3, 2 * len(sheets) * 0.78 + 0.5),
-                             gridspec_kw={"hspace": 0.35, "wspace": 0.04})
+    # constrained layout places each group's title and the t= labels without overlap and without the
+    # empty band a fixed suptitle position leaves above a tall figure
+    fig, axes = plt.subplots(2 * len(sheets), cols, figsize=(cols * 1.3, 2 * len(sheets) * 0.85 + 0.4),
+                             layout="constrained")
+    fig.get_layout_engine().set(h_pad=0.02, w_pad=0.01, hspace=0.02, wspace=0.01)
     axes = np.atleast_2d(axes)
     for r, (name, group, ep, expert, video) in enumerate(sheets):
         for k, (label, frames) in enumerate((("simulator", expert), (name, video))):

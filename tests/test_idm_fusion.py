@@ -169,3 +169,28 @@ def test_memory_plan_counts_the_late_fusion_trunk_three_times():
     late["idm"]["model"]["fusion"] = "late"
     early_s, late_s = ({s.name.split(" (")[0]: s for s in plan(c, 8, 80)}["IDM training"] for c in (cfg, late))
     assert late_s.act_per_sample == pytest.approx(3 * early_s.act_per_sample)
+
+
+def test_agentview_idm_reads_only_the_left_half():
+    """``idm.model.views: agentview``: the wrist half of ``[agentview | wrist]`` does not change a label;
+    with ``both`` it does. Unknown views name the valid ones, in the model and in the config schema."""
+    torch.manual_seed(0)
+    x = torch.randint(0, 256, (2, 3, 32, 64, 3), dtype=torch.uint8)
+    other_wrist = x.clone()
+    other_wrist[..., 32:, :] = torch.randint(0, 256, other_wrist[..., 32:, :].shape, dtype=torch.uint8)
+    other_agentview = x.clone()
+    other_agentview[..., :32, :] = 255 - other_agentview[..., :32, :]
+    for views, wrist_matters in (("agentview", False), ("both", True)):
+        m = IDMResNet(**{**KW, "image_size": (32, 64)}, views=views).eval()
+        with torch.no_grad():
+            y, y_wrist, y_agent = m(x), m(other_wrist), m(other_agentview)
+        assert torch.allclose(y, y_wrist) is not wrist_matters, views
+        assert not torch.allclose(y, y_agent), views
+    with pytest.raises(ValueError, match="valid: both, agentview"):
+        IDMResNet(**KW, views="wrist")
+    from v2w_policies.configs import apply_overrides, load_config
+
+    cfg = apply_overrides(load_config("tiny"), ["idm.model.views=agentview"])
+    assert cfg["idm"]["model"]["views"] == "agentview"
+    with pytest.raises(ValueError, match="views"):
+        apply_overrides(load_config("tiny"), ["idm.model.views=wrist"])

@@ -267,3 +267,29 @@ def test_libero_idm_config_is_tiny_with_the_measured_libero_recipe():
     with torch.no_grad():
         x = torch.zeros(2, 3, view[0], 2 * view[1], 3, dtype=torch.uint8)  # (t-d, t, t+d) frames
         assert model(x).shape == (2, 7)
+
+
+def test_play_cache_is_read_back_exactly_and_refuses_other_play(quickstart_dataset, opened_envs, tmp_path):
+    """``--play-cache``: the first call simulates and writes; the second reads the same rollouts without
+    opening an env; a cache of other play (another noise, other tasks) raises naming what differs."""
+    ds, seen, _ = quickstart_dataset
+    opened = opened_envs
+    cache = str(tmp_path / "play.npz")
+    cfg = {"play": {"episodes_per_task": 2, "trial_start": 5}}
+    first = play_mod.play_episodes(ds, cfg, 64, cache=cache)
+    assert Path(cache).exists() and len(opened) == len(seen)
+    opened.clear()
+    again = play_mod.play_episodes(ds, cfg, 64, cache=cache)
+    assert opened == []  # read, not simulated
+    assert [(e.task_id, e.trial, e.source) for e in again] == [(e.task_id, e.trial, e.source) for e in first]
+    for a, b in zip(first, again):
+        for k in ("agentview", "wrist", "states", "actions"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+        assert a.instruction == b.instruction and a.benchmark == b.benchmark
+    with pytest.raises(ValueError, match=r"differs in play\.noise"):
+        play_mod.play_episodes(ds, {"play": {**cfg["play"], "noise": 0.5}}, 64, cache=cache)
+    with pytest.raises(ValueError, match="differs in image_size"):
+        play_mod.play_episodes(ds, cfg, 32, cache=cache)
+    with pytest.raises(ValueError, match="differs in plan"):
+        play_mod.play_episodes(ds, cfg, 64, tasks=[seen[0]], cache=cache)
+    assert opened == []  # a refused cache simulates nothing either

@@ -88,14 +88,16 @@ def _report(env, res: dict, extra: dict | None = None) -> int:
     return 0
 
 
-def idm_play(cfg: dict, selection: dict, episodes, log=None) -> list:
-    """``idm.play``'s rollouts in the selection's seen tasks (at the demos' image size); [] when off."""
+def idm_play(cfg: dict, selection: dict, episodes, log=None, cache: str | None = None) -> list:
+    """``idm.play``'s rollouts in the selection's seen tasks (at the demos' image size); [] when off.
+    ``cache``: read them from / write them to this ``.npz`` (``--play-cache``)."""
     from v2w_policies.training.data import regime_dataset
     from v2w_policies.training.play import play_config, play_episodes
 
     if play_config(cfg["idm"])["episodes_per_task"] == 0:
         return []
-    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log)
+    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log,
+                         cache=cache)
 
 
 def cmd_train_idm(args) -> int:
@@ -104,7 +106,7 @@ def cmd_train_idm(args) -> int:
 
     cfg, env = _setup(args)
     eps = load_trajectories("idm", **_selection(args))
-    play = idm_play(cfg, _selection(args), eps, log=print if env.is_main else None)
+    play = idm_play(cfg, _selection(args), eps, log=print if env.is_main else None, cache=args.play_cache)
     targets = ["action", "state"] if args.target == "both" else [args.target]
     out = {}
     for t in targets:
@@ -172,6 +174,17 @@ def cmd_distill(args) -> int:
 
     from v2w_policies.training.teachers import available_teachers
 
+    if args.relabel_from:  # the same rollouts, labelled by another IDM: no teacher, no first frames
+        from v2w_policies.training.pipeline import relabel
+
+        if args.teacher or args.teacher_checkpoint:
+            raise ValueError("--relabel-from reuses the buffer's teacher videos; leave out --teacher")
+        cfg, env = _setup(args)
+        res = relabel(args.relabel_from, load_idm(args.idm, "action", env.device),
+                      load_idm(args.idm, "state", env.device), args.out, progress=env.is_main)
+        if env.is_main:
+            print(json.dumps(res, indent=2))
+        return 0
     for mod in args.plugin or []:  # modules that register more teachers (oracle, degraded, ...)
         importlib.import_module(mod)
     spec, ckpt = args.teacher, args.teacher_checkpoint
@@ -259,6 +272,9 @@ def add_commands(subparsers) -> None:
     _common(p)
     p.add_argument("--target", default="both", choices=["action", "state", "both"],
                    help="which IDM to train (default both)")
+    p.add_argument("--play-cache", default=None, metavar="FILE.npz",
+                   help="read idm.play's rollouts from FILE.npz, or simulate them once and write it there, so IDMs "
+                        "that differ only in model or training reuse the same play (refused if made for other play)")
     p.set_defaults(func=cmd_train_idm)
 
     p = tsub.add_parser("teacher", help="image-to-video flow-matching teacher")
@@ -296,6 +312,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--teacher-kind", default=None, help=argparse.SUPPRESS)
     p.add_argument("--plugin", action="append", default=[], help="import MODULE first (registers extra teachers)")
     p.add_argument("--idm", required=True, help="IDM folder from `v2w train idm` (with action/ and state/)")
+    p.add_argument("--relabel-from", default=None, metavar="BUFFER",
+                   help="copy this distillation buffer to --out with labels from --idm (the same teacher videos; "
+                        "no --teacher)")
     p.add_argument("--num-frames", type=int, default=None, help="frames per rollout (default: config; 8 s cutoff)")
     p.add_argument("--limit", type=int, default=None, help="only the first N first frames")
     p.add_argument("--quality-rollouts", type=int, default=12,

@@ -366,6 +366,8 @@ class IDMModelConfig:
     stem_pool: bool = setting(True, "max-pool after the stem (false: the stages see twice the resolution)")
     fusion: Literal["early", "late", "motion"] = setting("early", "early: 9-channel stack (paper); late: trunk "
                                                                   "per frame; motion: keypoint displacements only")
+    views: Literal["both", "agentview"] = setting("both", "halves of [agentview | wrist] the IDM reads "
+                                                          "(agentview: labels independent of the wrist camera)")
 
 
 @section

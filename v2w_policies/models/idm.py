@@ -29,6 +29,7 @@ BLOCKS = ("basic", "bottleneck")
 # early: 9-channel stack -> trunk -> keypoints -> MLP (the paper's IDM). late: trunk + keypoints per frame, the
 # MLP reads kp_t - kp_{t-d}, kp_{t+d} - kp_t and kp_t. motion: the two displacements only.
 FUSIONS = ("early", "late", "motion")
+VIEWS = ("both", "agentview")  # the halves of the side-by-side frames an IDM reads
 
 
 class BasicBlock(nn.Module):
@@ -155,6 +156,10 @@ class IDMResNet(ModelMixin, ConfigMixin):
             displacements ``kp_t - kp_{t-d}`` and ``kp_{t+d} - kp_t`` in input pixels (so a sub-pixel move is
             not lost at the MLP's init) and the centre frame's keypoints. ``"motion"``: the displacements only.
             Late fusion cannot recognise a trajectory from the stacked channels: the head sees what moved.
+        views (`str`): which half of the side-by-side ``[agentview | wrist]`` frames the IDM reads
+            (``idm.model.views``). ``"both"`` (the default, the paper's input); ``"agentview"``: the left
+            half only, so the labels do not depend on the wrist camera, the view a small video teacher
+            generates worst (its wrist half decays into patch-sized blocks, leaderboards/teacher_quality.md).
     """
 
     @register_to_config
@@ -175,8 +180,11 @@ class IDMResNet(ModelMixin, ConfigMixin):
         output_high: list | None = None,
         binary_dims: tuple = (),
         fusion: str = "early",
+        views: str = "both",
     ):
         super().__init__()
+        if views not in VIEWS:
+            raise ValueError(f"unknown IDM views {views!r} (idm.model.views); valid: {', '.join(VIEWS)}")
         if fusion not in FUSIONS:
             raise ValueError(f"unknown IDM fusion {fusion!r} (idm.model.fusion); valid: {', '.join(FUSIONS)}")
         if (output_low is None) != (output_high is None):
@@ -203,6 +211,8 @@ class IDMResNet(ModelMixin, ConfigMixin):
     def _prep(self, frames: torch.Tensor) -> torch.Tensor:
         if frames.dim() != 5 or frames.shape[1] != 3 or frames.shape[-1] != 3:
             raise ValueError(f"IDM expects frames of shape (B, 3, H, W, 3), got {tuple(frames.shape)}")
+        if self.config.views == "agentview":  # the left half of [agentview | wrist]
+            frames = frames[:, :, :, : frames.shape[3] // 2]
         x = frames.float() / 255.0 if frames.dtype == torch.uint8 else frames.float()
         x = x.permute(0, 1, 4, 2, 3).flatten(1, 2)  # B, 9, H, W
         return ((x - self.pixel_mean) / self.pixel_std).to(self.dtype)

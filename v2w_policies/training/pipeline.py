@@ -358,6 +358,39 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
     return {"written": written, "skipped": skipped, "total": len(buf)}
 
 
+def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, progress: bool = True) -> dict:
+    """A copy of the distillation buffer ``source`` with every IDM-labelled rollout labelled again by these
+    IDMs: the same teacher videos (and latents), new pseudo-actions and states. Lets one compare IDMs on the
+    very rollouts a student learns from without generating them again. Rollouts with the oracle's true labels
+    (``labels == "true"``) are copied unchanged. Resumable: rollouts already in ``out`` are kept."""
+    from tqdm.auto import tqdm
+
+    src, buf = PseudoBuffer(source), PseudoBuffer(out)
+    if os.path.abspath(source) == os.path.abspath(out):
+        raise ValueError(f"--relabel-from {source} and --out are the same folder; the source stays as it is")
+    indices = src.indices()
+    if not indices:
+        raise ValueError(f"the pseudo-data buffer at {source} is empty; nothing to relabel")
+    idm_size = tuple(idm_action.config.image_size)
+    d = int(idm_action.config.frame_offset)
+    written = skipped = 0
+    for idx in tqdm(indices, desc="relabel", disable=not progress):
+        if buf.has(idx):
+            skipped += 1
+            continue
+        rec = src.read(idx)
+        if rec.get("frames") is None:
+            raise ValueError(f"{src.path(idx)} has no frames (written before buffers kept them); distill again")
+        if rec.get("labels") != "true":
+            vi = resize_uint8(np.asarray(rec["frames"]), idm_size)
+            rec["actions"], rec["states"] = idm_action.label_video(vi), idm_state.label_video(vi)
+            rec["action_mask"] = (np.arange(len(vi)) + d < len(vi)).astype(np.uint8)
+            rec["relabelled_from"] = os.path.abspath(source)
+        buf.write(idx, rec)
+        written += 1
+    return {"written": written, "skipped": skipped, "total": len(buf)}
+
+
 def _takes_generator(teacher) -> bool:
     import inspect
 

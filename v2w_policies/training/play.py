@@ -28,6 +28,8 @@ Config (``idm.play``; ``episodes_per_task: 0`` or no ``play`` key = off)::
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from v2w_envs.data.builder import LeakError
@@ -167,10 +169,15 @@ def play_episode(env, p: dict, trial: int, rng: np.random.Generator) -> Episode:
                    trial=int(trial), source="play", meta={"policy": "expert+noise", "play": dict(p)})
 
 
-def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None) -> list[Episode]:
+def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None,
+                  cache: str | None = None) -> list[Episode]:
     """``idm.play.episodes_per_task`` play rollouts in each seen task's env of `dataset` (a
     :class:`~v2w_envs.data.builder.RegimeDataset`), and ``episodes_per_other_task`` in each of
-    ``other_tasks``'; [] when play is off."""
+    ``other_tasks``'; [] when play is off.
+
+    ``cache``: an ``.npz`` file. Play is deterministic in its config, its task plan and the image size,
+    so a second IDM trained on the same play (another architecture, another augmentation) reads the
+    rollouts from there instead of simulating them again; a cache made for other play raises."""
     from tqdm.auto import tqdm
 
     from v2w_envs.data.collect import make_env, num_trials
@@ -181,6 +188,16 @@ def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None)
     plan = [(t, p["episodes_per_task"]) for t in play_tasks(dataset, tasks)]
     if tasks is None:
         plan += [(t, p["episodes_per_other_task"]) for t in other_play_tasks(dataset, p["other_tasks"])]
+    key = {"benchmark": dataset.benchmark, "suite": dataset.suite, "plan": [[int(t), int(n)] for t, n in plan],
+           "image_size": int(image_size), "play": {k: v for k, v in p.items()}}
+    if cache and os.path.exists(cache):
+        out = read_play_cache(cache, key)
+        for ep in out:  # the cache's tasks are the plan's (checked), and none is withheld
+            if dataset.regime.is_novel(ep.task_id):
+                raise LeakError(f"play cache {cache}: rollout of withheld task {ep.task_id}")
+        if log:
+            log(f"[idm/play] {len(out)} rollouts, {sum(e.length for e in out)} steps, read from {cache}")
+        return out
     out = []
     for t, n in tqdm(plan, desc="idm play", unit="task", disable=len(plan) <= 8):
         rng = np.random.default_rng([int(p["seed"]), t])
@@ -197,4 +214,50 @@ def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None)
         if log:
             log(f"[idm/play] task {t}: {n} rollouts, "
                 f"{sum(e.length for e in out if e.task_id == t)} steps")
+    if cache:
+        write_play_cache(cache, key, out)
+    return out
+
+
+def write_play_cache(path: str, key: dict, episodes: list[Episode]) -> None:
+    """All play rollouts in one ``.npz`` (written to a temporary name, then renamed: a killed write
+    leaves no cache), with ``key`` (what made them) beside the arrays."""
+    import json
+
+    arrays = {"key": np.array(json.dumps(key, sort_keys=True))}
+    for i, ep in enumerate(episodes):
+        arrays[f"e{i}_agentview"], arrays[f"e{i}_wrist"] = ep.agentview, ep.wrist
+        arrays[f"e{i}_states"], arrays[f"e{i}_actions"] = ep.states, ep.actions
+        arrays[f"e{i}_info"] = np.array(json.dumps({"task_id": ep.task_id, "trial": ep.trial,
+                                                    "instruction": ep.instruction, "meta": ep.meta}))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = f"{path}.tmp-{os.getpid()}.npz"
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def read_play_cache(path: str, key: dict) -> list[Episode]:
+    """The rollouts of a :func:`write_play_cache` file made with exactly ``key``; else a ValueError naming
+    what differs."""
+    import json
+
+    with np.load(path) as z:
+        stored = json.loads(str(z["key"]))
+        want = json.loads(json.dumps(key, sort_keys=True))
+        if stored != want:
+            diff = sorted(k for k in set(stored) | set(want) if stored.get(k) != want.get(k))
+            if "play" in diff:
+                diff = [d for d in diff if d != "play"] + [
+                    f"play.{k}" for k in sorted(set(stored["play"]) | set(want["play"]))
+                    if stored["play"].get(k) != want["play"].get(k)]
+            raise ValueError(f"play cache {path} was made for other play (differs in {', '.join(diff)}); "
+                             "pass another cache file or delete this one")
+        n = sum(1 for name in z.files if name.endswith("_info"))
+        out = []
+        for i in range(n):
+            info = json.loads(str(z[f"e{i}_info"]))
+            out.append(Episode(benchmark=key["benchmark"], suite=key["suite"], task_id=int(info["task_id"]),
+                               instruction=info["instruction"], agentview=z[f"e{i}_agentview"],
+                               wrist=z[f"e{i}_wrist"], states=z[f"e{i}_states"], actions=z[f"e{i}_actions"],
+                               trial=int(info["trial"]), source="play", meta=info["meta"]))
     return out
