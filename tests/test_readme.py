@@ -52,6 +52,8 @@ SMALL = [
      "v2w train student $D --set student.train.steps=4 --set student.train.save_every=4 --variant fastwam"),
     ("v2w train student $D --variant vid2wam",
      "v2w train student $D --set student.train.steps=4 --set student.train.save_every=4 --variant vid2wam"),
+    ("--play-cache runs/play.npz --out", "--play-cache runs/play.npz --set idm.train.steps=4 --set "
+                                          "idm.train.save_every=4 --out"),
     ("v2w eval smoke --plugin my_policy.py --policy mine",
      "v2w eval smoke --plugin my_policy.py --policy mine --workers 2"),
 ]

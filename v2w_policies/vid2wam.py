@@ -106,6 +106,47 @@ class WAMPolicy:
             actions = np.clip(actions, self.meta["action_low"], self.meta["action_high"])
         return [as_chunk(a[: self.execute], self.action_dim, who=f"{self.variant} policy") for a in actions]
 
+    def video_meta(self) -> dict:
+        """What the video expert predicts: ``video_frames`` future frames, ``video_stride`` recorded steps apart,
+        sampled with ``time_shift_video``. Checkpoints from before wam_config.json recorded them: their named
+        config's values."""
+        from v2w_policies.configs import load_config
+
+        keys = ("video_frames", "video_stride", "time_shift_video")
+        if all(k in self.meta for k in keys):
+            return {k: self.meta[k] for k in keys}
+        if not self.meta.get("config_name"):
+            raise ValueError("this student checkpoint records neither video_frames nor its config's name")
+        sc = load_config(self.meta["config_name"])["student"]
+        self.meta.update(video_frames=int(sc["video_frames"]), video_stride=int(sc["video_stride"]),
+                         time_shift_video=float(sc["time_shift_video"]))
+        return {k: self.meta[k] for k in keys}
+
+    @torch.no_grad()
+    def imagine(self, obs: dict, instruction: str, generator: torch.Generator | None = None) -> np.ndarray:
+        """The video expert's predicted future: uint8 ``(1 + F, H, 2W, 3)``, the current frame and the
+        ``video_frames`` future frames it was trained on, ``video_stride`` recorded steps apart (decoded by the
+        student's VAE). Fast-WAM's deployment never runs this; it measures the world model inside the policy."""
+        from v2w_policies.models.frames import obs_frame
+
+        return self.imagine_from_frame(obs_frame(obs, self.view_size), obs["state"], instruction, generator)
+
+    @torch.no_grad()
+    def imagine_from_frame(self, frame: np.ndarray, state, instruction: str,
+                           generator: torch.Generator | None = None) -> np.ndarray:
+        """:meth:`imagine` from a composed ``[agentview | wrist]`` frame at the student's view size and the
+        robot state."""
+        video = self.video_meta()
+        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frame))[None, None].to(self.device))
+        m = self.model
+        state = torch.as_tensor(np.asarray(state, np.float32)[None], device=self.device)
+        state = (state - m.state_mean) / m.state_std
+        text = self.text.encode([instruction]).to(self.device)
+        future = m.sample_video(z.to(m.dtype), state.to(m.dtype), text.to(m.dtype), int(video["video_frames"]),
+                                num_steps=self.num_steps, shift=float(video["time_shift_video"]),
+                                generator=generator or self.generator)
+        return self.vae.decode(torch.cat([z.to(m.dtype), future], 2).float())[0].cpu().numpy()
+
 
 def make_vid2wam_policy(checkpoint: str | None = None, device: str = "cpu", **kw):
     """Load a ``v2w train student --variant vid2wam|no-adapter|...`` checkpoint folder."""

@@ -522,6 +522,24 @@ class WAMTransformer(ModelMixin, ConfigMixin):
             y = y + (ts[i + 1] - ts[i]) * v
         return y
 
+    @torch.no_grad()
+    def sample_video(
+        self, first_latent, state, text, num_future: int, text_mask=None, num_steps: int = 10, shift: float = 5.0,
+        generator=None,
+    ) -> torch.Tensor:
+        """Denoise ``num_future`` future latent frames ``(B, C, num_future, h, w)`` after ``first_latent``
+        (Euler on the shifted schedule of the training loss, t from 1 to 0). Not the deployment path: it shows
+        what the video expert, the part that makes the student a world action model, predicts."""
+        b, c, pt, h, w = first_latent.shape
+        noise = torch.randn(b, c, num_future * pt, h, w, generator=generator)
+        y = noise.to(first_latent.device, first_latent.dtype)
+        ts = shift_timesteps(torch.linspace(1.0, 0.0, num_steps + 1, device=y.device), shift)
+        for i in range(num_steps):
+            t = ts[i].expand(b).to(y.dtype)
+            v = self.forward(torch.cat([first_latent, y], 2), t, None, None, state, text, text_mask)[0]
+            y = y + (ts[i + 1] - ts[i]) * v
+        return y
+
     # ------------------------------------------------------------------ training loss
     def flow_matching_losses(
         self, batch: dict, source: str, action_loss: bool = True, video_loss: bool = True,

@@ -541,7 +541,10 @@ def save_student(out: str, model: WAMTransformer, vae: VideoVAE, cfg: dict, vari
     sc = cfg["student"]
     meta = {"variant": variant, "view_size": list(cfg["view_size"]), "text_encoder": cfg["text_encoder"],
             "sample_steps": sc["sample_steps"], "execute_steps": sc["execute_steps"],
-            "time_shift_action": sc["time_shift_action"], "config_name": cfg.get("name")}
+            "time_shift_action": sc["time_shift_action"], "config_name": cfg.get("name"),
+            # what the video expert predicts: video_frames future latents, video_stride recorded steps apart
+            "video_frames": int(sc["video_frames"]), "video_stride": int(sc["video_stride"]),
+            "time_shift_video": float(sc["time_shift_video"])}
     if action_range is not None:  # sampled chunks are clipped to the demonstrated range (flow samples can overshoot)
         meta["action_low"], meta["action_high"] = [list(map(float, r)) for r in action_range]
     with open(os.path.join(out, "wam_config.json"), "w") as f:

@@ -33,6 +33,12 @@ from v2w_policies.models.idm import val_accuracy
 MOVING_THRESHOLD = 0.1
 
 
+def moving_pixels(ref: np.ndarray) -> np.ndarray:
+    """Mask of the pixels of float frames ``ref`` (T, H, W, 3) in [0, 1] that differ from its first frame by
+    more than :data:`MOVING_THRESHOLD` in any channel (broadcast over the channels)."""
+    return np.broadcast_to(np.abs(ref - ref[:1]).max(-1, keepdims=True) > MOVING_THRESHOLD, ref.shape)
+
+
 def stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
     """Time-aligned mean of sequences (each padded with its last element to ``length``)."""
     if not arrays:
@@ -64,8 +70,7 @@ class QualityGate:
         n = min(T, len(expert_frames))
         gen = video[:n].astype(np.float32) / 255
         ref = expert_frames[:n].astype(np.float32) / 255
-        moving = (np.abs(ref - ref[:1]).max(-1, keepdims=True) > MOVING_THRESHOLD)
-        moving = np.broadcast_to(moving, ref.shape)
+        moving = moving_pixels(ref)
         if not moving.any():
             return
 
