@@ -241,7 +241,8 @@ def main(argv=None) -> int:
     fig.get_layout_engine().set(h_pad=0.02, w_pad=0.01, hspace=0.02, wspace=0.01)
     axes = np.atleast_2d(axes)
     for r, (name, group, ep, expert, video) in enumerate(sheets):
-        for k, (label, frames) in enumerate((("simulator", expert), (name, video))):
+        # short row labels (a long rotated label widens the first column); the teacher is named in the title
+        for k, (label, frames) in enumerate((("simulator", expert), ("generated", video))):
             idx = np.linspace(0, len(frames) - 1, cols).round().astype(int)
             for c, t in enumerate(idx):
                 ax = axes[2 * r + k, c]
@@ -253,9 +254,9 @@ def main(argv=None) -> int:
                 if k == 1:
                     ax.set_xlabel(f"t={t}", fontsize=5)
             if k == 0:
-                axes[2 * r, 0].set_title(f"{group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})",
-                                         fontsize=7, loc="left")
-    fig.suptitle("Generated futures (each teacher's row) under the simulator's (row above), same first frame; "
+                axes[2 * r, 0].set_title(f"{name}, {group} task {ep.task_id}: {ep.instruction} "
+                                         f"(init state {ep.trial})", fontsize=7, loc="left")
+    fig.suptitle("Generated futures under the simulator's (row above), same first frame; "
                  "[agentview | wrist] at 32 px", fontsize=8)
     fig.savefig(out / "figures" / "teacher_quality_sheet.png", dpi=110, bbox_inches="tight")
     print(f"wrote {out / 'teacher_quality.md'} and {out / 'figures' / 'teacher_quality_sheet.png'}")
