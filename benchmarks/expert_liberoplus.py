@@ -1,13 +1,13 @@
 """The scripted LIBERO experts on the official LIBERO-Plus ids: success per category.
 
     python benchmarks/expert_liberoplus.py --run --baseline     # run, then write the table
-    python benchmarks/expert_liberoplus.py                      # rebuild leaderboards/experts_liberoplus.md
+    python benchmarks/expert_liberoplus.py                      # rebuild leaderboards/tables/experts_liberoplus.md
 
 ``--run`` evaluates ``suites/experts-liberoplus.yaml`` (a seeded subsample of runnable
 official ids: 3 per category per suite, catalog ``liberoplus/official``) with
 ``--policy expert`` through the harness into the results database (default
-``leaderboards/experts_liberoplus.db``); it is the same as
-``v2w eval experts-liberoplus --policy expert --db leaderboards/experts_liberoplus.db``.
+``leaderboards/databases/experts_liberoplus.db``); it is the same as
+``v2w eval experts-liberoplus --policy expert --db leaderboards/databases/experts_liberoplus.db``.
 ``--baseline`` runs, for every task with a failed variant, the expert on the plain
 LIBERO task from init state 0 (suite ``experts-libero``, trial 0; the state the
 camera, language and noise variants start from), so the table can tell a LIBERO-Plus
@@ -32,8 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 SUITE = "experts-liberoplus"
 BASE_SUITE = "experts-libero"
-DEFAULT_DB = ROOT / "leaderboards/experts_liberoplus.db"
-DEFAULT_OUT = ROOT / "leaderboards/experts_liberoplus.md"
+DEFAULT_DB = ROOT / "leaderboards/databases/experts_liberoplus.db"
+DEFAULT_OUT = ROOT / "leaderboards/tables/experts_liberoplus.md"
 CAUSES_FILE = ROOT / "leaderboards/experts_liberoplus_causes.md"
 CATEGORY_ORDER = ("camera", "robot", "language", "noise", "layout", "background")
 
@@ -178,8 +178,8 @@ def table(db: str, command: str) -> str:
         f"{protocol.STEP_LIMITS['openvla']}, success = the BDDL goal.",
         "",
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_liberoplus.py --run --baseline` "
-        f"(= `v2w eval {SUITE} --policy expert --db leaderboards/experts_liberoplus.db`, then the plain LIBERO "
-        "tasks of the failed variants from init state 0, suite `experts-libero`, trial 0).",
+        f"(= `v2w eval {SUITE} --policy expert --db leaderboards/databases/experts_liberoplus.db`, then the plain "
+        "LIBERO tasks of the failed variants from init state 0, suite `experts-libero`, trial 0).",
         f"- Machine: {machine_description()}, {_run_conditions(db)}; "
         f"{len(eps)} episodes, {steps} env steps, {wall:.0f} s of episode wall time "
         f"({steps / max(wall, 1e-9):.0f} steps/s, scene build included). No frame is rendered: the expert reads "
@@ -226,7 +226,7 @@ def table(db: str, command: str) -> str:
     t = lb.build_table("libero_plus", [e for e in all_eps if e["suite"] == SUITE])
     lines += ["", "## In the leaderboard's LIBERO-Plus table", "",
               "The same episodes as a row of the leaderboard's LIBERO-Plus table (`leaderboards/build.py`, "
-              "`v2w leaderboard --db leaderboards/experts_liberoplus.db --out OUT`), beside the paper's rows "
+              "`v2w leaderboard --db leaderboards/databases/experts_liberoplus.db --out OUT`), beside the paper's rows "
               "(catalog: all 10,030 official ids; the expert's row: the official-id subsample above). "
               "A privileged expert is not a learned policy: the row says what the perturbations do to the task "
               "itself, not to perception.",

@@ -1,17 +1,19 @@
 """Measure the scripted experts' success rate per task and write a markdown table.
 
     python benchmarks/expert_success.py --benchmark metaworld --trials 10 \
-        --out leaderboards/experts_metaworld.md
+        --out leaderboards/tables/experts_metaworld.md
 
 LIBERO goes through the evaluation harness and a results database: episodes of
 ``suites/experts-libero.yaml`` (all 40 tasks x 50 init states) run with
 ``--policy expert`` and the table is rebuilt from every episode recorded there,
 so partial runs add up (the harness skips recorded episodes)::
 
-    python benchmarks/expert_success.py --benchmark libero --db leaderboards/experts_libero.db \
+    python benchmarks/expert_success.py --benchmark libero --db leaderboards/databases/experts_libero.db \
         --tasks goal:1 long:1 --first-trial 0 --trials 50
-    python benchmarks/expert_success.py --benchmark libero --db leaderboards/experts_libero.db --report-only
-    # the same episodes, all of them: v2w eval experts-libero --policy expert --db leaderboards/experts_libero.db
+    python benchmarks/expert_success.py --benchmark libero --db leaderboards/databases/experts_libero.db \
+        --report-only
+    # the same episodes, all of them:
+    #   v2w eval experts-libero --policy expert --db leaderboards/databases/experts_libero.db
 
 Episodes run without reading any image, so the envs never render (their
 observations render lazily) and the run is CPU-physics bound.
@@ -130,7 +132,7 @@ def run_libero(args) -> list[dict]:
 
     t0 = time.time()
     episodes: list[dict] = []
-    partial = Path(args.out or ROOT / "leaderboards/experts_libero.md")
+    partial = Path(args.out or ROOT / "leaderboards/tables/experts_libero.md")
 
     def on_task(res):
         # Keep a partial table on disk so a long run that is cut short still leaves results.
@@ -316,8 +318,8 @@ def libero_db_table(episodes: list[dict], command: str, causes: dict | None = No
         "`v2w_envs/experts/libero`; a row is re-measured after a change with `--rerun`).",
         "",
         f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_success.py --benchmark libero "
-        "--db leaderboards/experts_libero.db --tasks SUITE:ID --trials 50` (or `v2w eval experts-libero --policy "
-        "expert --db leaderboards/experts_libero.db` for all of them).",
+        "--db leaderboards/databases/experts_libero.db --tasks SUITE:ID --trials 50` (or "
+        "`v2w eval experts-libero --policy expert --db leaderboards/databases/experts_libero.db` for all of them).",
         f"- Machine: {machine_description()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
         f"steps, {wall:.0f} s of episode wall time ({60 * len(episodes) / max(wall, 1e-9):.1f} episodes/min, "
         f"{steps / max(wall, 1e-9):.0f} steps/s in one process). The episodes render no image: observations "
@@ -372,15 +374,15 @@ def run_libero_db(args) -> int:
         run_suite(suite, "expert", db_path=args.db, workers=args.workers, progress=False)
     episodes = db_episodes(args.db)
     causes = read_causes(CAUSES_FILE) if CAUSES_FILE.exists() else None
-    out = Path(args.out or ROOT / "leaderboards/experts_libero.md")
+    out = Path(args.out or ROOT / "leaderboards/tables/experts_libero.md")
     out.write_text(libero_db_table(episodes, command, causes))
     print(f"wrote {out} from {len(episodes)} episodes in {args.db}")
     return 0
 
 
 BENCHMARKS = {
-    "metaworld": (run_metaworld, metaworld_table, "leaderboards/experts_metaworld.md"),
-    "libero": (run_libero, libero_table, "leaderboards/experts_libero.md"),
+    "metaworld": (run_metaworld, metaworld_table, "leaderboards/tables/experts_metaworld.md"),
+    "libero": (run_libero, libero_table, "leaderboards/tables/experts_libero.md"),
 }
 
 
@@ -389,7 +391,7 @@ def main(argv=None) -> int:
     parser.add_argument("--benchmark", required=True, choices=sorted(BENCHMARKS))
     parser.add_argument("--trials", type=int, default=10, help="trials per task (0..N-1)")
     parser.add_argument("--tasks", nargs="*", help="subset of tasks (default: all)")
-    parser.add_argument("--out", help="markdown file to write (default: leaderboards/experts_<benchmark>.md)")
+    parser.add_argument("--out", help="markdown file to write (default: leaderboards/tables/experts_<benchmark>.md)")
     parser.add_argument("--db", help="LIBERO: run through the harness into this results database and build "
                                      "the table from all of its expert episodes")
     parser.add_argument("--first-trial", type=int, default=0, help="LIBERO --db: first init state")

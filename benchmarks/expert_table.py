@@ -1,8 +1,8 @@
 """A scripted expert's success table from a results database, for any benchmark.
 
-    v2w eval experts-<benchmark> --policy expert --db leaderboards/experts_<benchmark>.db
-    python benchmarks/expert_table.py leaderboards/experts_<benchmark>.db --by task \
-        --out leaderboards/experts_<benchmark>.md
+    v2w eval experts-<benchmark> --policy expert --db leaderboards/databases/experts_<benchmark>.db
+    python benchmarks/expert_table.py leaderboards/databases/experts_<benchmark>.db --by task \
+        --out leaderboards/tables/experts_<benchmark>.md
     # a benchmark with perturbation factors: --by factor,task_suite
 
 One row per group (``--by``: any of task, task_suite, factor, variant) of the recorded

@@ -1,7 +1,7 @@
 """A short GPU check of the paper-scale path: real widths, few layers, bf16, FSDP2 on one rank.
 
     python benchmarks/gpu_check.py                       # on one H100 / H200 (sized for < 8 min; not yet timed)
-    python benchmarks/gpu_check.py --out leaderboards/gpu_check.md
+    python benchmarks/gpu_check.py --out leaderboards/tables/gpu_check.md
     python benchmarks/gpu_check.py --tiny --device cpu   # CI: narrow widths, seconds
 
 What it runs, each on randomly initialised weights of the paper's widths (``--layers`` transformer
@@ -357,7 +357,7 @@ def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print,
 
 def to_markdown(r: dict) -> str:
     lines = [f"# GPU check ({r['device']}, {r['dtype']}, torch {r['torch']})", "",
-             f"Command: `python benchmarks/gpu_check.py --out leaderboards/gpu_check.md` (config {r['config']}, "
+             f"Command: `python benchmarks/gpu_check.py --out leaderboards/tables/gpu_check.md` (config {r['config']}, "
              f"{r['layers'][0]} and {r['layers'][1]} transformer layers at "
              f"{'narrow widths' if r['config'] != 'paper' else 'the paper widths'}, random weights, micro-batch "
              f"{r['batch']}). Plan: `v2w plan` for the same reduced model on one GPU, frozen modules left out.", "",

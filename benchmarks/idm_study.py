@@ -13,7 +13,7 @@ task's trajectory never reaches it), then reports
 * two baselines on the same frames: the training-mean action and the task-and-step average
   action of the seen demos (the IDM should beat both).
 
-Writes ``leaderboards/idm.md`` (or ``--out``) and a JSON of every number. Usage::
+Writes ``leaderboards/tables/idm.md`` (or ``--out``) and a JSON of every number. Usage::
 
     python benchmarks/idm_study.py --base runs/quickstart \\
         --variant "default:" --variant "d3-64px:idm.frame_offset=3,idm.view_size=[64,64]"
@@ -319,7 +319,7 @@ def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str
 def report_path(cfg_study: dict) -> Path:
     """The study's report: Meta-World's is ``idm.md`` (the first), the others ``idm_<benchmark>.md``."""
     bench = cfg_study["benchmark"]
-    return ROOT / "leaderboards" / ("idm.md" if bench == "metaworld" else f"idm_{bench}.md")
+    return ROOT / "leaderboards" / "tables" / ("idm.md" if bench == "metaworld" else f"idm_{bench}.md")
 
 
 def merge_rows(earlier: list[dict], new: list[dict]) -> list[dict]:
@@ -341,8 +341,8 @@ def main() -> int:
     ap.add_argument("--withheld-trials", type=int, default=10, help="withheld first frames (init states) per task")
     ap.add_argument("--num-frames", type=int, default=120, help="oracle rollout length (frames)")
     ap.add_argument("--out", default=None,
-                    help="report path (default: leaderboards/idm.md for a Meta-World study, "
-                         "leaderboards/idm_<benchmark>.md otherwise)")
+                    help="report path (default: leaderboards/tables/idm.md for a Meta-World study, "
+                         "leaderboards/tables/idm_<benchmark>.md otherwise)")
     ap.add_argument("--note", default="", help="a paragraph added to the report under the table")
     ap.add_argument("--trained", default=None, metavar="IDM_DIR",
                     help="score this already trained IDM (e.g. a study's --base/idm, trained with the config's "

@@ -13,7 +13,7 @@ pseudo data (``v2w train student``) and evaluates it on the seen and withheld ta
 (``v2w eval --label <variant>@<teacher>``). Fast-WAM (real data only) and the
 expert come from the quickstart's database. Everything lands in one results
 database; ``v2w leaderboard`` then renders the tables, and this script also
-writes ``leaderboards/teacher_ladder.{md,png}``: success vs teacher with 95%
+writes ``leaderboards/tables/teacher_ladder.md, leaderboards/figures/teacher_ladder.png``: success vs teacher with 95%
 Wilson intervals.
 
 Usage::
@@ -70,7 +70,8 @@ def main() -> int:
     ap.add_argument("--num-frames", type=int, default=None,
                     help="frames per pseudo rollout (default: the config's distill.num_frames); teachers are "
                          "then labelled <spec>/<N>f and get their own buffers")
-    ap.add_argument("--out", default=str(ROOT / "leaderboards"))
+    ap.add_argument("--out", default=str(ROOT / "leaderboards"),
+                    help="board folder: the ladder table goes to OUT/tables/, its figure to OUT/figures/")
     ap.add_argument("--report-only", action="store_true", help="only rewrite the ladder table/figure from the database")
     args = ap.parse_args()
 
@@ -318,10 +319,11 @@ def load_outcomes(con: sqlite3.Connection) -> dict:
 
 def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> None:
     """Table and figure of success against teacher quality (moving-pixel MSE of the
-    teacher's rollouts against the expert's from the same initial states)."""
+    teacher's rollouts against the expert's from the same initial states), into the board ``out``'s
+    tables/ and figures/."""
     import matplotlib
 
-    from leaderboards.build import wilson_interval
+    from leaderboards.build import board_layout, wilson_interval
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -399,7 +401,9 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
                       f"{any_q['task_step_mean_l1']:.3f}"
                       + (f" (ValAcc {100 * any_q['task_step_mean_val_acc']:.1f}%)"
                          if any_q.get("task_step_mean_val_acc") is not None else "") + "."]
+    out, figures = board_layout(out)
     out.mkdir(parents=True, exist_ok=True)
+    figures.mkdir(parents=True, exist_ok=True)
     (out / f"{name}.md").write_text("\n".join(lines) + "\n")
 
     fig, axes = plt.subplots(1, len(parts), figsize=(5.2 * len(parts), 3.8), squeeze=False)
@@ -433,7 +437,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
     axes[0][-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.suptitle(f"Student success vs teacher quality: {where}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(out / f"{name}.png", dpi=120)
+    fig.savefig(figures / f"{name}.png", dpi=120)
     print((out / f"{name}.md").read_text())
 
 

@@ -18,7 +18,7 @@ and ``oracle-idm`` teachers, which start from the same first frames):
    error per state dimension.
 
     python benchmarks/state_recovery.py --config v2w_cli/studies/metaworld-novel-idm.yaml \\
-        --base runs/metaworld-novel-idm --out leaderboards/idm_state_recovery.md
+        --base runs/metaworld-novel-idm --out leaderboards/tables/idm_state_recovery.md
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@
 # 160-frame rollouts of the withheld tasks' first frames, all at 2000 student steps;
 # 5 trials per task on init states 40-44. Every call resumes: finished stages, buffers,
 # checkpoints and episodes are skipped. The ladder table goes to
-# leaderboards/teacher_ladder-study-libero-goal-novel.{md,png}.
+# leaderboards/tables/teacher_ladder-study-libero-goal-novel.md, leaderboards/figures/teacher_ladder-study-libero-goal-novel.png.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}

@@ -4,7 +4,7 @@
 # (v2w_cli/studies/libero-goal-novel-idm.yaml: idm_config libero-idm). Fast-WAM and Vid2WAM at
 # 2000 student steps, 160-frame rollouts of the withheld tasks' first frames, 5 trials per task
 # on init states 40-44, into $BASE/study/results.db; the table is
-# leaderboards/teacher_ladder-study-libero-goal-novel-idm.{md,png}. The rungs: the simulator's
+# leaderboards/tables/teacher_ladder-study-libero-goal-novel-idm.md, leaderboards/figures/teacher_ladder-study-libero-goal-novel-idm.png. The rungs: the simulator's
 # frames with the expert's true actions (oracle-idm), the same frames with IDM labels (oracle),
 # and the learned teacher (IDM labels). The first call runs the shared stages (demos, the
 # libero-idm action IDM, the state IDM, the learned teacher). Every call resumes: finished

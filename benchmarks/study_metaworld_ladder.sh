@@ -3,7 +3,7 @@
 # the current models (after issue #14), with the action IDM at the paper's ValAcc bar in the
 # loop (v2w_cli/studies/metaworld-novel-idm.yaml: idm_config tiny-idm). Per-token text,
 # 120-frame rollouts, 10 trials per task, into $BASE/study/results.db; the table is
-# leaderboards/teacher_ladder-metaworld-novel-idm.{md,png}. The first call runs the shared
+# leaderboards/tables/teacher_ladder-metaworld-novel-idm.md, leaderboards/figures/teacher_ladder-metaworld-novel-idm.png. The first call runs the shared
 # stages (demos, action IDM, state IDM, learned teacher). Every call resumes: finished
 # buffers, checkpoints and episodes are skipped, so a rerun after an interruption only does
 # what is missing. Run with one core (OMP_NUM_THREADS=1) and one evaluation worker: on one

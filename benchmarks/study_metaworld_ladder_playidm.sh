@@ -3,13 +3,13 @@
 # action IDM whose withheld-frame labels beat the blind per-step average
 # (v2w_cli/studies/metaworld-novel-playidm.yaml: idm_config play-idm). Same tasks, demos,
 # seeds, text and evaluation episodes; the table is
-# leaderboards/teacher_ladder-metaworld-novel-playidm.{md,png}, paired with Fast-WAM per seed.
+# leaderboards/tables/teacher_ladder-metaworld-novel-playidm.md, leaderboards/figures/teacher_ladder-metaworld-novel-playidm.png, paired with Fast-WAM per seed.
 #
 # From scratch: BASE=runs/metaworld-novel-playidm bash benchmarks/study_metaworld_ladder_playidm.sh
 # runs every row (the shared stages, Fast-WAM, both rungs, three seeds).
 #
 # STUDY=metaworld-novel-broadplayidm runs the same rung with that study's action IDM
-# (v2w_cli/studies/$STUDY.yaml; the table is leaderboards/teacher_ladder-$STUDY.{md,png}); how
+# (v2w_cli/studies/$STUDY.yaml; the table is leaderboards/tables/teacher_ladder-$STUDY.md, leaderboards/figures/teacher_ladder-$STUDY.png); how
 # its table was made is in REPRODUCTION.md section 2.
 #
 # REUSE=<the first study's BASE> instead takes from that study what does not depend on the

@@ -5,7 +5,7 @@
 # evaluation episodes, in the study folder of study_metaworld_ladder_playidm.sh (its buffers
 # are reused: the run trains students and evaluates only). Seeds are tagged as the ladder pairs
 # them ("text tokens,2000 steps[,seed N]"), so each row is paired with the Fast-WAM of the same
-# steps and seed. The table is that study's (leaderboards/teacher_ladder-$STUDY.{md,png}).
+# steps and seed. The table is that study's (leaderboards/tables/teacher_ladder-$STUDY.md, leaderboards/figures/teacher_ladder-$STUDY.png).
 # TEACHERS and VARIANTS (reproduce.py's --teachers / --variants) pick other rungs, e.g.
 # TEACHERS=learned VARIANTS=vid2wam for the learned teacher's rung with the study's IDM labels.
 #   STUDY=metaworld-novel-broadplayidm BASE=... SEEDS="0 1 2" bash benchmarks/study_metaworld_student_steps.sh

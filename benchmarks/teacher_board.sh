@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The committed teacher quality board (leaderboards/teacher_quality.md), from nothing: the quickstart's demos,
+# The committed teacher quality board (leaderboards/tables/teacher_quality.md), from nothing: the quickstart's demos,
 # two IDMs (the quickstart's tiny one and broad-play-idm), three teachers, then the board. A finished stage
-# leaves OUT/.done and is skipped on the next call; an interrupted training resumes from its checkpoint-last.
+# leaves BASE/<stage>/.done and is skipped on the next call; an interrupted training resumes from its checkpoint-last.
 #
 #   BASE=runs/board bash benchmarks/teacher_board.sh          # ~1 h 30 on 2 CPU cores
-#   BASE=runs/board OUT=/tmp/board bash benchmarks/teacher_board.sh   # write the board elsewhere
+#   BASE=runs/board OUT=/tmp/board bash benchmarks/teacher_board.sh   # write the board elsewhere (OUT/tables, OUT/figures)
 set -euo pipefail
 BASE=${BASE:-runs/board}
 OUT=${OUT:-leaderboards}

@@ -11,7 +11,7 @@ the scripted expert from the same init states in the simulator, and reports (see
   task-and-step average action of the real demos) and that IDM's L1 on the oracle's own frames;
 * each learned teacher's verdict on the three bars of issue 30.
 
-Writes ``OUT/teacher_quality.md`` / ``.json`` and ``OUT/figures/teacher_quality_sheet.png`` (generated vs
+Writes ``OUT/tables/teacher_quality.md`` / ``.json`` and ``OUT/figures/teacher_quality_sheet.png`` (generated vs
 real futures of 2 seen and 2 withheld tasks per teacher, captioned).
 
 Usage::
@@ -101,7 +101,7 @@ def render(rows: list[dict], header: str) -> str:
               "Seen teacher MSE at most half of copy-first; withheld teacher MSE below copy-first; an IDM's L1 "
               "on the withheld teacher frames below the blind label (shown beside its L1 on the oracle's own "
               "frames, what a perfect teacher would get).", "", *bars(rows), "",
-              "![generated vs real](figures/teacher_quality_sheet.png)", ""]
+              "![generated vs real](../figures/teacher_quality_sheet.png)", ""]
     return "\n".join(lines)
 
 
@@ -135,7 +135,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rollouts", type=int, default=20, help="rollouts per group (seen, withheld)")
     ap.add_argument("--frames", type=int, default=48)
     ap.add_argument("--trial-start", type=int, default=20, help="first held-out init state (demos use 0-9)")
-    ap.add_argument("--out", default="leaderboards")
+    ap.add_argument("--out", default="leaderboards",
+                    help="board folder: the report goes to OUT/tables/, the contact sheet to OUT/figures/")
     for k, v in QUICKSTART.items():
         ap.add_argument(f"--{k}", default=v)
     args = ap.parse_args(argv)
@@ -148,8 +149,11 @@ def main(argv=None) -> int:
         if not Path(path).exists():
             ap.error(f"{name}: no such folder {path}")
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
-    out = Path(args.out)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
+    from leaderboards.build import board_layout
+
+    out, figures = board_layout(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures.mkdir(parents=True, exist_ok=True)
     sel = dict(data=args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
                tasks=args.tasks)
     ds = regime_dataset(**sel)
@@ -227,8 +231,8 @@ def main(argv=None) -> int:
                                          fontsize=7, loc="left")
     fig.suptitle("Generated futures (each teacher's row) under the simulator's (row above), same first frame; "
                  "[agentview | wrist] at 32 px", fontsize=8)
-    fig.savefig(out / "figures" / "teacher_quality_sheet.png", dpi=110, bbox_inches="tight")
-    print(f"wrote {out / 'teacher_quality.md'} and {out / 'figures' / 'teacher_quality_sheet.png'}")
+    fig.savefig(figures / "teacher_quality_sheet.png", dpi=110, bbox_inches="tight")
+    print(f"wrote {out / 'teacher_quality.md'} and {figures / 'teacher_quality_sheet.png'}")
     return 0
 
 

@@ -14,9 +14,10 @@ Infrastructure errors (the simulator or a worker crashed) are left out of the
 counts and reported in the summary table; a policy that raised or returned a
 malformed chunk failed its episode and counts as a failure.
 
-Outputs under ``out``: ``<table>.md``, ``<table>.tex``, ``<table>.csv`` (long
-format: one line per cell), ``figures/<table>.png``, ``LEADERBOARD.md`` (every
-table) and ``index.html`` (every table and figure).
+Outputs under ``out`` (:func:`board_layout`): ``tables/<table>.md``, ``.tex``,
+``.csv`` (long format: one line per cell), ``tables/tasks.csv``,
+``tables/LEADERBOARD.md`` (every table), ``tables/index.html`` (every table and
+figure) and ``tables/runs.html``; ``figures/<table>.png``.
 """
 
 from __future__ import annotations
@@ -42,6 +43,22 @@ from v2w_envs.benchmark import Benchmark, LeaderboardTable, benchmark_names, get
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 REFERENCE_PATH = Path(__file__).resolve().parent / "reference.yaml"
 DEFAULT_LATENCY_JSON = Path("benchmarks") / "latency.json"
+# A board folder keeps what is generated apart from anything else in it (the committed board's code):
+# tables and pages in tables/, images in figures/. The pages link to the figures as ../figures/.
+TABLES_DIR = "tables"
+FIGURES_DIR = "figures"
+# The committed databases (inputs of --with-shipped, never written by a build) beside the code.
+DATABASES_DIR = Path(__file__).resolve().parent / "databases"
+
+
+def board_layout(board: str | os.PathLike) -> tuple[Path, Path]:
+    """``(tables folder, figures folder)`` of the board at ``board``."""
+    return Path(board) / TABLES_DIR, Path(board) / FIGURES_DIR
+
+
+def figure_link(name: str) -> str:
+    """A figure's link as written in the pages (which live in ``tables/``)."""
+    return f"../{FIGURES_DIR}/{name}"
 DEFAULT_MIN_EPISODES = 50
 FEW_MARK = "†"
 
@@ -147,12 +164,12 @@ def load_episodes(db_path: str | os.PathLike) -> list[dict]:
         conn.close()
 
 
-# The databases committed beside this module (the shipped board's measured rows that are not study runs).
+# The databases committed in databases/ beside this module (the shipped board's measured rows that are not study runs).
 SHIPPED_MARK = " (shipped)"
 
 
 def shipped_databases() -> list[Path]:
-    return sorted(Path(__file__).resolve().parent.glob("*.db"))
+    return sorted(DATABASES_DIR.glob("*.db"))
 
 
 def load_shipped(exclude: str | os.PathLike | None = None) -> list[dict]:
@@ -724,14 +741,15 @@ CSS = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{
        "video{width:160px;margin:2px}")
 # Tables on their own page (run-by-run dumps, not the paper's tables).
 DUMP_TABLES = ("summary",)
-# Figures of the board written by other commands, shown with a caption when present.
+# Figures of the board written by other commands (in figures/), shown with a caption when present.
 EXTRA_FIGURES = {
-    "figures/teacher_quality_sheet.png": (
-        "The video teachers against the real future (benchmarks/teacher_quality.py, leaderboards/teacher_quality.md): "
-        "for 2 seen and 2 withheld tasks, the scripted expert's future in the simulator from a held-out initial "
-        "state (upper row of each pair) and a learned teacher's generated rollout from the same first frame and "
-        "instruction (lower row), frames left to right, one pair per teacher: the former 64-wide teacher (noise), "
-        "the 256-wide teacher trained on the seen demos only, and the pretrained + fine-tuned one."),
+    "teacher_quality_sheet.png": (
+        "The video teachers against the real future (benchmarks/teacher_quality.py, "
+        "leaderboards/tables/teacher_quality.md): for 2 seen and 2 withheld tasks, the scripted expert's future in "
+        "the simulator from a held-out initial state (upper row of each pair) and a learned teacher's generated "
+        "rollout from the same first frame and instruction (lower row), frames left to right, one pair per "
+        "teacher: the former 64-wide teacher (noise), the 256-wide teacher trained on the seen demos only, and "
+        "the pretrained + fine-tuned one."),
 }
 
 
@@ -795,15 +813,15 @@ def to_html(tables: list[Table], figures: dict[str, str], meta: dict) -> str:
     parts.append("<ul>" + "".join(f"<li><a href='#{t.id}'>{html.escape(t.title)}</a></li>" for t in front)
                  + ("<li><a href='#videos'>Episode videos</a></li>" if meta["videos"] else "")
                  + ("<li><a href='#figures'>Other figures</a></li>" if meta.get("board") and any(
-                     (Path(meta["board"]) / src).is_file() for src in EXTRA_FIGURES) else "")
+                     (Path(meta["board"]) / FIGURES_DIR / src).is_file() for src in EXTRA_FIGURES) else "")
                  + "<li><a href='runs.html'>Every recorded run (all suites, policies and checkpoints)</a></li></ul>")
     for t in front:
         parts += _html_table(t, figures, meta)
     extra = [(src, caption) for src, caption in EXTRA_FIGURES.items()
-             if meta.get("board") and (Path(meta["board"]) / src).is_file()]
+             if meta.get("board") and (Path(meta["board"]) / FIGURES_DIR / src).is_file()]
     if extra:
         parts.append("<h2 id='figures'>Other figures</h2>")
-        parts += [f"<figure><img src='{html.escape(src)}' alt='{html.escape(caption[:80])}'><figcaption>"
+        parts += [f"<figure><img src='{html.escape(figure_link(src))}' alt='{html.escape(caption[:80])}'><figcaption>"
                   f"{html.escape(caption)}</figcaption></figure>" for src, caption in extra]
     parts += _html_videos(meta["videos"])
     parts.append("</body></html>")
@@ -958,7 +976,7 @@ def plot_table(t: Table, path: Path, colours: dict | None = None) -> bool:
 
 
 def _videos(episodes: list[dict], out: Path) -> list[dict]:
-    """The episodes' recorded videos that exist, as links relative to the board's folder."""
+    """The episodes' recorded videos that exist, as links relative to the pages' folder ``out``."""
     found = []
     for e in episodes:
         if not e.get("video") or not Path(e["video"]).is_file():
@@ -993,7 +1011,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
         names = sorted({p.name for p in shipped_databases() if p.resolve() != Path(db_path).resolve()})
         source += f" + the shipped {', '.join(names)} ({len(extra)} episodes, marked{SHIPPED_MARK})"
     tables = build_tables(episodes, load_reference(reference_path), load_latency(latency_path), min_episodes)
-    out = Path(out_dir)
+    out, fig_dir = board_layout(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []
     figs: dict[str, str] = {}
@@ -1009,9 +1027,9 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
             w.writeheader()
             w.writerows(csv_rows(t))
         files.append(p)
-        if figures and plot_table(t, out / "figures" / f"{t.id}.png", colours):
-            figs[t.id] = f"figures/{t.id}.png"
-            files.append(out / figs[t.id])
+        if figures and plot_table(t, fig_dir / f"{t.id}.png", colours):
+            figs[t.id] = figure_link(f"{t.id}.png")
+            files.append(fig_dir / f"{t.id}.png")
     # Per-task counts: the level below the suite columns (lerobot PR#4628 asks for task-level numbers).
     p = out / "tasks.csv"
     with open(p, "w", newline="") as f:
@@ -1031,7 +1049,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
             "episodes": len(episodes), "min_episodes": min_episodes,
             "command": command or f"v2w leaderboard --db {db_path} --out {out_dir}" + (" --with-shipped" if shipped
                                                                                        else ""),
-            "videos": _videos(episodes, out), "board": str(out)}
+            "videos": _videos(episodes, out), "board": str(out_dir)}
     p = out / "LEADERBOARD.md"
     p.write_text(f"# Vid2WAM leaderboard\n\nGenerated {meta['generated']} from `{source}` ({len(episodes)} episodes) "
                  "by `v2w leaderboard`.\n\n" + "\n".join(to_markdown(t) for t in tables))

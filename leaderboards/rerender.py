@@ -3,7 +3,7 @@
 The committed board's measured rows come from study databases that are not shipped; its CSV
 files keep every cell (successes, episodes; or a value). This rebuilds the tables from them,
 with the structure (titles, captions, columns) of :func:`leaderboards.build.build_tables`, and
-writes ``index.html``, ``runs.html`` and ``figures/*.png`` with the current renderer. The
+writes ``tables/index.html``, ``tables/runs.html`` and ``figures/*.png`` with the current renderer. The
 Markdown, LaTeX and CSV files are not touched: their numbers stay those of the runs.
 
     v2w leaderboard --rerender --out leaderboards --force
@@ -21,10 +21,10 @@ from leaderboards import build as lb
 
 def tables_from_csv(board: str | Path) -> list[lb.Table]:
     """The board's tables as :class:`~leaderboards.build.Table` objects (only those with a CSV file)."""
-    board = Path(board)
+    tables_dir, _ = lb.board_layout(board)
     out = []
     for skeleton in lb.build_tables([], lb.load_reference()):
-        path = board / f"{skeleton.id}.csv"
+        path = tables_dir / f"{skeleton.id}.csv"
         if not path.is_file():
             continue
         with open(path, newline="") as f:
@@ -51,7 +51,8 @@ def tables_from_csv(board: str | Path) -> list[lb.Table]:
 
 def _meta(board: Path) -> dict:
     """What the board's LEADERBOARD.md says it was generated from."""
-    text = (board / "LEADERBOARD.md").read_text() if (board / "LEADERBOARD.md").is_file() else ""
+    page = lb.board_layout(board)[0] / "LEADERBOARD.md"
+    text = page.read_text() if page.is_file() else ""
     m = re.search(r"Generated (.+?) from `(.+?)` \((\d+) episodes\)", text)
     generated, db, n = (m.group(1), m.group(2), int(m.group(3))) if m else ("unknown", "unknown", 0)
     return {"generated": f"{generated} (tables); page and figures re-drawn "
@@ -63,17 +64,18 @@ def _meta(board: Path) -> dict:
 
 def rerender(board: str | Path, figures: bool = True) -> list[Path]:
     board = Path(board)
+    tables_dir, fig_dir = lb.board_layout(board)
     tables = tables_from_csv(board)
     if not tables:
-        raise ValueError(f"{board} has no table CSV files to re-draw from (written by `v2w leaderboard`)")
+        raise ValueError(f"{tables_dir} has no table CSV files to re-draw from (written by `v2w leaderboard`)")
     files, figs = [], {}
     colours = lb.series_colours(tables)
     for t in tables:
-        if figures and lb.plot_table(t, board / "figures" / f"{t.id}.png", colours):
-            figs[t.id] = f"figures/{t.id}.png"
-            files.append(board / figs[t.id])
+        if figures and lb.plot_table(t, fig_dir / f"{t.id}.png", colours):
+            figs[t.id] = lb.figure_link(f"{t.id}.png")
+            files.append(fig_dir / f"{t.id}.png")
     meta = _meta(board)
     for name, page in (("index.html", lb.to_html(tables, figs, meta)), ("runs.html", lb.runs_html(tables, figs, meta))):
-        (board / name).write_text(page)
-        files.append(board / name)
+        (tables_dir / name).write_text(page)
+        files.append(tables_dir / name)
     return files

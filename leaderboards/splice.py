@@ -9,7 +9,7 @@ study: this module builds every table from it in a scratch folder, then
 * in every other committed table (the summary of all runs, ``tasks.csv``), removes the
   rows of ``--suites`` and ``--drop`` and puts the new database's rows of ``--suites`` in
   their place, leaving every other row as it was;
-* rebuilds ``LEADERBOARD.md`` and ``index.html`` from the tables, with a line that says
+* rebuilds ``LEADERBOARD.md`` and ``index.html`` (in ``tables/``) from the tables, with a line that says
   which rows were replaced, from what database and when.
 
 Usage::
@@ -93,11 +93,11 @@ def _html_sections(page: str) -> dict[str, str]:
 
 def splice(db: str, out: str | Path, suites: list[str], tables: list[str], drop: list[str] = (),
            min_episodes: int = lb.DEFAULT_MIN_EPISODES, latency_path=lb.DEFAULT_LATENCY_JSON) -> dict:
-    out = Path(out)
+    out, out_figs = lb.board_layout(out)
     remove, insert = set(suites) | set(drop), set(suites)
-    with tempfile.TemporaryDirectory() as tmp:
-        res = lb.build(db, tmp, min_episodes=min_episodes, latency_path=latency_path)
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as scratch:
+        res = lb.build(db, scratch, min_episodes=min_episodes, latency_path=latency_path)
+        tmp, tmp_figs = lb.board_layout(scratch)
         ids = [t.id for t in res["tables"]]
         changed = []
         for tid in ids:
@@ -106,12 +106,12 @@ def splice(db: str, out: str | Path, suites: list[str], tables: list[str], drop:
             if tid in tables:
                 for ext in ("md", "tex", "csv"):
                     shutil.copy(tmp / f"{tid}.{ext}", out / f"{tid}.{ext}")
-                fig = tmp / "figures" / f"{tid}.png"
+                fig = tmp_figs / f"{tid}.png"
                 if fig.exists():
-                    (out / "figures").mkdir(exist_ok=True)
-                    shutil.copy(fig, out / "figures" / f"{tid}.png")
-                elif (out / "figures" / f"{tid}.png").exists():
-                    (out / "figures" / f"{tid}.png").unlink()
+                    out_figs.mkdir(exist_ok=True)
+                    shutil.copy(fig, out_figs / f"{tid}.png")
+                elif (out_figs / f"{tid}.png").exists():
+                    (out_figs / f"{tid}.png").unlink()
                 changed.append(tid)
                 continue
             before = (out / f"{tid}.md").read_text()

@@ -1,5 +1,5 @@
-# The scripted FrankaKitchen expert's table (leaderboards/experts_kitchen.md):
-#   v2w eval experts-kitchen --policy expert --db leaderboards/experts_kitchen.db
+# The scripted FrankaKitchen expert's table (leaderboards/tables/experts_kitchen.md):
+#   v2w eval experts-kitchen --policy expert --db leaderboards/databases/experts_kitchen.db
 description: "FrankaKitchen expert check: the seven subtasks x 50 trials, no images read."
 benchmark: kitchen
 regime: low-data

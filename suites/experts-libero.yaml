@@ -1,4 +1,4 @@
-# The scripted experts' own success table (leaderboards/experts_libero.md): every LIBERO
+# The scripted experts' own success table (leaderboards/tables/experts_libero.md): every LIBERO
 # task on all 50 official init states. Run with `--policy expert`; the expert reads
 # privileged state and never an image, so the camera size only affects the env checker's
 # first frames. `python benchmarks/expert_success.py --benchmark libero --db ...` runs a

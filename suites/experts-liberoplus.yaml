@@ -1,4 +1,4 @@
-# The scripted LIBERO experts on the official LIBERO-Plus ids (leaderboards/experts_liberoplus.md):
+# The scripted LIBERO experts on the official LIBERO-Plus ids (leaderboards/tables/experts_liberoplus.md):
 # a seeded subsample of 3 runnable official variants of each category per suite (catalog
 # liberoplus/official, `variants.per_factor`, seed 0; background exists offline in object only),
 # 1 episode each from the variant's own init state, OpenVLA step limits. Run with

@@ -1,5 +1,5 @@
-# The scripted LIBERO expert under each LIBERO-PRO factor (leaderboards/experts_liberopro.md):
-#   v2w eval experts-liberopro --policy expert --db leaderboards/experts_liberopro.db
+# The scripted LIBERO expert under each LIBERO-PRO factor (leaderboards/tables/experts_liberopro.md):
+#   v2w eval experts-liberopro --policy expert --db leaderboards/databases/experts_liberopro.db
 # CPU-sized: the object suite's task 0, each factor's first variant, 1 trial (LIBERO physics ~0.05 s/step idle).
 description: "LIBERO-PRO expert check: object-suite task 0 under each factor's first variant, 1 trial each."
 benchmark: libero-pro

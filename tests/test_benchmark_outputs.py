@@ -38,7 +38,7 @@ def _drop_catalog_column(path):
 @pytest.mark.parametrize("golden", sorted(p.name for p in GOLDEN.glob("*.md")))
 @pytest.mark.parametrize("source", ["legacy", "recorded"])
 def test_declared_tables_equal_the_former_builders_byte_for_byte(built, golden, source):
-    assert (built / source / golden).read_bytes() == (GOLDEN / golden).read_bytes()
+    assert (built / source / "tables" / golden).read_bytes() == (GOLDEN / golden).read_bytes()
 
 
 def test_the_golden_set_is_every_table():

@@ -120,7 +120,7 @@ def test_readme_plugin_eval_and_leaderboard_in_the_core_venv(core_venv, tmp_path
     rows = sqlite3.connect(tmp_path / "results.db").execute(
         "SELECT policy, suite, error_type FROM episodes ORDER BY id").fetchall()
     assert rows == [("mine", "smoke", None), ("mine", "smoke", None)]
-    board = (tmp_path / "leaderboards" / "LEADERBOARD.md").read_text()
+    board = (tmp_path / "leaderboards" / "tables" / "LEADERBOARD.md").read_text()
     assert "mine" in board
     # A learned wrapper without the extra: the error names it, before any episode runs.
     learned = _run(["v2w", "eval", "smoke", "--policy", "vid2wam", "--db", str(tmp_path / "other.db")],

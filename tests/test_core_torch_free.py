@@ -187,4 +187,4 @@ def test_plugin_eval_and_leaderboard_without_the_models_extra(blocked_env, tmp_p
     lb = subprocess.run(cli + ["leaderboard", "--db", db, "--out", str(tmp_path / "lb")], env=blocked_env,
                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert lb.returncode == 0, lb.stdout + lb.stderr
-    assert "reach-up" in (tmp_path / "lb" / "LEADERBOARD.md").read_text()
+    assert "reach-up" in (tmp_path / "lb" / "tables" / "LEADERBOARD.md").read_text()

@@ -86,5 +86,5 @@ def test_causes_notes_need_a_closed_key_and_the_committed_table_has_no_stray_mar
         mod.read_causes(bad)
     notes = mod.read_causes(mod.CAUSES_FILE)  # the committed notes parse, and render as written
     assert "the other 32 tasks" in notes
-    table = (ROOT / "leaderboards/experts_libero.md").read_text()
+    table = (ROOT / "leaderboards/tables/experts_libero.md").read_text()
     assert "**: \n" not in table and not any(line.rstrip().endswith("**:") for line in table.splitlines())

@@ -109,7 +109,8 @@ def test_leaderboard_never_overwrites_the_shipped_board_unless_forced(tmp_path, 
     board = shipped_board()
     before = {p: p.stat().st_mtime_ns for p in board.rglob("*") if p.is_file()}
     monkeypatch.chdir(board.parent)  # the repository root: `--out leaderboards` is the shipped board
-    for out in ("leaderboards", str(board), str(board / "figures"), "leaderboards/../leaderboards"):
+    for out in ("leaderboards", str(board), str(board / "figures"), "leaderboards/tables",
+                "leaderboards/../leaderboards"):
         assert main(["leaderboard", "--db", str(db), "--out", out, "--no-figures", "--print", "none"]) == 2
         err = capsys.readouterr().err
         assert "package's own committed leaderboard" in err and "--force" in err, err
@@ -117,7 +118,7 @@ def test_leaderboard_never_overwrites_the_shipped_board_unless_forced(tmp_path, 
     assert {p: p.stat().st_mtime_ns for p in board.rglob("*") if p.is_file()} == before
     monkeypatch.chdir(tmp_path)  # the user's folder: the default --out is theirs
     assert main(["leaderboard", "--db", str(db), "--no-figures", "--print", "none"]) == 0
-    assert (tmp_path / "leaderboards" / "index.html").exists()
+    assert (tmp_path / "leaderboards" / "tables" / "index.html").exists()
 
 
 # --------------------------------------------------------------------------- a policy's identity includes its code
@@ -302,18 +303,18 @@ def test_leaderboard_with_shipped_puts_the_committed_rows_beside_the_users(tmp_p
     shipped = {(e["suite"], e["policy"]) for e in lb.load_shipped()}
     assert shipped and all(p.endswith(" (shipped)") for _, p in shipped)
     assert main(["leaderboard", "--db", "mine.db", "--with-shipped", "--no-figures", "--print", "none"]) == 0
-    with open(tmp_path / "leaderboards" / "summary.csv") as f:
+    with open(tmp_path / "leaderboards" / "tables" / "summary.csv") as f:
         rows = list(csv.DictReader(f))
     labels = {r["labels"] for r in rows}
     assert any("mine" in lab for lab in labels)
     for suite, policy in shipped:
         assert any(suite in lab and policy in lab for lab in labels), (suite, policy, labels)
     n_shipped = len(lb.load_shipped())
-    page = (tmp_path / "leaderboards" / "index.html").read_text()
+    page = (tmp_path / "leaderboards" / "tables" / "index.html").read_text()
     assert f"{n_shipped + 1} episodes" in page and "marked (shipped)" in page
     # Without the flag: only the user's rows.
     assert main(["leaderboard", "--db", "mine.db", "--out", "plain", "--no-figures", "--print", "none"]) == 0
-    assert "(shipped)" not in (tmp_path / "plain" / "summary.md").read_text()
+    assert "(shipped)" not in (tmp_path / "plain" / "tables" / "summary.md").read_text()
 
 
 def test_latency_json_is_written_by_the_benchmark_and_a_missing_one_is_named(tmp_path, monkeypatch, capsys):

@@ -335,7 +335,7 @@ def test_smoke_suite_on_libero_with_a_plugin_policy_then_leaderboard(tmp_path):
     out = subprocess.run(V2W + ["leaderboard", "--db", str(db), "--out", "lb", "--no-figures"], capture_output=True,
                          text=True, env=_env(), cwd=tmp_path, timeout=200)
     assert out.returncode == 0, out.stderr
-    md = (tmp_path / "lb" / "libero.md").read_text()
+    md = (tmp_path / "lb" / "tables" / "libero.md").read_text()
     src = rows[0]["checkpoint_hash"][4:10]  # the plugin's code identifies the row
     assert (f"| low-data | mine @src:{src} | smoke | 0.0 [0.0, 79.3] n=1† | – | 0.0 [0.0, 79.3] n=1† | – | "
             "0.0 [0.0, 65.8] n=2† |") in md

@@ -192,7 +192,7 @@ def test_tiny_idm_config_is_tiny_with_the_idm_recipe():
 
 
 def test_play_idm_config_is_the_measured_idm_study_row():
-    """`play-idm` must be exactly what row w32-play-20k of leaderboards/idm.md trained: `tiny` with
+    """`play-idm` must be exactly what row w32-play-20k of leaderboards/tables/idm.md trained: `tiny` with
     that row's overrides (its command), nothing else."""
     from v2w_policies.configs import apply_overrides, load_config
 
@@ -209,7 +209,7 @@ def test_play_idm_config_is_the_measured_idm_study_row():
 
 
 def test_broad_play_idm_config_is_the_measured_idm_study_row():
-    """`broad-play-idm` is row w32-mt41play-20k of leaderboards/idm.md: play-idm's recipe plus play
+    """`broad-play-idm` is row w32-mt41play-20k of leaderboards/tables/idm.md: play-idm's recipe plus play
     in every task outside the study that the regime does not withhold."""
     from v2w_policies.configs import apply_overrides, load_config
 

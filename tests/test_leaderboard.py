@@ -186,7 +186,9 @@ def board(tmp_path_factory):
         {"method": "vid2wam", "mean_ms": 12.5, "std_ms": 1.25, "min_ms": 10.0, "max_ms": 15.0, "n": 20,
          "params": 123_000_000}]}))
     result = lb.build(db, d / "out", min_episodes=20, latency_path=d / "latency.json", figures=True)
-    return {"db": db, "out": d / "out", "result": result, "tables": {t.id: t for t in result["tables"]}}
+    # "out": where the tables and pages are (the board's tables/); "figures": its figures/
+    return {"db": db, "out": d / "out" / "tables", "figures": d / "out" / "figures", "result": result,
+            "tables": {t.id: t for t in result["tables"]}}
 
 
 def _sql(db, where, params=()):
@@ -371,11 +373,12 @@ def test_html_page_and_figures(board):
         assert f"id='{t.id}'" in (runs if t.id in lb.DUMP_TABLES else page)
         assert f"id='{t.id}'" not in (page if t.id in lb.DUMP_TABLES else runs)
     assert "href='runs.html'" in page and "Measured rows from <code>" in page
-    pngs = sorted(p.name for p in (board["out"] / "figures").glob("*.png"))
+    pngs = sorted(p.name for p in board["figures"].glob("*.png"))
+    assert not (board["out"] / "figures").exists() and not list(board["figures"].glob("*.md"))
     assert "libero.png" in pngs and "libero_withheld.png" in pngs and "latency.png" not in pngs
     for p in pngs:
-        assert f"figures/{p}" in page
-        assert (board["out"] / "figures" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"src='../figures/{p}'" in page  # the pages live in tables/
+        assert (board["figures"] / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "<span class=few" in page
 
 
@@ -387,7 +390,8 @@ def test_cli_builds_tables_and_reports_a_missing_database(tmp_path):
                                 "--print", "libero"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     assert "*Vid2WAM (paper)*" in out.stdout and "alpha" in out.stdout
-    assert (tmp_path / "o" / "LEADERBOARD.md").exists()
+    assert (tmp_path / "o" / "tables" / "LEADERBOARD.md").exists()
+    assert f"open {tmp_path / 'o' / 'tables' / 'index.html'}" in out.stdout
     out = subprocess.run(cmd + ["leaderboard", "--db", str(tmp_path / "nope.db")], capture_output=True, text=True,
                          timeout=60, cwd=tmp_path)
     assert out.returncode == 2 and "does not exist" in out.stderr
@@ -410,7 +414,8 @@ def test_a_bad_print_name_is_refused_before_any_file_is_written(tmp_path, capsys
     assert not (tmp_path / "new").exists() and "Unknown table ''" in capsys.readouterr().err
     assert lb.check_table_ids(" libero, paired") == ["libero", "paired"]
     assert main(["leaderboard", "--db", str(db), "--out", str(out), "--no-figures", "--print", "none"]) == 0
-    assert {p.name for p in out.iterdir()} >= {"mine.txt", "LEADERBOARD.md", *(f"{t}.md" for t in lb.TABLE_IDS)}
+    assert {p.name for p in out.iterdir()} == {"mine.txt", "tables"}  # --no-figures: no figures/
+    assert {p.name for p in (out / "tables").iterdir()} >= {"LEADERBOARD.md", *(f"{t}.md" for t in lb.TABLE_IDS)}
     assert "Unknown" not in capsys.readouterr().err
 
 
@@ -429,7 +434,7 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
     wal, committed = tmp_path / "ro" / "wal.db", tmp_path / "ro" / "committed.db"
     shutil.copy(made, wal)
     # A committed database, in rollback-journal mode whatever mode the harness last left it in.
-    shutil.copy(REPO / "leaderboards" / "experts_libero.db", tmp_path / "staged.db")
+    shutil.copy(REPO / "leaderboards" / "databases" / "experts_libero.db", tmp_path / "staged.db")
     staged = sqlite3.connect(tmp_path / "staged.db")
     staged.execute("PRAGMA journal_mode=DELETE")
     n_committed = staged.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]

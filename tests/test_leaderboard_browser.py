@@ -1,7 +1,7 @@
 """The leaderboard is a web page: a headless Chromium loads it, and every link, image and video on it
 resolves (no broken image, no missing video, no dead relative link).
 
-Runs on the committed board (``leaderboards/index.html``) and on a board built here from a database
+Runs on the committed board (``leaderboards/tables/index.html``) and on a board built here from a database
 whose episodes recorded a real MP4. Chromium is Debian's ``chromium`` package (run.sh installs it).
 """
 
@@ -88,12 +88,12 @@ def _assert_nothing_broken(result: dict, *, images: bool = True, videos: int = 0
 def test_the_committed_board_has_no_broken_link_or_image(tmp_path):
     board = tmp_path / "board"
     shutil.copytree(REPO / "leaderboards", board, ignore=shutil.ignore_patterns("*.db", "*.py", "__pycache__"))
-    for page in ("index.html", "runs.html"):
-        result = load_in_browser(board / page, tmp_path)
+    for page in ("index.html", "runs.html"):  # the pages in tables/, their images in figures/
+        result = load_in_browser(board / "tables" / page, tmp_path)
         assert result["title"].startswith("Vid2WAM leaderboard")
         _assert_nothing_broken(result, images=page == "index.html")
         assert len(result["links"]) >= (10 if page == "index.html" else 1)
-    index = (board / "index.html").read_text()
+    index = (board / "tables" / "index.html").read_text()
     assert "runs.html" in index and "id='summary'" not in index  # the run-by-run dump has its own page
 
 
@@ -117,9 +117,9 @@ def test_a_built_board_links_its_episode_videos(tmp_path, monkeypatch):
             "started_at": 0.0, "finished_at": 1.0, "video": f"videos/{video.name}"})
     conn.close()
     assert main(["leaderboard", "--db", "results.db", "--out", "board", "--print", "none"]) == 0
-    page = (tmp_path / "board" / "index.html").read_text()
-    assert page.count("<video ") == 2 and "../videos/goal_9_trial1.mp4" in page
-    _assert_nothing_broken(load_in_browser(tmp_path / "board" / "index.html", tmp_path), videos=2)
+    page = (tmp_path / "board" / "tables" / "index.html").read_text()
+    assert page.count("<video ") == 2 and "../../videos/goal_9_trial1.mp4" in page
+    _assert_nothing_broken(load_in_browser(tmp_path / "board" / "tables" / "index.html", tmp_path), videos=2)
 
 
 def test_figures_stay_readable_with_many_rows(tmp_path):

@@ -540,7 +540,7 @@ def test_expert_episode_on_an_official_id_renders_nothing():
 
 
 def test_expert_table_counts_its_database_and_explains_every_failure():
-    """leaderboards/experts_liberoplus.md: per-category counts equal the committed database's."""
+    """leaderboards/tables/experts_liberoplus.md: per-category counts equal the committed database's."""
     import importlib.util
     import sqlite3
     from pathlib import Path
@@ -549,7 +549,7 @@ def test_expert_table_counts_its_database_and_explains_every_failure():
     spec = importlib.util.spec_from_file_location("expert_liberoplus", root / "benchmarks/expert_liberoplus.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    db = root / "leaderboards/experts_liberoplus.db"
+    db = root / "leaderboards/databases/experts_liberoplus.db"
     text = mod.table(str(db), "cmd")
     conn = sqlite3.connect(db)
     rows = conn.execute("SELECT factor, SUM(success), COUNT(*) FROM episodes WHERE suite = ? GROUP BY factor",
@@ -565,5 +565,5 @@ def test_expert_table_counts_its_database_and_explains_every_failure():
     assert "not yet looked at" not in text
     # The committed tables are the ones the script writes from the committed database (the header before
     # them names the command, machine and versions).
-    committed = (root / "leaderboards/experts_liberoplus.md").read_text()
+    committed = (root / "leaderboards/tables/experts_liberoplus.md").read_text()
     assert committed.split("## Per category", 1)[1] == text.split("## Per category", 1)[1]

@@ -199,7 +199,7 @@ def test_readme_runs_as_written(tmp_path_factory):
     ran = [line for line, _ in python_blocks + bash_blocks]
     assert len(ran) >= 8, ran
     # What the README promises these commands leave behind.
-    assert (scratch / "results.db").exists() and (scratch / "leaderboards" / "index.html").exists()
+    assert (scratch / "results.db").exists() and (scratch / "leaderboards" / "tables" / "index.html").exists()
     assert (scratch / "plus_sheet.png").exists()
     assert list((scratch / "data" / "metaworld").glob("*.hdf5"))
     assert (scratch / "runs" / "vid2wam" / "wam_config.json").exists()

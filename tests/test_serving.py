@@ -427,9 +427,10 @@ def test_leaderboard_has_latency_and_provenance_and_refuses_mixed_settings(in_pr
     assert float(lat["obs-fn"]["p50"]) >= 0
     prov = {re.sub(r" (@src:[0-9a-f]{6}|v\d[^ ]*)", "", r.labels[1]): r.cells for r in tables["provenance"].rows}
     assert prov["obs-fn"]["render_quality"] == "fast" and prov["obs-fn"]["mujoco"] == "3.3.0"
-    page = (tmp_path / "out" / "index.html").read_text()
+    page = (tmp_path / "out" / "tables" / "index.html").read_text()
     assert "Provenance" in page and "server compute" in page
-    assert re.search(r"\| served( @src:[0-9a-f]{6})? \(round trip\) \|", (tmp_path / "out" / "latency.md").read_text())
+    latency = (tmp_path / "out" / "tables" / "latency.md").read_text()
+    assert re.search(r"\| served( @src:[0-9a-f]{6})? \(round trip\) \|", latency)
 
     # One episode recorded with another render quality: the board will not pool it, and says why.
     conn = sqlite3.connect(db)
@@ -447,7 +448,7 @@ def test_leaderboard_has_latency_and_provenance_and_refuses_mixed_settings(in_pr
     assert not (tmp_path / "out2").exists()
     assert main(["leaderboard", "--db", str(db), "--out", str(tmp_path / "out2"), "--no-figures",
                  "--latency", str(tmp_path / "none.json"), "--allow-mixed-provenance", "--print", "none"]) == 0
-    assert "fast / metaworld" in (tmp_path / "out2" / "provenance.md").read_text()
+    assert "fast / metaworld" in (tmp_path / "out2" / "tables" / "provenance.md").read_text()
 
 
 def test_older_databases_gain_the_new_columns_and_merge(tmp_path):

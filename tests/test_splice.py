@@ -34,21 +34,21 @@ def test_splice_replaces_only_the_rerun_study(tmp_path):
     _db(tmp_path / "new.db", [_ep("goal-study", "fastwam", 0, t, int(t < 2), ckpt="bb" * 32) for t in range(4)])
     res = splice.splice(str(tmp_path / "new.db"), tmp_path / "board", ["goal-study"], ["libero"], ["object-study"])
     assert "summary" in res["changed"] and "libero" in res["changed"]
-    summary = (tmp_path / "board" / "summary.md").read_text()
+    summary = (tmp_path / "board" / "tables" / "summary.md").read_text()
     assert "| mw-study | fastwam | metaworld | 60.0" in summary  # untouched
     assert "| goal-study | fastwam @bbbbbbbb | libero | 50.0" in summary and "@aaaaaaaa" not in summary
     assert "object-study" not in summary
-    libero = (tmp_path / "board" / "libero.md").read_text()
+    libero = (tmp_path / "board" / "tables" / "libero.md").read_text()
     assert "@bbbbbbbb" in libero and "object-study" not in libero and "@aaaaaaaa" not in libero
-    with open(tmp_path / "board" / "tasks.csv") as f:
+    with open(tmp_path / "board" / "tables" / "tasks.csv") as f:
         tasks = {(r["suite"], r["checkpoint_hash"][:2]): (r["successes"], r["episodes"]) for r in csv.DictReader(f)}
     assert tasks == {("mw-study", "no"): ("3", "5"), ("goal-study", "bb"): ("2", "4")}
-    with open(tmp_path / "board" / "summary.csv") as f:
+    with open(tmp_path / "board" / "tables" / "summary.csv") as f:
         rows = [r for r in csv.DictReader(f) if r["column"] == "success"]
     assert [(r["row"], r["labels"].split(" / ")[0], r["successes"]) for r in rows] == [
         ("0", "goal-study", "2"), ("1", "mw-study", "3")]
-    board = (tmp_path / "board" / "LEADERBOARD.md").read_text()
+    board = (tmp_path / "board" / "tables" / "LEADERBOARD.md").read_text()
     assert "Rows of `goal-study` replaced" in board and "`object-study` removed" in board and "@bbbbbbbb" in board
-    page = (tmp_path / "board" / "index.html").read_text()
+    page = (tmp_path / "board" / "tables" / "index.html").read_text()
     assert "@bbbbbbbb" in page and "@aaaaaaaa" not in page and "mw-study" in page
     assert "<td>object-study</td>" not in page and "rows of object-study removed" in page

@@ -15,8 +15,9 @@ def add_commands(subparsers) -> None:
                     "Wilson intervals, beside the paper's reference rows.")
     add_db_option(p, writes=False)
     p.add_argument("--out", default="leaderboards",
-                   help="output directory (default leaderboards/ in the current folder). The package's own "
-                        "committed leaderboards/ folder is refused unless --force is given")
+                   help="board folder (default leaderboards/ in the current folder): tables and pages go to "
+                        "OUT/tables/, figures to OUT/figures/. The package's own committed leaderboards/ folder "
+                        "is refused unless --force is given")
     p.add_argument("--force", action="store_true",
                    help="allow --out to be the package's own committed leaderboards/ folder (maintainers "
                         "regenerating the shipped board)")
@@ -30,15 +31,15 @@ def add_commands(subparsers) -> None:
                         "image size, step protocol, simulator versions); refused by default, naming the field")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG bar charts")
     p.add_argument("--with-shipped", action="store_true",
-                   help="add the reference rows of the databases shipped in the package's leaderboards/ ("
+                   help="add the reference rows of the databases shipped in the package's leaderboards/databases/ ("
                         + ", ".join(d.name for d in lb.shipped_databases())
                         + "), marked '(shipped)', beside --db's rows in every table and figure")
     p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
                    help="print these tables' Markdown at the end, comma-separated (default summary; e.g. "
                         "metaworld,paired; 'none' to skip)")
     p.add_argument("--rerender", action="store_true",
-                   help="re-draw index.html, runs.html and figures/ of the board already in --out from its CSV "
-                        "tables (no database; the Markdown, LaTeX and CSV files are kept)")
+                   help="re-draw tables/index.html, tables/runs.html and figures/ of the board already in --out from "
+                        "its CSV tables (no database; the Markdown, LaTeX and CSV files are kept)")
     p.add_argument("--splice", default=None, metavar="SUITES",
                    help="keep the board already in --out (its database may be gone) and replace only these "
                         "suites' rows with --db's, comma-separated (leaderboards/splice.py)")
@@ -65,7 +66,8 @@ def _cmd_leaderboard(args) -> int:
         from leaderboards.rerender import rerender
 
         files = rerender(args.out, figures=not args.no_figures)
-        print(f"re-drew {len(files)} files under {args.out}/ from its CSV tables (open {args.out}/index.html)")
+        print(f"re-drew {len(files)} files under {args.out}/ from its CSV tables "
+              f"(open {lb.board_layout(args.out)[0] / 'index.html'})")
         return 0
     if args.splice:
         from leaderboards.splice import splice
@@ -84,12 +86,12 @@ def _cmd_leaderboard(args) -> int:
     for name in names:
         print(lb.to_markdown(tables[name]))
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
-          f"(open {args.out}/index.html)")
+          f"(open {lb.board_layout(args.out)[0] / 'index.html'})")
     return 0
 
 
 def shipped_board() -> Path:
-    """The package's own ``leaderboards/`` folder (the committed board and its databases)."""
+    """The package's own ``leaderboards/`` folder (the committed board: tables/, figures/, databases/)."""
     return Path(lb.__file__).resolve().parent
 
 

@@ -103,6 +103,7 @@ def teacher_stages(cfg: dict, regime: list[str], out: Path) -> list[tuple[str, l
 
 
 def task_ids(cfg: dict, names: list) -> list[int]:
+    """The study's task ``names`` (names or ids, as in its YAML) as task ids of its benchmark and suite."""
     return get_benchmark(cfg["benchmark"]).resolve_task_ids(cfg["suite"], names)
 
 
@@ -113,6 +114,7 @@ ORACLE_LABEL = "vid2wam@oracle-upper-bound"
 
 
 def plan(cfg: dict, out: Path) -> list[tuple[str, list[str]]]:
+    """The study's stages in order, each ``(name, v2w argv)``, writing under ``out`` (``v2w quickstart``)."""
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     tasks = ",".join(str(t) for t in sorted(seen + withheld))
     data = str(out / "data")
@@ -191,6 +193,7 @@ def idm_stages(cfg: dict, regime: list[str], out: Path) -> list[tuple[str, list[
 
 
 def write_suite(cfg: dict, out: Path) -> Path:
+    """Write the study's eval suite (seen and withheld tasks, its trials) under ``out``; returns its path."""
     bm = get_benchmark(cfg["benchmark"])
     seen, withheld = task_ids(cfg, cfg["seen_tasks"]), task_ids(cfg, cfg["withheld_tasks"])
     suite = {
@@ -253,7 +256,8 @@ def run(config: str | Path = DEFAULT_CONFIG, out: str | Path = "runs/quickstart"
               f"{sum(reused.values()) / 60:.1f} min): " + ", ".join(f"{k} {v:.0f}s" for k, v in reused.items()))
     for line in teacher_verdict(out):
         print(f"[quickstart] {line}")
-    print(f"[quickstart] tables: {out / 'leaderboard'}/LEADERBOARD.md, page: {out / 'leaderboard'}/index.html")
+    print(f"[quickstart] tables: {out / 'leaderboard' / 'tables'}/LEADERBOARD.md, "
+          f"page: {out / 'leaderboard' / 'tables'}/index.html")
     return 0
 
 

@@ -1,7 +1,7 @@
 # The LIBERO-Goal novel-regime study (v2w_cli/studies/libero-goal-novel.yaml, REPRODUCTION.md
 # section 4a) with the action IDM at the paper's ValAcc bar in the loop: `idm_config: libero-idm`
 # (width-32 trunk, idm.project, 20000 steps; ValAcc 78.3-82.3% over three seeds in
-# leaderboards/idm_libero.md). The state IDM, the teacher and the students keep `tiny`.
+# leaderboards/tables/idm_libero.md). The state IDM, the teacher and the students keep `tiny`.
 # Used by `bash benchmarks/study_libero_ladder.sh` (benchmarks/reproduce.py --config ...).
 # CPU-scale study (leaderboards/REPRODUCTION.md), LIBERO-Goal novel regime, split 8/9:
 # withheld "put the wine bottle on top of the cabinet" (8) and "turn on the stove" (9):

@@ -1,7 +1,7 @@
 # CPU-scale study (leaderboards/REPRODUCTION.md, section 2): the quickstart's Meta-World novel
 # regime (siblings split, 4 seen tasks with 10 demos each, 2 withheld tasks) with the action IDM
 # at the paper's ValAcc bar in the loop: `idm_config: tiny-idm` (lr 1e-3, 6000 steps; ValAcc
-# 84.0% in leaderboards/idm.md). The state IDM, the teacher and the students keep `tiny`.
+# 84.0% in leaderboards/tables/idm.md). The state IDM, the teacher and the students keep `tiny`.
 # Used by `bash benchmarks/study_metaworld_ladder.sh` (benchmarks/reproduce.py --config ...).
 name: metaworld-novel-idm
 benchmark: metaworld

@@ -1,7 +1,7 @@
 # CPU-scale study (leaderboards/REPRODUCTION.md, section 2): the Meta-World ladder of
 # metaworld-novel-idm.yaml with the action IDM whose withheld-frame labels beat the blind
 # per-step average: `idm_config: play-idm` (width-32 trunk, play data, 20000 steps; ValAcc 79.9%,
-# withheld-frame L1 0.278 vs 0.391 in leaderboards/idm.md). Everything else is that study's.
+# withheld-frame L1 0.278 vs 0.391 in leaderboards/tables/idm.md). Everything else is that study's.
 # Used by `bash benchmarks/study_metaworld_ladder.sh` (its play-idm block).
 name: metaworld-novel-playidm
 benchmark: metaworld

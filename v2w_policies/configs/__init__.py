@@ -1,9 +1,9 @@
 """Run configs as data files: ``tiny`` (CPU, minutes), ``tiny-idm`` (``tiny`` with the IDM recipe that
-meets the paper's ValAcc bar on the quickstart's data, leaderboards/idm.md), ``play-idm`` (``tiny`` with a larger
+meets the paper's ValAcc bar on the quickstart's data, leaderboards/tables/idm.md), ``play-idm`` (``tiny`` with a larger
 IDM trunk trained on play data too: ValAcc at the bar, 80.6% with ``idm.project=true``, and better than a blind
-label on the withheld tasks' frames, leaderboards/idm.md), ``broad-play-idm`` (``play-idm`` with play in the
+label on the withheld tasks' frames, leaderboards/tables/idm.md), ``broad-play-idm`` (``play-idm`` with play in the
 scenes of the Meta-World tasks outside the study that the regime does not withhold too), ``libero-idm``
-(``tiny`` with the LIBERO IDM recipe, leaderboards/idm_libero.md) and ``paper`` (the paper's sizes).
+(``tiny`` with the LIBERO IDM recipe, leaderboards/tables/idm_libero.md) and ``paper`` (the paper's sizes).
 
 ``load_config("tiny")`` reads the bundled YAML (any other string is a path), merges its ``base:`` chain and
 checks the result against :class:`~v2w_policies.configs.schema.RunConfig`; ``apply_overrides(cfg,

@@ -3,8 +3,8 @@
 # does not withhold (41 tasks for the quickstart's siblings split; training samples only). The
 # paper's IDM "can be trained using task-agnostic interaction data collected with the same robot
 # embodiment", and with four seen scenes an IDM recalls the scenes' trajectories instead of
-# reading the motion (leaderboards/idm.md, `--seen-holdout`). Measured as row
-# w32-mt41play-20k of leaderboards/idm.md (benchmarks/idm_study.py).
+# reading the motion (leaderboards/tables/idm.md, `--seen-holdout`). Measured as row
+# w32-mt41play-20k of leaderboards/tables/idm.md (benchmarks/idm_study.py).
 # Used by v2w_cli/studies/metaworld-novel-broadplayidm.yaml.
 base: tiny
 name: broad-play-idm

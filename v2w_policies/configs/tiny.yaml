@@ -11,7 +11,7 @@ data: {stream: false, workers: 0}
 idm:
   view_size: null            # per-view (H, W) the IDM reads; null = the top-level view_size
   frame_offset: 3            # d in (t-d, t, t+d), recorded steps; at 32 px a Meta-World hand moves under a
-                             # pixel per step: d=3 lifts ValAcc 6.9% -> 22.2% (leaderboards/idm.md)
+                             # pixel per step: d=3 lifts ValAcc 6.9% -> 22.2% (leaderboards/tables/idm.md)
   model: {block: basic, layers: [1, 1], width: 16, num_keypoints: 16, hidden_dim: 128, dropout: 0.1,
           stem_pool: true,         # false: no stem max-pool, the stages see twice the resolution
           fusion: early}           # early: 9-channel stack (paper); late: trunk per frame, head reads keypoint
@@ -45,7 +45,7 @@ teacher:
   sample_steps: 8
   # LVP's guidance (3.0 / 1.0) amplifies a small model's errors: on the seen tasks' first frames the fine-tuned
   # teacher's moving-pixel MSE is 0.041 with it, 0.031 with language guidance 1 and no history guidance
-  # (0.031 with none; copy-first 0.072), see leaderboards/teacher_quality.md.
+  # (0.031 with none; copy-first 0.072), see leaderboards/tables/teacher_quality.md.
   cfg_language: 1.0
   cfg_history: 0.0
   cutoff_seconds: 8.0
