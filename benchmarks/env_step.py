@@ -89,15 +89,16 @@ class PieceTimer:
 
 
 def _patch_mujoco(timer: PieceTimer, pieces: dict[str, tuple[str, ...]]) -> None:
-    """Time MuJoCo's functions wherever they are called from (``mujoco.X``, ``mujoco._functions.X``...)."""
+    """Time MuJoCo's functions wherever they are called from: ``mujoco.X`` and the module that defines ``X``
+    (robosuite also calls them from there), found through the function's own ``__module__``."""
     import mujoco
-    from mujoco import _functions, _render
 
     for piece, names in pieces.items():
         for name in names:
-            for module in (mujoco, _functions, _render):
-                if hasattr(module, name):
-                    timer.patch(piece, module, name)
+            defining = sys.modules.get(getattr(mujoco, name).__module__)  # a wrapped one names this script
+            owners = {id(m): m for m in (mujoco, defining) if m is not None and m.__name__.startswith("mujoco")}
+            for module in owners.values():
+                timer.patch(piece, module, name)
 
 
 # --------------------------------------------------------------------------- the loops (worker processes)
@@ -191,7 +192,7 @@ def physics_profile(suite, task_id, steps, trial=0, blocks=4) -> dict:
     rates = {"robosuite": [], "ours": []}
     for _ in range(blocks):
         for name in rates:
-            u._fast_step = name == "ours"
+            u.fast_step = name == "ours"
             env.reset(options={"trial": trial})
             start = time.perf_counter()
             for a in acts:
@@ -216,7 +217,7 @@ def physics_profile(suite, task_id, steps, trial=0, blocks=4) -> dict:
     timer.patch("object states + success (LIBERO)", domain, "_post_action")
     timer.patch("object states + success (LIBERO)", domain, "_check_success")
     for name in rates:
-        u._fast_step = name == "ours"
+        u.fast_step = name == "ours"
         env.reset(options={"trial": trial})
         timer.seconds.clear()
         start = time.perf_counter()

@@ -23,7 +23,6 @@ import datetime
 import json
 import os
 import sqlite3
-import sys
 import tempfile
 import time
 
@@ -32,29 +31,16 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _sibling(name: str):
-    """``benchmarks/<name>.py`` as a module, by path (the scripts run against the installed package and
-    never edit the import path)."""
-    import importlib.util
-
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), f"{name}.py")
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return module
-
 POLICIES = ("expert", "fastwam", "vid2wam")
 
 
 def tiny_checkpoints(root: str, config: str = "tiny") -> dict:
     """Untrained ``tiny`` Fast-WAM and Vid2WAM students, their actions clipped to the env's box as a trained
     checkpoint's are to its demonstrated range (an unclipped random model's chunks would end every episode)."""
-    _fresh_checkpoints = _sibling("latency")._fresh_checkpoints
-
     from v2w_policies.configs import load_config
+    from v2w_policies.training.pipeline import untrained_checkpoints
 
-    paths = _fresh_checkpoints(load_config(config), root, action_dim=7, state_dim=8)
+    paths = untrained_checkpoints(load_config(config), root, action_dim=7, state_dim=8)
     for variant in ("fastwam", "vid2wam"):
         meta_path = os.path.join(paths[variant], "wam_config.json")
         with open(meta_path) as f:

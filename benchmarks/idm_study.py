@@ -157,7 +157,7 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     from v2w_policies.training.pipeline import idm_view_size, load_idm, train_idm
 
     from v2w_cli.quickstart import task_ids
-    from v2w_cli.train import idm_play
+    from v2w_policies.training.play import idm_play
 
     cfg = apply_overrides(load_config(cfg_study["model_config"]), overrides)
     sel = selection(cfg_study, base)

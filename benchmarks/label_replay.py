@@ -41,7 +41,7 @@ def replay(buffer: str, firsts: dict, sim) -> dict:
             continue
         actions, video = rec["actions"], rec["frames"]
         view = (video.shape[1], video.shape[2] // 2)  # the composite is [agentview | wrist]
-        env = sim._env(first.benchmark, first.suite, first.task_id)
+        env = sim.env_for(first.benchmark, first.suite, first.task_id)
         obs, info = env.reset(options={"trial": int(first.trial)})
         frames, ok = [compose(obs["agentview"], obs["wrist"], view)], False
         for a in actions[:-1]:  # the last label is padding

@@ -24,30 +24,6 @@ import numpy as np
 import torch
 
 
-
-def _fresh_checkpoints(cfg, root: str, action_dim: int, state_dim: int) -> dict:
-    from v2w_policies.models.idm import IDMResNet
-    from v2w_policies.models.text import TextEncoder
-    from v2w_policies.models.vae import VideoVAE
-    from v2w_policies.training.pipeline import build_student, build_teacher, frame_size, save_student
-
-    torch.manual_seed(0)
-    paths = {}
-    text_dim = TextEncoder.from_config(cfg["text_encoder"]).dim
-    for variant in ("fastwam", "vid2wam"):
-        vae = VideoVAE.from_config(cfg["student"]["vae"])
-        model = build_student(cfg, variant, action_dim, state_dim, text_dim, vae.latent_channels)
-        save_student(os.path.join(root, variant), model, vae, cfg, variant)
-        paths[variant] = os.path.join(root, variant)
-    build_teacher(cfg).save_pretrained(os.path.join(root, "teacher", "model"))
-    paths["teacher"] = os.path.join(root, "teacher")
-    icfg = cfg["idm"]
-    IDMResNet(out_dim=action_dim, frame_offset=int(icfg["frame_offset"]), image_size=list(frame_size(cfg)),
-              **icfg["model"]).save_pretrained(os.path.join(root, "idm", "action", "model"))
-    paths["idm"] = os.path.join(root, "idm")
-    return paths
-
-
 def time_policy(policy, obs, instruction, warmup: int, repeats: int, device: str) -> list[float]:
     sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     if warmup:
@@ -85,11 +61,12 @@ def main(argv=None) -> int:
 
     import v2w_policies
     from v2w_policies.configs import apply_overrides, load_config
+    from v2w_policies.training.pipeline import untrained_checkpoints
 
     cfg = apply_overrides(load_config(args.config), args.overrides)
     tmp = tempfile.mkdtemp(prefix="v2w-latency-")
     given = {k: getattr(args, k) for k in ("fastwam", "vid2wam", "teacher", "idm")}
-    paths = given if all(given.values()) else {**_fresh_checkpoints(cfg, tmp, args.action_dim, args.state_dim),
+    paths = given if all(given.values()) else {**untrained_checkpoints(cfg, tmp, args.action_dim, args.state_dim),
                                                 **{k: v for k, v in given.items() if v}}
     chunk = int(cfg["student"]["model"]["chunk_size"])
     execute = min(int(cfg["student"]["execute_steps"]), chunk)

@@ -207,6 +207,142 @@ def test_the_study_scripts_import_the_installed_packages():
     assert len(list((ROOT / "benchmarks").glob("*.py"))) >= 10
 
 
+SYS_PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear", "__setitem__", "__iadd__"}
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))  # dunders are public
+
+
+def script_violations(source: str, where: str = "<script>") -> list[str]:
+    """What a ``benchmarks/`` script must not do: edit ``sys.path`` (call a mutating method, assign, or
+    ``site.addsitedir``), import a private name (``from m import _x``, ``import m._x``), or read a private
+    attribute of anything but its own ``self`` / ``cls`` (``module._x``, ``sibling(...)._x``, ``obj._x``)."""
+    tree = ast.parse(source, where)
+    sys_names, path_names = {"sys"}, set()
+    for node in ast.walk(tree):  # what `sys` and `sys.path` are called in this file
+        if isinstance(node, ast.Import):
+            sys_names |= {a.asname or a.name for a in node.names if a.name == "sys"}
+        elif isinstance(node, ast.ImportFrom) and node.module == "sys":
+            path_names |= {a.asname or a.name for a in node.names if a.name == "path"}
+
+    def is_sys_path(node) -> bool:
+        if isinstance(node, ast.Subscript):
+            return is_sys_path(node.value)
+        return (isinstance(node, ast.Attribute) and node.attr == "path" and isinstance(node.value, ast.Name)
+                and node.value.id in sys_names) or (isinstance(node, ast.Name) and node.id in path_names)
+
+    found = []
+    for node in ast.walk(tree):
+        line = f"{where}:{getattr(node, 'lineno', 0)}"
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Attribute) and is_sys_path(node.value):
+            path_names |= {t.id for t in node.targets if isinstance(t, ast.Name)}  # p = sys.path; p.insert(...)
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if node.func.attr in SYS_PATH_EDITS and is_sys_path(node.func.value):
+                found.append(f"{line} edits sys.path: {ast.unparse(node)}")
+            elif node.func.attr == "addsitedir":
+                found.append(f"{line} edits sys.path: {ast.unparse(node)}")
+        elif isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            found += [f"{line} edits sys.path: {ast.unparse(t)} = ..." for t in targets if is_sys_path(t)]
+        elif isinstance(node, ast.ImportFrom):
+            parts = (node.module or "").split(".")
+            found += [f"{line} imports a private name: from {node.module} import {a.name}" for a in node.names
+                      if _private(a.name)]
+            if any(_private(p) for p in parts):
+                found.append(f"{line} imports a private module: {node.module}")
+        elif isinstance(node, ast.Import):
+            found += [f"{line} imports a private module: {a.name}" for a in node.names
+                      if any(_private(p) for p in a.name.split("."))]
+        elif isinstance(node, ast.Attribute) and _private(node.attr):
+            if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                found.append(f"{line} uses a private name of another object: {ast.unparse(node)}")
+    return sorted(set(found))
+
+
+def test_the_study_scripts_use_only_public_names():
+    """``benchmarks/`` reaches the packages through their public API: no ``sys.path`` edit, no private
+    import, no ``x._name`` of another module or object (a benchmark needing one gets a public accessor)."""
+    scripts = sorted((ROOT / "benchmarks").glob("*.py"))
+    found = [v for p in scripts for v in script_violations(p.read_text(), str(p.relative_to(ROOT)))]
+    assert found == [], "\n".join(found)
+    assert len(scripts) >= 10
+    bad = {  # each kind is caught (the rule can fail)
+        "import sys\nsys.path.insert(0, 'x')": "edits sys.path",
+        "import sys as s\ns.path.append('x')": "edits sys.path",
+        "import sys\nsys.path = ['x']": "edits sys.path",
+        "import sys\nsys.path[:0] = ['x']": "edits sys.path",
+        "import sys\nsys.path += ['x']": "edits sys.path",
+        "from sys import path\npath.insert(0, 'x')": "edits sys.path",
+        "import site\nsite.addsitedir('x')": "edits sys.path",
+        "from latency import _fresh_checkpoints": "imports a private name",
+        "from mujoco import _functions": "imports a private name",
+        "import mujoco._render": "imports a private module",
+        "import latency\nlatency._fresh_checkpoints()": "private name of another object",
+        "sibling('latency')._fresh_checkpoints": "private name of another object",
+        "sim = Teacher()\nsim._env(0)": "private name of another object",
+    }
+    for source, kind in bad.items():
+        assert any(kind in v for v in script_violations(source)), source
+    ok = ("import sys\nprint(sys.path[0], mujoco.__version__)\n"
+          "class T:\n    def f(self):\n        return self._x, self.__class__")
+    assert script_violations(ok) == []
+
+
+# The board's folder: code and its hand-written inputs at the top, every generated file below.
+BOARD = ROOT / "leaderboards"
+BOARD_INPUTS = {"reference.yaml", "REPRODUCTION.md"}  # plus *.py and the expert scripts' *_causes.md notes
+BOARD_FOLDERS = {"tables": {".md", ".csv", ".tex", ".json", ".html"}, "figures": {".png"}, "databases": {".db"}}
+
+
+def board_misplaced(board: Path) -> list[str]:
+    """Files of ``board`` outside the layout (:mod:`leaderboards`' docstring): at the top only code and inputs,
+    in ``tables/`` only tables and pages, in ``figures/`` only images, in ``databases/`` only databases."""
+    found = []
+    for p in sorted(board.iterdir()):
+        if p.is_dir():
+            if p.name not in (*BOARD_FOLDERS, "__pycache__"):
+                found.append(f"{p.name}/: not one of {', '.join(sorted(BOARD_FOLDERS))}")
+        elif not (p.suffix == ".py" or p.name in BOARD_INPUTS or p.name.endswith("_causes.md")):
+            found.append(f"{p.name}: a generated file at the top (belongs in tables/ or figures/)")
+    for folder, suffixes in BOARD_FOLDERS.items():
+        found += [f"{p.relative_to(board)}: not a {'/'.join(sorted(suffixes))} file"
+                  for p in sorted((board / folder).rglob("*")) if p.is_file() and p.suffix not in suffixes]
+    return found
+
+
+def test_the_board_keeps_generated_files_apart_from_its_code(tmp_path):
+    assert board_misplaced(BOARD) == []
+    assert len(list((BOARD / "tables").glob("*.md"))) > 20 and list((BOARD / "figures").glob("*.png"))
+    assert list((BOARD / "databases").glob("*.db"))
+    # the rule can fail: a page written at the top, an image among the tables
+    fake = tmp_path / "leaderboards"
+    for folder in BOARD_FOLDERS:
+        (fake / folder).mkdir(parents=True)
+    (fake / "build.py").write_text("")
+    (fake / "index.html").write_text("")
+    (fake / "tables" / "libero.png").write_text("")
+    assert board_misplaced(fake) == ["index.html: a generated file at the top (belongs in tables/ or figures/)",
+                                     "tables/libero.png: not a .csv/.html/.json/.md/.tex file"]
+
+
+def test_the_board_files_link_to_files_that_exist():
+    """The pages' and tables' relative links (``<img src>``, ``<a href>``, ``![](...)``) resolve from where
+    each file is (the pages in tables/ reach the figures as ../figures/)."""
+    links, dead = 0, []
+    for p in sorted((BOARD / "tables").iterdir()):
+        text = p.read_text() if p.suffix in (".md", ".html") else ""
+        targets = re.findall(r"(?:src|href)='([^'#][^']*)'", text) + re.findall(r"!?\[[^\]]*\]\(([^)#\s]+)\)", text)
+        for target in targets:
+            if re.match(r"[a-z]+:", target):  # http:, mailto:
+                continue
+            links += 1
+            if not (p.parent / target).is_file():
+                dead.append(f"{p.relative_to(ROOT)} -> {target}")
+    assert dead == [], "\n".join(dead)
+    assert links >= 10
+
+
 def test_every_test_file_keeps_a_test_in_the_quick_tier():
     """``bash run.sh quick`` (``-m "not slow"``) leaves out the slow tests, never a whole test file."""
     def slow(fn) -> bool:

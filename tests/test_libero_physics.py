@@ -51,7 +51,7 @@ def runs():
         u = env.unwrapped
         actions = _actions(k)
         env.reset(options={"trial": trial})
-        assert u._fast_step, "the bit-identical stepper should apply to LIBERO's own domains"
+        assert u.fast_step, "the bit-identical stepper should apply to LIBERO's own domains"
         start = u.raw_obs["robot0_eef_pos"].copy()
         for a in actions:
             env.step(a)
@@ -81,3 +81,23 @@ def test_the_comparison_sees_one_solve_less(runs):
     """Bit equality is a real bar: one constraint solve fewer per substep moves ``qpos``."""
     ours, theirs = runs[0][0], runs[1][0]
     assert ours["qpos_one_solve_less"].tobytes() != theirs["qpos"].tobytes()
+
+
+def test_the_fast_step_is_a_public_switch():
+    """``fast_step`` (what benchmarks/env_step.py times against robosuite's stock step): set after the first
+    reset; off, ``step`` goes through robosuite's ``env.step`` and gives the same state."""
+    env = gym.make("Vid2WAM/LiberoLowData-v0", suite="goal", task_id=9, image_size=16, max_steps=50,
+                   disable_env_checker=True)
+    u = env.unwrapped
+    with pytest.raises(RuntimeError, match="first reset"):
+        u.fast_step = False
+    qpos = {}
+    for fast in (True, False):
+        env.reset(options={"trial": 3})
+        u.fast_step = fast
+        assert u.fast_step is fast
+        for a in _actions(0)[:5]:
+            env.step(a)
+        qpos[fast] = u.data.qpos.copy()
+    assert np.array_equal(qpos[True], qpos[False])
+    env.close()

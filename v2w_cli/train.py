@@ -88,19 +88,10 @@ def _report(env, res: dict, extra: dict | None = None) -> int:
     return 0
 
 
-def idm_play(cfg: dict, selection: dict, episodes, log=None) -> list:
-    """``idm.play``'s rollouts in the selection's seen tasks (at the demos' image size); [] when off."""
-    from v2w_policies.training.data import regime_dataset
-    from v2w_policies.training.play import play_config, play_episodes
-
-    if play_config(cfg["idm"])["episodes_per_task"] == 0:
-        return []
-    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log)
-
-
 def cmd_train_idm(args) -> int:
     from v2w_policies.training.data import load_trajectories
     from v2w_policies.training.pipeline import train_idm
+    from v2w_policies.training.play import idm_play
 
     cfg, env = _setup(args)
     eps = load_trajectories("idm", **_selection(args))

@@ -215,6 +215,22 @@ class LiberoEnv(gym.Env):
         """Hook for model edits before the renderer exists (perturbations); none here."""
 
     @property
+    def fast_step(self) -> bool:
+        """Whether ``step`` takes :mod:`v2w_envs.libero.stepping`'s path (the same physics with less repeated
+        MuJoCo work), chosen on the first reset where it applies to the task. Set False to step through
+        robosuite's stock ``env.step`` instead (``benchmarks/env_step.py`` times the two)."""
+        return self._fast_step
+
+    @fast_step.setter
+    def fast_step(self, value: bool) -> None:
+        if self._env is None:
+            raise RuntimeError("the simulator is created on the first reset(); call reset() before setting fast_step")
+        if value and not stepping.applies_to(self._env.env):
+            raise ValueError(f"the fast step does not apply to {self.suite} task {self.task_id}'s env; "
+                             "it steps through robosuite's own env.step")
+        self._fast_step = bool(value)
+
+    @property
     def raw_env(self):
         """The wrapped LIBERO ``ControlEnv`` (privileged: for experts and tests)."""
         if self._env is None:

@@ -513,3 +513,24 @@ def save_student(out: str, model: WAMTransformer, vae: VideoVAE, cfg: dict, vari
         meta["action_low"], meta["action_high"] = [list(map(float, r)) for r in action_range]
     with open(os.path.join(out, "wam_config.json"), "w") as f:
         json.dump(meta, f, indent=2)
+
+
+def untrained_checkpoints(cfg: dict, root: str, action_dim: int, state_dim: int, seed: int = 0) -> dict:
+    """Freshly initialised Fast-WAM and Vid2WAM students, a teacher and an action IDM at ``cfg``'s sizes,
+    saved under ``root`` as trained ones are: ``{"fastwam", "vid2wam", "teacher", "idm": folder}``. For
+    measurements that do not depend on the weights (latency, eval throughput)."""
+    torch.manual_seed(seed)
+    paths = {}
+    text_dim = TextEncoder.from_config(cfg["text_encoder"]).dim
+    for variant in ("fastwam", "vid2wam"):
+        vae = VideoVAE.from_config(cfg["student"]["vae"])
+        model = build_student(cfg, variant, action_dim, state_dim, text_dim, vae.latent_channels)
+        save_student(os.path.join(root, variant), model, vae, cfg, variant)
+        paths[variant] = os.path.join(root, variant)
+    build_teacher(cfg).save_pretrained(os.path.join(root, "teacher", "model"))
+    paths["teacher"] = os.path.join(root, "teacher")
+    icfg = cfg["idm"]
+    IDMResNet(out_dim=action_dim, frame_offset=int(icfg["frame_offset"]), image_size=list(frame_size(cfg)),
+              **icfg["model"]).save_pretrained(os.path.join(root, "idm", "action", "model"))
+    paths["idm"] = os.path.join(root, "idm")
+    return paths

@@ -198,3 +198,14 @@ def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None)
             log(f"[idm/play] task {t}: {n} rollouts, "
                 f"{sum(e.length for e in out if e.task_id == t)} steps")
     return out
+
+
+def idm_play(cfg: dict, selection: dict, episodes, log=None) -> list[Episode]:
+    """``cfg["idm"]["play"]``'s rollouts in the selection's seen tasks, at the demos' image size (``episodes``:
+    the IDM's demos); [] when play is off. ``selection``: :func:`~v2w_policies.training.data.regime_dataset`'s
+    keyword arguments (data, benchmark, suite, regime, split, tasks). ``v2w train idm`` trains on these."""
+    from v2w_policies.training.data import regime_dataset
+
+    if play_config(cfg["idm"])["episodes_per_task"] == 0:
+        return []
+    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log)

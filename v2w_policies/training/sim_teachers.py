@@ -133,7 +133,9 @@ class OracleTeacher:
         self.last_states: np.ndarray | None = None
         self._envs: dict = {}
 
-    def _env(self, benchmark: str, suite: str, task_id: int):
+    def env_for(self, benchmark: str, suite: str, task_id: int):
+        """The task's env this teacher renders in (made on first use, then kept: one per task), at its
+        ``image_size``. Replaying a rollout in the teacher's own env gives the frames it would render."""
         from v2w_envs.factory import make_task_env
 
         key = (benchmark, suite, task_id)
@@ -147,7 +149,7 @@ class OracleTeacher:
 
         if first_frame.trial < 0:
             raise ValueError("the oracle teacher needs the first frame's trial (init-state index); got trial -1")
-        env = self._env(first_frame.benchmark, first_frame.suite, first_frame.task_id)
+        env = self.env_for(first_frame.benchmark, first_frame.suite, first_frame.task_id)
         expert = v2w_policies.make("expert")
         expert.bind(env.unwrapped)
         obs, info = env.reset(options={"trial": int(first_frame.trial)})
