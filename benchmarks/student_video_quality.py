@@ -8,12 +8,13 @@ demo used, replays the scripted expert from the same init states, and reports th
 prediction beside copying the first frame (the metric of ``benchmarks/teacher_quality.py``; pixels in [0, 1],
 over the pixels that move in the expert's future), for the whole frame and for each view.
 
-Writes ``OUT/student_video_quality.md`` / ``.json``.
+Writes ``OUT/tables/student_video_quality.md`` / ``.json`` and ``OUT/figures/student_video_sheet.png``
+(predicted vs real futures of 2 rollouts per student and group, captioned).
 
 Usage::
 
     python benchmarks/student_video_quality.py --data runs/quickstart/data \\
-        --student fastwam=runs/quickstart/fastwam --rollouts 20 --out runs/student-video
+        --student fastwam=runs/quickstart/fastwam --rollouts 20 --out leaderboards
 """
 
 from __future__ import annotations
@@ -130,7 +131,8 @@ def main(argv=None) -> int:
                     help="a `v2w train student` folder; repeatable")
     ap.add_argument("--rollouts", type=int, default=20, help="first frames per group (seen, withheld)")
     ap.add_argument("--trial-start", type=int, default=20, help="first held-out init state (demos use 0-9)")
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out", default="leaderboards",
+                    help="board folder: the report goes to OUT/tables/, the contact sheet to OUT/figures/")
     for k, v in QUICKSTART.items():
         ap.add_argument(f"--{k}", default=v)
     args = ap.parse_args(argv)
@@ -175,7 +177,9 @@ def main(argv=None) -> int:
             f = summary_rows[-1]["frame"]
             print(f"[student video] {name}, {group}: " + (f"MSE {f['mse']:.4f} vs copy-first {f['copy_first_mse']:.4f}"
                                                         if f else "no moving pixels"), flush=True)
-    out = Path(args.out)
+    from leaderboards.build import board_layout, figure_link
+
+    out, figures = board_layout(args.out)
     out.mkdir(parents=True, exist_ok=True)
     machine = f"{platform.machine()} CPU, {os.cpu_count()} cores, no GPU"
     header = "\n".join([
@@ -184,12 +188,13 @@ def main(argv=None) -> int:
         + " ".join(f"--student {n}={p}" for n, p in students)
         + f" --rollouts {args.rollouts} --trial-start {args.trial_start}`; machine: {machine}, "
           f"{time.strftime('%Y-%m-%d')}, {round((time.time() - started) / 60)} min with other jobs on the cores. "
-          f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}."])
+          f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}.", "",
+        f"![predicted vs real]({figure_link('student_video_sheet.png')})"])
     (out / "student_video_quality.md").write_text(render(summary_rows, header))
     (out / "student_video_quality.json").write_text(json.dumps({"summary": summary_rows, "rows": rows,
                                                                 "args": vars(args)}, indent=2))
-    sheet(sheets, out / "figures" / "student_video_sheet.png")
-    print(f"wrote {out / 'student_video_quality.md'} and {out / 'figures' / 'student_video_sheet.png'}")
+    sheet(sheets, figures / "student_video_sheet.png")
+    print(f"wrote {out / 'student_video_quality.md'} and {figures / 'student_video_sheet.png'}")
     return 0
 
 

@@ -261,3 +261,16 @@ def read_play_cache(path: str, key: dict) -> list[Episode]:
                                wrist=z[f"e{i}_wrist"], states=z[f"e{i}_states"], actions=z[f"e{i}_actions"],
                                trial=int(info["trial"]), source="play", meta=info["meta"]))
     return out
+
+
+def idm_play(cfg: dict, selection: dict, episodes, log=None, cache: str | None = None) -> list[Episode]:
+    """``cfg["idm"]["play"]``'s rollouts in the selection's seen tasks, at the demos' image size (``episodes``:
+    the IDM's demos); [] when play is off. ``selection``: :func:`~v2w_policies.training.data.regime_dataset`'s
+    keyword arguments (data, benchmark, suite, regime, split, tasks). ``v2w train idm`` trains on these.
+    ``cache``: read them from / write them to this ``.npz`` (``--play-cache``, :func:`play_episodes`)."""
+    from v2w_policies.training.data import regime_dataset
+
+    if play_config(cfg["idm"])["episodes_per_task"] == 0:
+        return []
+    return play_episodes(regime_dataset(**selection), cfg["idm"], int(episodes[0].agentview.shape[1]), log=log,
+                         cache=cache)
