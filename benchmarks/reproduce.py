@@ -41,6 +41,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's packages, not an editable install of another worktree
 
 from leaderboards.paired import (REFERENCE_POLICY, PairedCounts, pair_outcomes, parse_label,  # noqa: E402
                                  pooled_over_seeds, reference_label, split_seed)
@@ -80,9 +81,7 @@ def main() -> int:
     base = Path(args.base or ("runs/quickstart" if cfg["name"] == "quickstart" else f"runs/{cfg['name']}"))
     stages = dict(plan(cfg, base))
     (base / ".stages").mkdir(parents=True, exist_ok=True)
-    for name in ("data", "idm", "idm-state", "teacher"):  # shared stages: resume or reuse the quickstart's
-        if name not in stages:  # idm-state: only with the config's idm_config
-            continue
+    for name in shared_stages(stages, args.teachers.split(",")):  # resume or reuse the quickstart's
         if not (base / ".stages" / f"{name}.json").exists():
             print(f"[reproduce] running shared stage {name}", flush=True)
             t0 = time.time()
@@ -99,7 +98,7 @@ def main() -> int:
         raise SystemExit("--variants fastwam retrains the baseline; only useful with --set/--tag "
                          "(the untagged Fast-WAM is the quickstart's)")
     if args.report_only:
-        write_ladder(db, Path(args.out), cfg, base, float("nan"))
+        write_ladder(db, Path(args.out), cfg, base, float("nan"), command=call_command())
         return 0
     train_argv = stages["fastwam"][: stages["fastwam"].index("--variant")]  # train student + regime + config
     distill_argv = stages["distill"]
@@ -143,8 +142,17 @@ def main() -> int:
         if v2w(argv):
             return 1
     v2w(["leaderboard", "--db", db, "--out", str(base / "study" / "leaderboard"), "--print", cfg["benchmark"]])
-    write_ladder(db, Path(args.out), cfg, base, time.time() - started)
+    write_ladder(db, Path(args.out), cfg, base, time.time() - started, command=call_command())
     return 0
+
+
+def shared_stages(stages: dict, teachers: list[str]) -> list[str]:
+    """The shared stages this call needs, in order: the demos and the IDM always (idm-state only with the
+    config's idm_config), the learned teacher (and its pretraining) only when the ladder has the
+    ``learned`` rung: an oracle-only study (e.g. kitchen-novel) would otherwise train a teacher it never uses."""
+    learned = any(t == "learned" for t in teachers)
+    wanted = ["data", "idm", "idm-state"] + (["pretrain-data", "teacher-pretrain", "teacher"] if learned else [])
+    return [name for name in wanted if name in stages]
 
 
 def teacher_quality(base: Path, spec: str, part: str = "all") -> dict | None:
@@ -316,9 +324,26 @@ def load_outcomes(con: sqlite3.Connection) -> dict:
     return maps
 
 
-def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> None:
+def call_command() -> str:
+    """This call's command line, as the table's header quotes it."""
+    import shlex
+
+    return "python benchmarks/reproduce.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def sizes_line(cfg: dict) -> str:
+    """The study's sizes, from its config: what a reader needs to weigh the counts."""
+    overrides = ", ".join(cfg.get("student_overrides") or []) or "none"
+    return (f"Sizes: {cfg['demos_per_task']} demos per seen task, {cfg['image_size']} px images; teacher "
+            f"rollouts from {cfg['first_frame_trials']} init states per task (from "
+            f"{cfg.get('first_frame_trial_start', 0)}); `{cfg['model_config']}` models (student overrides: "
+            f"{overrides}); {cfg['eval_trials']} evaluation trials per task.")
+
+
+def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, command: str | None = None) -> None:
     """Table and figure of success against teacher quality (moving-pixel MSE of the
-    teacher's rollouts against the expert's from the same initial states)."""
+    teacher's rollouts against the expert's from the same initial states). ``command``: the call
+    that wrote it, quoted in the header with the study's sizes, the machine's load and the date."""
     import matplotlib
 
     from leaderboards.build import wilson_interval
@@ -346,6 +371,11 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float) -> N
         f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'v2w_cli/quickstart.yaml'))}` "
         "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
         + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
+        "",
+        *([f"This table: `{command}`; load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} "
+           f"(1 / 5 / 15 min) when it was written, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", ""]
+          if command else []),
+        sizes_line(cfg),
         "",
         f"Tasks: {', '.join(map(str, cfg['seen_tasks']))}"
         + (f"; withheld: {', '.join(map(str, cfg['withheld_tasks']))}" if novel else "")

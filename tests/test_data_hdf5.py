@@ -238,6 +238,22 @@ def test_writer_refuses_other_task(tmp_path):
         w.append(make_episode(task_id=3))
 
 
+def test_resume_with_tuple_render_settings(tmp_path):
+    # Kitchen's render_settings carry camera poses as tuples, which the file stores as JSON lists: a second
+    # collect of the same settings (a resumed or topped-up `v2w data collect`) must append, not refuse.
+    path = str(tmp_path / "t.hdf5")
+    settings = {"render_quality": "fast", "image_size": 16, "agentview": {"lookat": (-0.25, 0.55, 2.15)}}
+    kw = dict(benchmark="libero", suite="goal", task_id=9, instruction="turn on the stove")
+    with hdf5.DemoWriter(path, render_settings=settings, **kw) as w:
+        w.append(make_episode(trial=0))
+    with hdf5.DemoWriter(path, render_settings=dict(settings), **kw) as w:
+        w.append(make_episode(trial=1, seed=1))
+    assert [d.trial for d in hdf5.verify(path).demos] == [0, 1]
+    moved = dict(settings, agentview={"lookat": (-0.25, 0.55, 2.0)})
+    with pytest.raises(hdf5.DemoFileError, match="refusing to append frames rendered with"):
+        hdf5.DemoWriter(path, render_settings=moved, **kw)
+
+
 def test_info_cli_reports_damaged_file(tmp_path, capsys):
     from v2w_cli.main import main
 

@@ -120,6 +120,30 @@ def test_cameras_lookat_and_upright():
     env.close()
 
 
+def test_render_quality():
+    # "fast" (the default) drops the shadow maps that made a CPU frame ~10x dearer; "gymnasium-robotics"
+    # keeps the XML's; both size the offscreen buffer to the image. A demo's env_kwargs name the quality.
+    import mujoco
+
+    with pytest.raises(ValueError, match="Valid render qualities: fast, gymnasium-robotics"):
+        KitchenEnv(task="kettle", render_quality="best")
+    imgs = {}
+    for quality in ("fast", "gymnasium-robotics"):
+        env = make("kettle", image_size=32, **({} if quality == "fast" else {"render_quality": quality}))
+        u = env.unwrapped
+        assert u.render_settings["render_quality"] == quality
+        imgs[quality] = env.reset(options={"trial": 0})[0]["agentview"].astype(float)
+        m, renderer = u.sim.model, u._ensure_renderer()
+        assert (m.vis.global_.offwidth, m.vis.global_.offheight) == (32, 32)
+        fast = quality == "fast"
+        assert (m.vis.quality.shadowsize == 0) is fast and (m.vis.quality.offsamples == 0) is fast
+        assert bool(renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW]) is not fast
+        assert imgs[quality].std() > 30
+        env.close()
+    diff = np.abs(imgs["fast"] - imgs["gymnasium-robotics"]).mean()
+    assert 0 < diff < 40  # the same scene and camera, without shadows
+
+
 @pytest.mark.parametrize("task,trial", [("light switch", 0), ("microwave", 1)])
 def test_expert_solves(task, trial):
     env = make(task)

@@ -54,6 +54,20 @@ def test_fisher_exact_known_values(k1, n1, k2, n2, p):
         lb.fisher_exact(5, 4, 0, 4)
 
 
+def test_reproduce_trains_the_learned_teacher_only_for_its_rung():
+    # An oracle-only ladder (kitchen-novel: --teachers oracle) must not train a video teacher it never uses.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    stages = dict.fromkeys(["data", "idm", "teacher-pretrain", "pretrain-data", "teacher", "distill", "fastwam"])
+    assert reproduce.shared_stages(stages, ["oracle"]) == ["data", "idm"]
+    assert reproduce.shared_stages(stages, ["oracle", "degraded:blur=0.5"]) == ["data", "idm"]
+    assert reproduce.shared_stages({**stages, "idm-state": None}, ["learned", "oracle"]) == [
+        "data", "idm", "idm-state", "pretrain-data", "teacher-pretrain", "teacher"]
+    assert reproduce.shared_stages({"data": None, "idm": None, "teacher": None}, ["learned"]) == [
+        "data", "idm", "teacher"]
+
+
 def test_seed_table_pools_runs_that_differ_only_in_seed():
     sys.path.insert(0, str(REPO / "benchmarks"))
     import reproduce

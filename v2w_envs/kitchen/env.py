@@ -28,6 +28,14 @@ Action: ``Box(-1, 1, (9,), float32)``, joint velocities (1 = 2 rad/s; fingers in
 rejected (not clipped) when out of range. Step limit: ``tasks.STEP_LIMITS`` (200).
 Images are rendered only when read (``LazyObs``), from a snapshot of each step's
 configuration, so a late read shows its own step.
+
+Two render qualities. ``render_quality="gymnasium-robotics"`` keeps the scene XML's
+settings (4 lights with 4096x4096 shadow maps, 8x multisampling). The default,
+``render_quality="fast"``, turns shadows and multisampling off, as Meta-World's
+``fast`` does: on a CPU (llvmpipe) the shadow passes dominate a frame, 2.4 s against
+0.25 s for one 64 px agentview (2-core CPU under load), which makes any study with
+images (demos, oracle rollouts, evaluation) unaffordable without a GPU. Both qualities
+size the offscreen buffer to the image instead of the XML's 2560x1920 (same pixels).
 """
 
 from __future__ import annotations
@@ -47,6 +55,8 @@ from gymnasium import spaces
 from v2w_envs import protocol, validation
 from v2w_envs.kitchen import tasks as T
 from v2w_envs.lazy_obs import LazyObs
+
+RENDER_QUALITIES = ("fast", "gymnasium-robotics")
 
 # Free-camera poses (MuJoCo's lookat / distance / azimuth / elevation, metres and degrees).
 AGENTVIEW = {"lookat": (-0.25, 0.55, 2.15), "distance": 2.5, "azimuth": 90.0, "elevation": -30.0}
@@ -132,7 +142,8 @@ class KitchenEnv(gym.Env):
 
     def __init__(self, regime: str = "low-data", task: str | None = None, task_id: int | None = None,
                  split: str | None = None, image_size: int = 128, render_mode: str | None = "rgb_array",
-                 step_protocol: str = T.DEFAULT_STEP_PROTOCOL, max_steps: int | None = None):
+                 step_protocol: str = T.DEFAULT_STEP_PROTOCOL, max_steps: int | None = None,
+                 render_quality: str = "fast"):
         self.regime = make_kitchen_regime(regime, split)
         tid = resolve_task_id(task, task_id)
         name = T.SUBTASKS[tid]
@@ -145,6 +156,11 @@ class KitchenEnv(gym.Env):
         self.image_size = validation.check_image_size(image_size, 8, 2048)
         protocol.choose("render_mode", render_mode, [None, *self.metadata["render_modes"]])
         self.render_mode = render_mode
+        if render_quality not in RENDER_QUALITIES:
+            raise ValueError(f"Unknown render_quality {render_quality!r}. Valid render qualities: "
+                             f"{', '.join(RENDER_QUALITIES)} ('gymnasium-robotics' keeps the scene's shadows "
+                             "and multisampling; 'fast' turns them off).")
+        self.render_quality = render_quality
         protocol.choose("step_protocol", step_protocol, T.STEP_LIMITS)
         self.step_protocol = step_protocol
         self.max_steps = validation.check_max_steps(max_steps, T.STEP_LIMITS[step_protocol])
@@ -175,7 +191,7 @@ class KitchenEnv(gym.Env):
 
     @property
     def render_settings(self) -> dict:
-        return {"render_quality": "default", "image_size": self.image_size, "agentview": dict(AGENTVIEW),
+        return {"render_quality": self.render_quality, "image_size": self.image_size, "agentview": dict(AGENTVIEW),
                 "wrist": dict(WRIST), "equal_to": None}
 
     def _ensure_sim(self):
@@ -196,10 +212,15 @@ class KitchenEnv(gym.Env):
             import mujoco
 
             model = self.sim.model
-            model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.image_size)
-            model.vis.global_.offheight = max(model.vis.global_.offheight, self.image_size)
+            # The XML's 2560x1920 buffer is cleared on every frame; the image only needs its own size.
+            model.vis.global_.offwidth = model.vis.global_.offheight = self.image_size
+            if self.render_quality == "fast":
+                model.vis.quality.offsamples = 0
+                model.vis.quality.shadowsize = 0
             try:
                 self._renderer = mujoco.Renderer(model, self.image_size, self.image_size)
+                if self.render_quality == "fast":
+                    self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             except Exception as exc:
                 raise RuntimeError(f"could not create an offscreen MuJoCo renderer (MUJOCO_GL="
                                    f"{os.environ.get('MUJOCO_GL')!r}); import v2w_envs before mujoco or set "

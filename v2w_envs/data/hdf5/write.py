@@ -66,7 +66,8 @@ class DemoWriter:
                 raise DemoFileError(f"{self.path} holds {theirs} (official={self.info.official}); "
                                     f"refusing to append demos of {mine}. Use another --out directory.")
             self.orientation = self.info.image_orientation
-            if render_settings is not None and self.info.render_settings != render_settings:
+            # compared as the file stores them: JSON turns the env's tuples (kitchen's camera poses) into lists
+            if render_settings is not None and self.info.render_settings != json.loads(json.dumps(render_settings)):
                 raise DemoFileError(f"{self.path} holds frames rendered with "
                                     f"{self.info.render_settings or 'unrecorded settings'}; refusing to append frames "
                                     f"rendered with {render_settings}. Use another --out directory.")
