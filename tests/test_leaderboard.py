@@ -68,6 +68,44 @@ def test_reproduce_trains_the_learned_teacher_only_for_its_rung():
         "data", "idm", "teacher"]
 
 
+def test_write_ladder_kitchen_paired_table(tmp_path):
+    # A hand-made kitchen study database: 2 seen and 2 withheld episodes a policy; the oracle rung solves
+    # both withheld episodes Fast-WAM fails, and one seen one. The table states the call, sizes, load, date.
+    import sqlite3
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    db = str(tmp_path / "results.db")
+    con = sqlite3.connect(db)
+    con.execute("CREATE TABLE episodes (policy TEXT, task_key TEXT, task_name TEXT, trial INT, factor TEXT, "
+                "variant INT, seed INT, is_novel INT, success INT, error_type TEXT, finished_at REAL)")
+    wins = {"expert": (1, 1, 1, 1), "fastwam": (1, 0, 0, 0), "vid2wam@oracle": (1, 1, 1, 1)}
+    cells = [("kitchen/microwave", "microwave", 0, 0), ("kitchen/microwave", "microwave", 1, 0),
+             ("kitchen/top burner", "top burner", 0, 1), ("kitchen/top burner", "top burner", 1, 1)]
+    for policy, oks in wins.items():
+        for (key, name, trial, novel), ok in zip(cells, oks):
+            con.execute("INSERT INTO episodes VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                        (policy, key, name, trial, "", -1, trial, novel, ok, None, 0.0))
+    con.commit()
+    con.close()
+    cfg = {"name": "kitchen-novel", "benchmark": "kitchen", "regime": "novel", "split": "siblings",
+           "seen_tasks": ["microwave"], "withheld_tasks": ["top burner"], "eval_trial_start": 0, "eval_trials": 2,
+           "demos_per_task": 5, "image_size": 64, "first_frame_trials": 3, "first_frame_trial_start": 0,
+           "model_config": "tiny", "student_overrides": [], "_path": "v2w_cli/studies/kitchen-novel.yaml"}
+    reproduce.write_ladder(db, tmp_path / "out", cfg, tmp_path, 90.0, command="python benchmarks/reproduce.py --trials 2")
+    text = (tmp_path / "out" / "teacher_ladder-kitchen-novel.md").read_text()
+    assert "# Teacher ladder (kitchen novel regime, siblings split, tiny models, CPU)" in text
+    assert "last study call 1.5 min." in text
+    assert "This table: `python benchmarks/reproduce.py --trials 2`; load average " in text
+    assert ("Sizes: 5 demos per seen task, 64 px images; teacher rollouts from 3 init states per task (from 0); "
+            "`tiny` models (student overrides: none); 2 evaluation trials per task.") in text
+    rows = {r.split(" | ")[0][2:]: r for r in text.splitlines() if r.startswith("| ") and "---" not in r}
+    assert rows["fastwam"].endswith("| 50.0% [9, 91] (2) | 0.0% [0, 66] (2) | – |")
+    assert rows["vid2wam@oracle"].endswith("| 100.0% [34, 100] (2) | 100.0% [34, 100] (2) | +100.0 (2/0 of 2), p = 0.5000 |")
+    assert rows["expert"].endswith("+100.0 (2/0 of 2), p = 0.5000 |")
+
+
 def test_seed_table_pools_runs_that_differ_only_in_seed():
     sys.path.insert(0, str(REPO / "benchmarks"))
     import reproduce
