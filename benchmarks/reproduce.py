@@ -335,8 +335,9 @@ def sizes_line(cfg: dict) -> str:
     """The study's sizes, from its config: what a reader needs to weigh the counts."""
     overrides = ", ".join(cfg.get("student_overrides") or []) or "none"
     return (f"Sizes: {cfg['demos_per_task']} demos per seen task, {cfg['image_size']} px images; teacher "
-            f"rollouts from {cfg['first_frame_trials']} init states per task (from "
-            f"{cfg.get('first_frame_trial_start', 0)}); `{cfg['model_config']}` models (student overrides: "
+            f"rollouts from {cfg['first_frame_trials']} init states per "
+            + ("withheld task" if cfg.get("seen_first_frames") == "none" else "task")
+            + f" (from {cfg.get('first_frame_trial_start', 0)}); `{cfg['model_config']}` models (student overrides: "
             f"{overrides}); {cfg['eval_trials']} evaluation trials per task.")
 
 
