@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import time
 from pathlib import Path
 
@@ -81,8 +82,9 @@ def render(summary_rows: list[dict], header: str) -> str:
         lines.append(f"| {r['student']} | {r['group']} | {r['rollouts']} | "
                      + (f"{f['mse']:.4f} | {f['copy_first_mse']:.4f} | " if f else "- | - | ")
                      + f"{ratio(f)} | {ratio(r['agentview'])} | {ratio(r['wrist'])} |")
-    lines += ["", "ratio: the prediction's moving-pixel MSE over copy-first's (below 1: it predicts motion; the "
-              "prediction also pays for any blur or artefact in the pixels that do not move only where they move)."]
+    lines += ["", "ratio: the prediction's moving-pixel MSE over copy-first's (a video that never moves); below 1, "
+              "the video expert predicts where the scene moves. Per view: the same over the agentview (left) and "
+              "wrist (right) halves."]
     return "\n".join(lines) + "\n"
 
 
@@ -99,7 +101,7 @@ def sheet(sheets: list, path: Path) -> None:
     fig, axes = plt.subplots(2 * len(sheets), cols, figsize=(cols * 1.6, 2 * len(sheets) * 0.9 + 0.4),
                              layout="constrained", squeeze=False)
     for r, (name, group, ep, ref, pred) in enumerate(sheets):
-        for k, (label, frames) in enumerate((("simulator", ref), (name, pred))):
+        for k, (label, frames) in enumerate((("simulator", ref), ("predicted", pred))):  # short: see the title
             for c in range(cols):
                 ax = axes[2 * r + k, c]
                 ax.set_xticks([])
@@ -108,10 +110,10 @@ def sheet(sheets: list, path: Path) -> None:
                     ax.imshow(frames[c])
                 if c == 0:
                     ax.set_ylabel(label, fontsize=6)
-        axes[2 * r, 0].set_title(f"{group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})", fontsize=7,
-                                 loc="left")
-    fig.suptitle("The student's video expert: predicted future frames (below) under the simulator's (above); "
-                 "frame 0 is the given current frame", fontsize=8)
+        axes[2 * r, 0].set_title(f"{name}, {group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})",
+                                 fontsize=7, loc="left")
+    fig.suptitle("Student video expert: predicted futures under the simulator's;\nframe 0 is the given frame",
+                 fontsize=8)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -185,7 +187,7 @@ def main(argv=None) -> int:
     header = "\n".join([
         "# The student's video expert: predicted futures against the simulator's, held-out init states", "",
         "Command: `python benchmarks/student_video_quality.py --data " + args.data + " "
-        + " ".join(f"--student {n}={p}" for n, p in students)
+        + " ".join(f"--student {shlex.quote(f'{n}={p}')}" for n, p in students)
         + f" --rollouts {args.rollouts} --trial-start {args.trial_start}`; machine: {machine}, "
           f"{time.strftime('%Y-%m-%d')}, {round((time.time() - started) / 60)} min with other jobs on the cores. "
           f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}.", "",
