@@ -120,7 +120,6 @@ def sheet(sheets: list, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    import numpy as np
     import torch
 
     from v2w_policies.training.data import regime_dataset

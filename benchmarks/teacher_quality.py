@@ -40,7 +40,7 @@ QUICKSTART = dict(benchmark="metaworld", suite="mt50", regime="novel", split="si
 SEEN_BAR = 0.5  # issue 30: seen teacher MSE at most half of copy-first
 
 
-def generated(teacher, checkpoint: str | None, ep, frames: int, cache: str | None) -> np.ndarray:
+def generated(teacher, checkpoint: str | None, ep, frames: int, cache: str | None):
     """``teacher.generate(ep, frames)``, read from / written to ``cache`` for a learned teacher. The file name
     holds what the video depends on: the checkpoint's weights (path, size, mtime), the task, the init state,
     the length; sampling is seeded per first frame, so a cached video is the one a new call would generate."""

@@ -93,7 +93,8 @@ def test_write_ladder_kitchen_paired_table(tmp_path):
            "seen_tasks": ["microwave"], "withheld_tasks": ["top burner"], "eval_trial_start": 0, "eval_trials": 2,
            "demos_per_task": 5, "image_size": 64, "first_frame_trials": 3, "first_frame_trial_start": 0,
            "model_config": "tiny", "student_overrides": [], "_path": "v2w_cli/studies/kitchen-novel.yaml"}
-    reproduce.write_ladder(db, tmp_path / "out", cfg, tmp_path, 90.0, command="python benchmarks/reproduce.py --trials 2")
+    reproduce.write_ladder(db, tmp_path / "out", cfg, tmp_path, 90.0,
+                           command="python benchmarks/reproduce.py --trials 2")
     text = (tmp_path / "out" / "tables" / "teacher_ladder-kitchen-novel.md").read_text()
     assert (tmp_path / "out" / "figures" / "teacher_ladder-kitchen-novel.png").exists()
     assert "# Teacher ladder (kitchen novel regime, siblings split, tiny models, CPU)" in text
@@ -103,7 +104,8 @@ def test_write_ladder_kitchen_paired_table(tmp_path):
             "`tiny` models (student overrides: none); 2 evaluation trials per task.") in text
     rows = {r.split(" | ")[0][2:]: r for r in text.splitlines() if r.startswith("| ") and "---" not in r}
     assert rows["fastwam"].endswith("| 50.0% [9, 91] (2) | 0.0% [0, 66] (2) | – |")
-    assert rows["vid2wam@oracle"].endswith("| 100.0% [34, 100] (2) | 100.0% [34, 100] (2) | +100.0 (2/0 of 2), p = 0.5000 |")
+    assert rows["vid2wam@oracle"].endswith(
+        "| 100.0% [34, 100] (2) | 100.0% [34, 100] (2) | +100.0 (2/0 of 2), p = 0.5000 |")
     assert rows["expert"].endswith("+100.0 (2/0 of 2), p = 0.5000 |")
 
 
