@@ -90,33 +90,15 @@ def render(summary_rows: list[dict], header: str) -> str:
 
 def sheet(sheets: list, path: Path) -> None:
     """Simulator (row above) and predicted (row below) frames of each shown rollout, captioned."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from leaderboards.sheets import contact_sheet
 
     if not sheets:
         return
-    cols = max(len(s[3]) for s in sheets)
-    fig, axes = plt.subplots(2 * len(sheets), cols, figsize=(cols * 1.6, 2 * len(sheets) * 0.9 + 0.4),
-                             layout="constrained", squeeze=False)
-    for r, (name, group, ep, ref, pred) in enumerate(sheets):
-        for k, (label, frames) in enumerate((("simulator", ref), ("predicted", pred))):  # short: see the title
-            for c in range(cols):
-                ax = axes[2 * r + k, c]
-                ax.set_xticks([])
-                ax.set_yticks([])
-                if c < len(frames):
-                    ax.imshow(frames[c])
-                if c == 0:
-                    ax.set_ylabel(label, fontsize=6)
-        axes[2 * r, 0].set_title(f"{name}, {group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})",
-                                 fontsize=7, loc="left")
-    fig.suptitle("Student video expert: predicted futures under the simulator's;\nframe 0 is the given frame",
-                 fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    contact_sheet([{"caption": f"{name}, {group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})",
+                    "top": list(ref), "bottom": list(pred), "times": [k * stride for k in range(len(ref))]}
+                   for name, group, ep, ref, pred, stride in sheets], path,
+                  "Student video expert: predicted futures under the simulator's; frame 0 is the given frame",
+                  labels=("simulator", "predicted"), frame_width=2.2)
 
 
 def main(argv=None) -> int:
@@ -170,7 +152,7 @@ def main(argv=None) -> int:
                 pred = policy.imagine_from_frame(frames[0], states[0], ep.instruction, generator=g)
                 ref = frames[::stride][: len(pred)]
                 if sum(1 for sh in sheets if sh[:2] == (name, group)) < 2:
-                    sheets.append((name, group, ep, ref, pred))
+                    sheets.append((name, group, ep, ref, pred, stride))
                 mine.append({"student": name, "group": group, "task_id": int(ep.task_id), "trial": int(ep.trial),
                              **future_errors(pred, ref)})
             rows += mine

@@ -136,10 +136,6 @@ def named(spec: str) -> tuple[str, str]:
 
 
 def main(argv=None) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
     import torch
 
@@ -237,32 +233,19 @@ def main(argv=None) -> int:
     (out / "teacher_quality.md").write_text(render(rows, header))
     (out / "teacher_quality.json").write_text(json.dumps({"rows": rows, "args": vars(args)}, indent=2, default=str))
 
+    from leaderboards.sheets import contact_sheet
+
     cols = 8
-    # constrained layout places each group's title and the t= labels without overlap and without the
-    # empty band a fixed suptitle position leaves above a tall figure
-    fig, axes = plt.subplots(2 * len(sheets), cols, figsize=(cols * 1.3, 2 * len(sheets) * 0.85 + 0.4),
-                             layout="constrained")
-    fig.get_layout_engine().set(h_pad=0.02, w_pad=0.01, hspace=0.02, wspace=0.01)
-    axes = np.atleast_2d(axes)
-    for r, (name, group, ep, expert, video) in enumerate(sheets):
-        # short row labels (a long rotated label widens the first column); the teacher is named in the title
-        for k, (label, frames) in enumerate((("simulator", expert), ("generated", video))):
-            idx = np.linspace(0, len(frames) - 1, cols).round().astype(int)
-            for c, t in enumerate(idx):
-                ax = axes[2 * r + k, c]
-                ax.imshow(frames[min(t, len(frames) - 1)])
-                ax.set_xticks([])
-                ax.set_yticks([])
-                if c == 0:
-                    ax.set_ylabel(label, fontsize=6)
-                if k == 1:
-                    ax.set_xlabel(f"t={t}", fontsize=5)
-            if k == 0:
-                axes[2 * r, 0].set_title(f"{name}, {group} task {ep.task_id}: {ep.instruction} "
-                                         f"(init state {ep.trial})", fontsize=7, loc="left")
-    fig.suptitle("Generated futures under the simulator's (row above), same first frame; "
-                 "[agentview | wrist] at 32 px", fontsize=8)
-    fig.savefig(figures / "teacher_quality_sheet.png", dpi=110, bbox_inches="tight")
+    pairs = []
+    for name, group, ep, expert, video in sheets:
+        idx = np.linspace(0, len(video) - 1, cols).round().astype(int)
+        pairs.append({"caption": f"{name}, {group} task {ep.task_id}: {ep.instruction} (init state {ep.trial})",
+                      "top": [expert[min(t, len(expert) - 1)] for t in idx], "bottom": [video[t] for t in idx],
+                      "times": [int(t) for t in idx]})
+    if pairs:
+        contact_sheet(pairs, figures / "teacher_quality_sheet.png",
+                      "Generated futures under the simulator's (row above), same first frame; [agentview | wrist] "
+                      "at 32 px")
     print(f"wrote {out / 'teacher_quality.md'} and {figures / 'teacher_quality_sheet.png'}")
     return 0
 

@@ -101,3 +101,25 @@ def test_frames_equal_liberopro_own_env():
     env = gym.make("Vid2WAM/LiberoPro-v0", suite="object", task_id=0, factor="language", image_size=32)
     check_env(env.unwrapped)
     env.close()
+
+
+def test_a_folder_with_fewer_init_states_offers_those_trials_and_names_the_range():
+    """LIBERO-PRO ships 10 init states for its ``*_with_milk`` distractor files, 50 elsewhere: the env takes
+    the trials that exist (``num_trials``) and a trial beyond them raises naming the range, before any sim
+    is built."""
+    milk = E.resolve("spatial", 0, "distractor", 0)
+    assert milk.folder == "libero_spatial_with_milk"
+    assert E.init_states("spatial", 0, "distractor", 0).shape[0] == 10
+    env = E.LiberoProEnv(suite="spatial", task_id=0, factor="distractor", variant=0)
+    try:
+        assert env.num_trials == 10
+        with pytest.raises(ValueError, match="trial"):
+            env.reset(options={"trial": 10})
+        assert env.unwrapped._env is None  # refused before the simulator was made
+    finally:
+        env.close()
+    swap = E.LiberoProEnv(suite="spatial", task_id=0, factor="swap")
+    try:
+        assert swap.num_trials == 50
+    finally:
+        swap.close()

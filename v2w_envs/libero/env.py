@@ -352,6 +352,11 @@ class LiberoEnv(gym.Env):
         """Put the simulator in the trial's start state (subclasses perturb it)."""
         self.raw_obs = self._env.set_init_state(self._init_states()[trial])
 
+    @property
+    def num_trials(self) -> int:
+        """How many trials (init states) ``reset(options={"trial": k})`` takes: LIBERO's 50 per task."""
+        return paper.NUM_LIBERO_TRIALS
+
     def _init_states(self) -> np.ndarray:
         """The official init states this env's trials index (LIBERO's 50 of the task)."""
         return libero_tasks.init_states(self.suite, self.task_id)
@@ -375,7 +380,7 @@ class LiberoEnv(gym.Env):
         self._episode.begin_reset()
         super().reset(seed=seed)
         options = validation.check_reset_options(options, ("trial",))
-        self.trial = validation.check_trial(options, paper.NUM_LIBERO_TRIALS, self.np_random)
+        self.trial = validation.check_trial(options, self.num_trials, self.np_random)
 
         if self._env is None:
             self._make_sim()
