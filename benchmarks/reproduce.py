@@ -164,6 +164,17 @@ def teacher_quality(base: Path, spec: str, part: str = "all") -> dict | None:
     return s if s and s.get("n") else None
 
 
+def baseline_quality(labels, base: Path) -> dict | None:
+    """The quality gate the ladder takes its video baselines from: the first rung (in ``labels``' order) whose
+    buffer has one; a buffer relabelled by another IDM (``v2w distill --relabel-from``) has none of its own."""
+    for label in labels:
+        spec = parse_label(label)[1]
+        q = teacher_quality(base, spec) if spec else None
+        if q:
+            return q
+    return None
+
+
 def idm_cell(q: dict | None) -> str:
     """The IDM's L1 on a quality gate's rollouts, its ValAcc there in brackets."""
     if not q or q.get("idm_l1") is None:
@@ -424,7 +435,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, comm
         lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} | {pcell} |")
     lines += seed_table(stats, parts, outcome_maps)
     lines += per_seed_table(stats, parts, outcome_maps, task_names)
-    any_q = next((teacher_quality(base, parse_label(label)[1]) for label in stats if parse_label(label)[1]), None)
+    any_q = baseline_quality(stats, base)
     if any_q:
         lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "
                       f"mean training future {any_q['mean_future_mse']:.4f}; task-and-step average action L1 "

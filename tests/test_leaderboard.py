@@ -540,3 +540,7 @@ def test_ladder_idm_cell_reads_the_withheld_rollouts_of_the_quality_gate(tmp_pat
     assert reproduce.teacher_quality(tmp_path, "oracle/120f", "withheld") is None
     assert reproduce.withheld_idm_cell(None) == "–"
     assert reproduce.teacher_quality(tmp_path, "learned") is None  # no gate for that teacher
+    # the video baselines come from the first rung that has a gate, whatever sorts before it
+    labels = ["fastwam", "vid2wam@learned/120f+agentview-idm[2000 steps]", "vid2wam@oracle/120f[2000 steps]"]
+    assert reproduce.baseline_quality(labels, tmp_path)["idm_l1"] == 0.207
+    assert reproduce.baseline_quality(labels[:2], tmp_path) is None
