@@ -31,6 +31,7 @@ def replay(buffer: str, firsts: dict, sim) -> dict:
 
     from v2w_policies.models.frames import compose
     from v2w_policies.training.buffer import PseudoBuffer
+    from v2w_policies.training.quality import moving_mse, moving_pixels
 
     buf = PseudoBuffer(buffer)
     solved, mse, still = [], [], []
@@ -52,10 +53,10 @@ def replay(buffer: str, firsts: dict, sim) -> dict:
                 break
         n = min(len(frames), len(video))
         rep, gen = np.stack(frames[:n]).astype(np.float32) / 255, video[:n].astype(np.float32) / 255
-        moving = np.broadcast_to(np.abs(gen - gen[:1]).max(-1, keepdims=True) > 0.1, gen.shape)
+        moving = moving_pixels(gen)  # the pixels that move in the buffer's video
         if moving.any():
-            mse.append(float(((rep - gen) ** 2)[moving].mean()))
-            still.append(float(((gen[:1] - gen) ** 2)[moving].mean()))
+            mse.append(moving_mse(gen, rep, moving))
+            still.append(moving_mse(gen, gen[:1], moving))
         solved.append(ok)
     if not solved:
         raise SystemExit(f"{buffer}: no withheld-task rollout with a first frame in --trials")

@@ -38,20 +38,16 @@ def future_errors(pred, ref) -> dict:
     (``agentview`` the left half, ``wrist`` the right). None where no pixel of that part moves."""
     import numpy as np
 
-    from v2w_policies.training.quality import moving_pixels
+    from v2w_policies.training.quality import moving_mse, moving_pixels
 
     pred, ref = pred.astype(np.float32) / 255, ref.astype(np.float32) / 255
-    moving = moving_pixels(ref)
+    moving = moving_pixels(ref)  # frame 0 never moves: the errors are the future frames'
     half = ref.shape[2] // 2
     out = {}
     for part, cols in (("frame", slice(None)), ("agentview", slice(0, half)), ("wrist", slice(half, None))):
-        m = moving[1:, :, cols]
-        if not m.any():
-            out[f"{part}_mse"] = out[f"{part}_copy_first_mse"] = None
-            continue
-        r = ref[1:, :, cols]
-        out[f"{part}_mse"] = float(((pred[1:, :, cols] - r) ** 2)[m].mean())
-        out[f"{part}_copy_first_mse"] = float(((np.broadcast_to(ref[:1, :, cols], r.shape) - r) ** 2)[m].mean())
+        r, m = ref[:, :, cols], moving[:, :, cols]
+        out[f"{part}_mse"] = moving_mse(r, pred[:, :, cols], m)
+        out[f"{part}_copy_first_mse"] = moving_mse(r, r[:1], m)
     return out
 
 

@@ -30,7 +30,7 @@ def main(argv=None) -> int:
     from v2w_policies.models.student import WAMTransformer
     from v2w_policies.models.vae import VideoVAE
     from v2w_policies.training.data import load_trajectories
-    from v2w_policies.training.quality import moving_pixels
+    from v2w_policies.training.quality import moving_mse
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True, help="a demo folder (e.g. the quickstart's)")
@@ -68,9 +68,7 @@ def main(argv=None) -> int:
         video = vae.decode(torch.cat([z[:, :, :1], future], 2)).numpy()
         for i in range(len(eps)):
             ref, pred = clips[i].astype(np.float32) / 255, video[i].astype(np.float32) / 255
-            moving = moving_pixels(ref)[1:]
-            err = float(((pred[1:] - ref[1:]) ** 2)[moving].mean())
-            copy = float(((ref[:1] - ref[1:]) ** 2)[moving].mean())
+            err, copy = moving_mse(ref, pred), moving_mse(ref, ref[:1])
             print(f"video {width} wide: loss {loss.item():.3f} after {args.steps} steps "
                   f"({time.time() - started:.0f} s); clip {i} (task {eps[i].task_id}): predicted MSE {err:.4f}, "
                   f"copy-first {copy:.4f}", flush=True)

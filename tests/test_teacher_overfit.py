@@ -17,10 +17,11 @@ torch.set_num_threads(1)
 
 
 def moving_mse(gen: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
-    ref = ref.astype(np.float32) / 255
-    gen = gen.astype(np.float32) / 255
-    moving = np.broadcast_to(np.abs(ref - ref[:1]).max(-1, keepdims=True) > 0.1, ref.shape)
-    return float(((gen - ref) ** 2)[moving].mean()), float(((ref[:1] - ref) ** 2)[moving].mean())
+    """The board's moving-pixel MSE of ``gen`` and of copying the first frame, against ``ref`` (uint8)."""
+    from v2w_policies.training import quality
+
+    ref, gen = ref.astype(np.float32) / 255, gen.astype(np.float32) / 255
+    return quality.moving_mse(ref, gen), quality.moving_mse(ref, ref[:1])
 
 
 def test_a_teacher_trained_on_two_clips_regenerates_them():

@@ -82,24 +82,30 @@ class WAMPolicy:
         generators = [self.generator] * len(observations) if slots is None else [s.generator for s in slots]
         return self._act(list(observations), list(instructions), generators)
 
-    @torch.no_grad()
-    def _act(self, observations: list[dict], instructions: list[str], generators: list) -> list[np.ndarray]:
-        from v2w_policies.models.frames import obs_frame
-
-        # Resize here: the harness renders at its own size.
-        frames = np.stack([obs_frame(obs, self.view_size) for obs in observations])
-        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frames))[:, None].to(self.device))
+    def _inputs(self, frames: np.ndarray, states, instructions: list[str]) -> tuple:
+        """The model's inputs for composed frames ``(B, H, 2W, 3)`` at the student's view size, their robot
+        states and instructions: first latents, normalised states, text features (all in the model's dtype)."""
         m = self.model
-        state = torch.as_tensor(np.stack([np.asarray(obs["state"], np.float32) for obs in observations]),
-                                device=self.device)
+        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frames))[:, None].to(self.device))
+        state = torch.as_tensor(np.stack([np.asarray(s, np.float32) for s in states]), device=self.device)
         if state.shape[-1] != m.config.state_dim:
             raise ValueError(
                 f"observation state has {state.shape[-1]} dims; this checkpoint expects {m.config.state_dim}"
             )
         state = (state - m.state_mean) / m.state_std
         text = self.text.encode(list(instructions)).to(self.device)
+        return z.to(m.dtype), state.to(m.dtype), text.to(m.dtype)
+
+    @torch.no_grad()
+    def _act(self, observations: list[dict], instructions: list[str], generators: list) -> list[np.ndarray]:
+        from v2w_policies.models.frames import obs_frame
+
+        # Resize here: the harness renders at its own size.
+        frames = np.stack([obs_frame(obs, self.view_size) for obs in observations])
+        z, state, text = self._inputs(frames, [obs["state"] for obs in observations], instructions)
+        m = self.model
         noise = torch.cat([self._chunk_noise(g) for g in generators])
-        y = m.sample_actions(z.to(m.dtype), state.to(m.dtype), text.to(m.dtype), num_steps=self.num_steps,
+        y = m.sample_actions(z, state, text, num_steps=self.num_steps,
                              shift=float(self.meta.get("time_shift_action", 5.0)), noise=noise)
         actions = (y.float() * m.action_std + m.action_mean).cpu().numpy()
         if "action_low" in self.meta:
@@ -137,15 +143,11 @@ class WAMPolicy:
         """:meth:`imagine` from a composed ``[agentview | wrist]`` frame at the student's view size and the
         robot state."""
         video = self.video_meta()
-        z = self.vae.encode(torch.from_numpy(np.ascontiguousarray(frame))[None, None].to(self.device))
-        m = self.model
-        state = torch.as_tensor(np.asarray(state, np.float32)[None], device=self.device)
-        state = (state - m.state_mean) / m.state_std
-        text = self.text.encode([instruction]).to(self.device)
-        future = m.sample_video(z.to(m.dtype), state.to(m.dtype), text.to(m.dtype), int(video["video_frames"]),
-                                num_steps=self.num_steps, shift=float(video["time_shift_video"]),
-                                generator=generator or self.generator)
-        return self.vae.decode(torch.cat([z.to(m.dtype), future], 2).float())[0].cpu().numpy()
+        z, state, text = self._inputs(np.asarray(frame)[None], [state], [instruction])
+        future = self.model.sample_video(z, state, text, int(video["video_frames"]), num_steps=self.num_steps,
+                                         shift=float(video["time_shift_video"]),
+                                         generator=generator or self.generator)
+        return self.vae.decode(torch.cat([z, future], 2).float())[0].cpu().numpy()
 
 
 def make_vid2wam_policy(checkpoint: str | None = None, device: str = "cpu", **kw):

@@ -328,15 +328,14 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
         vs = resize_uint8(video, size)
         vi = resize_uint8(video, idm_size)
         T = len(video)
-        d = int(idm_action.config.frame_offset)
         true_a, true_s = getattr(teacher, "last_actions", None), getattr(teacher, "last_states", None)
         if true_a is not None:  # oracle-idm: the expert's actions, a labelled upper bound, never the default
             acts = np.asarray(true_a, np.float32)[:T]
             states = np.asarray(true_s, np.float32)[:T] if true_s is not None else idm_state.label_video(vi)
             labels, amask = "true", np.ones(T, np.uint8)
         else:
-            acts, states = idm_action.label_video(vi), idm_state.label_video(vi)
-            labels, amask = "idm", (np.arange(T) + d < T).astype(np.uint8)
+            acts, states, amask = idm_labels(idm_action, idm_state, vi)
+            labels = "idm"
         if on_rollout is not None:
             on_rollout(ep, video, acts)
         if vae.temporal_stride == 1:
@@ -358,6 +357,13 @@ def distill(first_frames, teacher, idm_action: IDMResNet, idm_state: IDMResNet, 
     return {"written": written, "skipped": skipped, "total": len(buf)}
 
 
+def idm_labels(idm_action: IDMResNet, idm_state: IDMResNet, video: np.ndarray) -> tuple:
+    """Pseudo-actions and states of a uint8 video at the IDMs' size, and the action mask: 1 where the IDM saw
+    a true future frame t+d (the last d frames' windows are padded)."""
+    n, d = len(video), int(idm_action.config.frame_offset)
+    return idm_action.label_video(video), idm_state.label_video(video), (np.arange(n) + d < n).astype(np.uint8)
+
+
 def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, progress: bool = True) -> dict:
     """A copy of the distillation buffer ``source`` with every IDM-labelled rollout labelled again by these
     IDMs: the same teacher videos (and latents), new pseudo-actions and states. Lets one compare IDMs on the
@@ -365,14 +371,13 @@ def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, 
     (``labels == "true"``) are copied unchanged. Resumable: rollouts already in ``out`` are kept."""
     from tqdm.auto import tqdm
 
-    src, buf = PseudoBuffer(source), PseudoBuffer(out)
     if os.path.abspath(source) == os.path.abspath(out):
         raise ValueError(f"--relabel-from {source} and --out are the same folder; the source stays as it is")
+    src, buf = PseudoBuffer(source), PseudoBuffer(out)
     indices = src.indices()
     if not indices:
         raise ValueError(f"the pseudo-data buffer at {source} is empty; nothing to relabel")
     idm_size = tuple(idm_action.config.image_size)
-    d = int(idm_action.config.frame_offset)
     written = skipped = 0
     for idx in tqdm(indices, desc="relabel", disable=not progress):
         if buf.has(idx):
@@ -383,8 +388,7 @@ def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, 
             raise ValueError(f"{src.path(idx)} has no frames (written before buffers kept them); distill again")
         if rec.get("labels") != "true":
             vi = resize_uint8(np.asarray(rec["frames"]), idm_size)
-            rec["actions"], rec["states"] = idm_action.label_video(vi), idm_state.label_video(vi)
-            rec["action_mask"] = (np.arange(len(vi)) + d < len(vi)).astype(np.uint8)
+            rec["actions"], rec["states"], rec["action_mask"] = idm_labels(idm_action, idm_state, vi)
             rec["relabelled_from"] = os.path.abspath(source)
         buf.write(idx, rec)
         written += 1

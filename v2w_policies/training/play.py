@@ -189,7 +189,7 @@ def play_episodes(dataset, cfg_idm: dict, image_size: int, tasks=None, log=None,
     if tasks is None:
         plan += [(t, p["episodes_per_other_task"]) for t in other_play_tasks(dataset, p["other_tasks"])]
     key = {"benchmark": dataset.benchmark, "suite": dataset.suite, "plan": [[int(t), int(n)] for t, n in plan],
-           "image_size": int(image_size), "play": {k: v for k, v in p.items()}}
+           "image_size": int(image_size), "play": dict(p)}
     if cache and os.path.exists(cache):
         out = read_play_cache(cache, key)
         for ep in out:  # the cache's tasks are the plan's (checked), and none is withheld

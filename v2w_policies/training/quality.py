@@ -39,6 +39,16 @@ def moving_pixels(ref: np.ndarray) -> np.ndarray:
     return np.broadcast_to(np.abs(ref - ref[:1]).max(-1, keepdims=True) > MOVING_THRESHOLD, ref.shape)
 
 
+def moving_mse(ref: np.ndarray, video: np.ndarray, moving: np.ndarray | None = None) -> float | None:
+    """Mean squared error of float frames ``video`` against ``ref`` (both in [0, 1]) over the pixels that move
+    in ``ref`` (:func:`moving_pixels`, or the mask ``moving`` already made for it); ``video`` broadcasts, so
+    ``ref[:1]`` gives the copy-first baseline. None when no pixel moves."""
+    moving = moving_pixels(ref) if moving is None else moving
+    if not moving.any():
+        return None
+    return float(((np.broadcast_to(video, ref.shape) - ref) ** 2)[moving].mean())
+
+
 def stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
     """Time-aligned mean of sequences (each padded with its last element to ``length``)."""
     if not arrays:
@@ -75,7 +85,7 @@ class QualityGate:
             return
 
         def mse(x):
-            return float(((x - ref) ** 2)[moving].mean())
+            return moving_mse(ref, x, moving)
 
         # Leave-one-out: a seen task's first frame comes from a demo, whose own future must
         # not be part of the baseline it is compared against.
@@ -87,7 +97,7 @@ class QualityGate:
         row = {
             "task_id": int(ep.task_id), "trial": int(ep.trial), "withheld": withheld,
             "frames": n, "moving_fraction": float(moving.mean()),
-            "teacher_mse": mse(gen), "copy_first_mse": mse(np.repeat(ref[:1], n, 0)),
+            "teacher_mse": mse(gen), "copy_first_mse": mse(ref[:1]),
             "mean_future_mse": mse(mean_future / 255) if mean_future is not None else None,
             "idm_l1": float(np.abs(actions[:k] - expert_actions[:k]).mean()) if k > 0 else None,
             # per action dimension: which one the labels get wrong (a flipped gripper costs 2 a step)
