@@ -41,7 +41,21 @@ def software() -> dict:
             out[key] = ""
     out["git_commit"] = _git_commit()
     out["mujoco_gl"] = os.environ.get("MUJOCO_GL", "")
+    out["machine"] = machine()
     return out
+
+
+def machine() -> str:
+    """The host a row ran on, as the latency table names it: CPU model and logical CPU count (recorded only)."""
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model or platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"
 
 
 def _git_commit() -> str:

@@ -38,7 +38,12 @@ def _drop_catalog_column(path):
 @pytest.mark.parametrize("golden", sorted(p.name for p in GOLDEN.glob("*.md")))
 @pytest.mark.parametrize("source", ["legacy", "recorded"])
 def test_declared_tables_equal_the_former_builders_byte_for_byte(built, golden, source):
-    assert (built / source / "tables" / golden).read_bytes() == (GOLDEN / golden).read_bytes()
+    # the former builders' table, then the line naming the source database and command (added after them)
+    text = (built / source / "tables" / golden).read_text()
+    table, src = text.rsplit("\n\n", 1)
+    assert src == f"Source: measured rows from `{built / (source + '.db')}`, built by `v2w leaderboard --db " \
+                  f"{built / (source + '.db')} --out {built / source}`.\n"
+    assert (table + "\n").encode() == (GOLDEN / golden).read_bytes()
 
 
 def test_the_golden_set_is_every_table():

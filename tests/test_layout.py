@@ -291,7 +291,7 @@ def test_the_study_scripts_use_only_public_names():
 
 # The board's folder: code and its hand-written inputs at the top, every generated file below.
 BOARD = ROOT / "leaderboards"
-BOARD_INPUTS = {"reference.yaml", "REPRODUCTION.md"}  # plus *.py and the expert scripts' *_causes.md notes
+BOARD_INPUTS = {"reference.yaml", "REPRODUCTION.md", "board_notes.md"}  # plus *.py and the expert scripts' *_causes.md notes
 BOARD_FOLDERS = {"tables": {".md", ".csv", ".tex", ".json", ".html"}, "figures": {".png"}, "databases": {".db"}}
 
 

@@ -454,6 +454,45 @@ def test_cli_builds_tables_and_reports_a_missing_database(tmp_path):
     assert out.returncode == 0 and "libero-lowdata" in out.stdout and "gamma" in out.stdout
 
 
+def test_every_table_names_its_source_and_the_notes_say_what_the_tables_do_not(tmp_path, monkeypatch):
+    """A regenerated board: each table's Markdown and LaTeX names the database and the command; the notes
+    file's paragraphs (rows no longer on the board, and the command that measures them) head both pages;
+    a latency row names the machine its provenance recorded."""
+    from v2w_cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    conn = results_db.connect(tmp_path / "r.db")
+    ep = _row("smoke", "libero", "mine", "goal", 9, 0, 1, act=(4, 0.02))
+    ep["policy_args"] = json.dumps({"device": "cpu"})
+    ep["provenance"] = json.dumps({"machine": "AMD EPYC, 2 CPUs"})
+    results_db.insert_episode(conn, ep)
+    conn.close()
+    (tmp_path / "notes.md").write_text("<!-- not shown -->\n\nThe LIBERO student rows were dropped: "
+                                       "`bash study.sh` re-measures them.\n\nSecond paragraph.\n")
+    assert main(["leaderboard", "--db", "r.db", "--out", "b", "--notes", "notes.md", "--no-figures",
+                 "--print", "none"]) == 0
+    command = "v2w leaderboard --db r.db --notes notes.md --out b"
+    src = f"Source: measured rows from `r.db`, built by `{command}`."
+    tables = tmp_path / "b" / "tables"
+    for tid in lb.table_ids():
+        assert (tables / f"{tid}.md").read_text().endswith(f"\n\n{src}\n"), tid
+        assert (tables / f"{tid}.tex").read_text().split("\n", 1)[0].endswith(f" {src}"), tid
+    board = (tables / "LEADERBOARD.md").read_text()
+    assert board.count(src) == len(lb.table_ids()) and f"by `{command}`" in board
+    assert "dropped: `bash study.sh` re-measures them.\n\nSecond paragraph." in board and "not shown" not in board
+    for page in ("index.html", "runs.html"):
+        text = (tables / page).read_text()
+        assert "<p class=note>The LIBERO student rows were dropped: <code>bash study.sh</code> re-measures" in text
+    (mine,) = [r for r in lb.build_tables([ep], lb.load_reference())[lb.table_ids().index("latency")].rows
+               if r.labels[0] == "mine"]
+    assert mine.cells["device"] == "eval workers: device=cpu, AMD EPYC, 2 CPUs"
+    from suites import provenance  # what a new row records as its machine
+
+    assert provenance.software()["machine"] == provenance.machine() and provenance.machine().endswith(" CPUs")
+    assert main(["leaderboard", "--db", "r.db", "--out", "c", "--notes", "nope.md"]) == 2
+    assert not (tmp_path / "c").exists()
+
+
 def test_a_bad_print_name_is_refused_before_any_file_is_written(tmp_path, capsys):
     from v2w_cli.main import main
 

@@ -34,6 +34,10 @@ def add_commands(subparsers) -> None:
                    help="add the reference rows of the databases shipped in the package's leaderboards/databases/ ("
                         + ", ".join(d.name for d in lb.shipped_databases())
                         + "), marked '(shipped)', beside --db's rows in every table and figure")
+    p.add_argument("--notes", default=None, metavar="FILE",
+                   help="a Markdown file whose paragraphs go under the pages' first line (e.g. which rows a "
+                        "regenerated board no longer has and the command that measures them; the shipped board's "
+                        "is leaderboards/board_notes.md)")
     p.add_argument("--print", dest="print_table", default="summary", metavar="TABLE",
                    help="print these tables' Markdown at the end, comma-separated (default summary; e.g. "
                         "metaworld,paired; 'none' to skip)")
@@ -57,6 +61,9 @@ def _cmd_leaderboard(args) -> int:
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise NotADirectoryError(f"--out {args.out!r} is a file; give the folder to write the tables into")
     check_not_shipped_board(args.out, force=args.force)
+    if args.notes is not None and not Path(args.notes).is_file():
+        raise FileNotFoundError(f"--notes {args.notes!r} does not exist")
+    latency_given = args.latency is not None
     if args.latency is None:
         args.latency = str(lb.DEFAULT_LATENCY_JSON)
     elif not Path(args.latency).is_file():
@@ -81,13 +88,31 @@ def _cmd_leaderboard(args) -> int:
         return 0
     result = lb.build(args.db, args.out, min_episodes=args.min_episodes, latency_path=args.latency,
                       figures=not args.no_figures, shipped=args.with_shipped,
-                      allow_mixed_provenance=args.allow_mixed_provenance)
+                      allow_mixed_provenance=args.allow_mixed_provenance, notes=args.notes,
+                      command=_command_line(args, latency_given))
     tables = {t.id: t for t in result["tables"]}
     for name in names:
         print(lb.to_markdown(tables[name]))
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
           f"(open {lb.board_layout(args.out)[0] / 'index.html'})")
     return 0
+
+
+def _command_line(args, latency_given: bool) -> str:
+    """The build's command as the pages name it (the flags that change what is built)."""
+    parts = ["v2w leaderboard", "--db", args.db]
+    if args.with_shipped:
+        parts.append("--with-shipped")
+    if args.notes:
+        parts += ["--notes", args.notes]
+    if latency_given:
+        parts += ["--latency", args.latency]
+    if args.min_episodes != lb.DEFAULT_MIN_EPISODES:
+        parts += ["--min-episodes", str(args.min_episodes)]
+    if args.allow_mixed_provenance:
+        parts.append("--allow-mixed-provenance")
+    parts += ["--out", args.out] + (["--force"] if args.force else [])
+    return " ".join(parts)
 
 
 def shipped_board() -> Path:
