@@ -291,7 +291,7 @@ def test_the_study_scripts_use_only_public_names():
 
 # The board's folder: code and its hand-written inputs at the top, every generated file below.
 BOARD = ROOT / "leaderboards"
-# plus *.py and the expert scripts' *_causes.md notes; board_notes.md: the shipped board's `v2w leaderboard --notes`
+# Hand-written inputs at the top: these, *.py and the expert scripts' *_causes.md notes (board_notes.md: `--notes`)
 BOARD_INPUTS = {"reference.yaml", "REPRODUCTION.md", "board_notes.md"}
 BOARD_FOLDERS = {"tables": {".md", ".csv", ".tex", ".json", ".html"}, "figures": {".png"}, "databases": {".db"}}
 
