@@ -955,26 +955,49 @@ def figure_panels(t: Table) -> list[tuple[str, list[Row], list[tuple[str, str]]]
     return panels
 
 
-def plot_table(t: Table, path: Path, colours: dict | None = None) -> bool:
-    """Grouped bar charts, like the paper's novel-task figure: one panel per section and per
-    :data:`MAX_SERIES` models, the legend beside the data, a visible stub and label for a 0% bar,
-    and only the columns that have a value."""
+LEGEND_FONT = 6.5  # points
+STUB = 0.012  # the height a 0% bar is drawn with, so that it stays visible
+
+
+def _legend_inches(labels: list[str]) -> float:
+    """Width of a legend column holding ``labels`` at :data:`LEGEND_FONT` (0.62 em a character, and the handle)."""
+    return 0.55 + 0.66 * LEGEND_FONT / 72 * max((len(x) for x in labels), default=0)
+
+
+def panel_protocol(t: Table, rows: list[Row]) -> str:
+    """The protocol (suite) every measured row of a panel shares, named once in its title instead of in each
+    legend entry; empty when they differ (each entry keeps its own)."""
+    suites = {r.labels[2] for r in rows if not r.reference and len(r.labels) > 2}
+    return next(iter(suites)) if len(suites) == 1 and len(t.label_headers) > 2 else ""
+
+
+def table_figure(t: Table, colours: dict | None = None):
+    """The grouped bar charts of :func:`plot_table` as a matplotlib figure (None when the table has none):
+    one row per panel, the bars on the left and the legend in a column of its own on the right, as wide as
+    its longest entry, so it never covers the data or squeezes the bars."""
     if not t.success_table or not t.rows or t.figure_sections < 0:
-        return False
+        return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     colours = colours or series_colours([t])
-
     panels = figure_panels(t)
     if not panels:
-        return False
+        return None
+    names = {}
+    for _, rows, _ in panels:
+        shared = panel_protocol(t, rows)
+        for r in rows:
+            name = _series_name(t, r)
+            names[id(r)] = name.replace(f" [{shared}]", "") if shared else name
     n = len(panels)
-    width_in = max(7.0, 0.75 * max(len(c) for _, _, c in panels) + 3.5)
-    fig, axes = plt.subplots(n, 1, figsize=(width_in, 3.0 * n + 0.6), squeeze=False)
-    for ax, (sec, rows, cols) in zip(axes.flat, panels):
+    bars_in = max(4.5, 0.75 * max(len(c) for _, _, c in panels) + 1.0)
+    legend_in = _legend_inches(list(names.values()))
+    fig, axes = plt.subplots(n, 2, figsize=(bars_in + legend_in, 3.0 * n + 0.6), squeeze=False,
+                             gridspec_kw={"width_ratios": [bars_in, legend_in], "wspace": 0.02})
+    for (ax, lax), (sec, rows, cols) in zip(axes, panels):
         width = 0.8 / max(len(rows), 1)
         for j, r in enumerate(rows):
             xs, ys, lo, hi = [], [], [], []
@@ -985,28 +1008,47 @@ def plot_table(t: Table, path: Path, colours: dict | None = None) -> bool:
             if not xs:
                 continue
             pos = [x - 0.4 + width * (j + 0.5) for x in xs]
-            name = _series_name(t, r)
-            colour = colours.get(name.split(" [")[0], "C0")
-            shown = [max(y, 0.012) for y in ys]  # a 0% bar keeps a visible stub
-            ax.bar(pos, shown, width * 0.92, label=name, color=colour, hatch="//" if r.reference else None,
+            colour = colours.get(_series_name(t, r).split(" [")[0], "C0")
+            shown = [max(y, STUB) for y in ys]  # a 0% bar keeps a visible stub
+            ax.bar(pos, shown, width * 0.92, label=names[id(r)], color=colour, hatch="//" if r.reference else None,
                    edgecolor="black", linewidth=0.4, yerr=None if r.reference else [lo, hi], capsize=2,
                    error_kw={"elinewidth": 0.7, "ecolor": "#333"})
-            for x, y in zip(pos, ys):
+            for x, y, up in zip(pos, ys, hi if not r.reference else [0.0] * len(ys)):
                 if y == 0 or len(rows) <= 4:  # every zero is labelled; other values while they stay readable
-                    ax.text(x, (0.012 if y == 0 else y) + 0.015, f"{100 * y:.0f}", ha="center", va="bottom",
+                    top = max(y, STUB) + (up if y > 0 else 0.0)  # above the whisker, not on it
+                    ax.text(x, top + 0.015, f"{100 * y:.0f}", ha="center", va="bottom",
                             fontsize=5.5, rotation=90 if len(rows) > 4 else 0)
         ax.set_xticks(range(len(cols)), [h for _, h in cols], fontsize=8)
         ax.set_xlim(-0.5, len(cols) - 0.5)
-        ax.set_ylim(0, 1.1)
+        ax.set_ylim(0, 1.15)
         ax.set_ylabel("Success rate")
         ax.grid(axis="y", color="#ddd", linewidth=0.5)
         ax.set_axisbelow(True)
-        if sec:
-            ax.set_title(f"{t.label_headers[0]}: {sec}" if t.label_headers else sec, fontsize=9, fontweight="bold")
-        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0)
-    fig.tight_layout()
+        shared = panel_protocol(t, rows)
+        title = (f"{t.label_headers[0]}: {sec}" if t.label_headers and sec else sec)
+        if shared:
+            title = (title + "; " if title else "") + f"measured rows: {shared}"
+        if title:
+            ax.set_title(title, fontsize=9, fontweight="bold")
+        lax.axis("off")
+        handles, labels = ax.get_legend_handles_labels()
+        lax.legend(handles, labels, fontsize=LEGEND_FONT, loc="upper left", frameon=False, borderaxespad=0)
     fig.suptitle(t.title + "\n(bars: success rate; whiskers: 95% Wilson interval; hatched: the paper's numbers; "
                  "a stub and 0: no success)", fontsize=9, y=1.0, va="bottom")
+    fig.subplots_adjust(left=0.6 / (bars_in + legend_in), right=0.99, top=1 - 0.3 / (3.0 * n + 0.6),
+                        bottom=0.35 / (3.0 * n + 0.6), hspace=0.35)
+    return fig
+
+
+def plot_table(t: Table, path: Path, colours: dict | None = None) -> bool:
+    """Grouped bar charts, like the paper's novel-task figure (:func:`table_figure`): one panel per section and
+    per :data:`MAX_SERIES` models, the legend beside the data, a visible stub and label for a 0% bar, and
+    only the columns that have a value. False when the table has no figure."""
+    fig = table_figure(t, colours)
+    if fig is None:
+        return False
+    import matplotlib.pyplot as plt
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

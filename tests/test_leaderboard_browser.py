@@ -147,6 +147,38 @@ def test_figures_stay_readable_with_many_rows(tmp_path):
     assert lb.plot_table(t, tmp_path / "m.png", colours) and (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_a_figure_keeps_its_legend_beside_the_bars_and_shows_zero_bars():
+    """The legend has a column of its own (no overlap with the bars, however long the labels), a 0% bar is
+    a visible stub labelled 0, a value sits above its whisker, and a protocol shared by a panel's rows is
+    named once in its title, not in every legend entry."""
+    from leaderboards import build as lb
+
+    columns = [("easy", "Easy"), ("novel", "Novel")]
+    t = lb.Table("metaworld", "Meta-World", "", ["Regime", "Model", "Suite"], columns)
+    long = "vid2wam@learned/120f+agentview-idm[text tokens,2000 steps,video 256 wide] @1f6a5031"
+    t.rows.append(lb.Row(["novel", long, "metaworld-novel-pretrained"],
+                         {"easy": lb.Rate(6, 10), "novel": lb.Rate(0, 10)}))
+    t.rows.append(lb.Row(["novel", "fastwam @c70a6cd7", "metaworld-novel-pretrained"],
+                         {"easy": lb.Rate(3, 10), "novel": lb.Rate(1, 10)}))
+    fig = lb.table_figure(t)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    bars, side = fig.axes  # one panel: its bars, its legend column
+    legend = side.get_legend()
+    assert sorted(x.get_text() for x in legend.get_texts()) == ["fastwam @c70a6cd7", long]  # no [protocol]
+    assert "metaworld-novel-pretrained" in bars.get_title()
+    box, lbox = bars.get_window_extent(renderer), legend.get_window_extent(renderer)
+    assert lbox.x0 >= box.x1 and lbox.x1 <= fig.bbox.x1 + 1  # beside the bars, inside the figure
+    assert box.width / fig.dpi >= 4.0  # the bars keep their width whatever the labels' length
+    heights = {round(b.get_x() + b.get_width() / 2, 3): b.get_height() for b in bars.patches}
+    assert min(heights.values()) == lb.STUB  # the 0/10 bar: a stub, not nothing
+    texts = {x.get_text(): x.get_position() for x in bars.texts}
+    assert "0" in texts and texts["60"][1] > 0.6 + (lb.Rate(6, 10).ci[1] - 0.6)  # above the whisker's top
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
 def test_ablations_hold_only_the_students_and_latency_names_its_machines():
     from leaderboards import build as lb
     from test_leaderboard import _row
