@@ -1028,6 +1028,8 @@ def table_figure(t: Table, colours: dict | None = None):
         title = (f"{t.label_headers[0]}: {sec}" if t.label_headers and sec else sec)
         if shared:
             title = (title + "; " if title else "") + f"measured rows: {shared}"
+        elif all(r.reference for r in rows):
+            title = (title + "; " if title else "") + "the paper's numbers only (no measured row)"
         if title:
             ax.set_title(title, fontsize=9, fontweight="bold")
         lax.axis("off")

@@ -177,6 +177,11 @@ def test_a_figure_keeps_its_legend_beside_the_bars_and_shows_zero_bars():
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+    paper = lb.Table("libero", "LIBERO", "", ["Regime", "Model", "Suite"], columns,
+                     rows=[lb.Row(["novel", "Vid2WAM (paper)", "paper"], {"easy": lb.Ref(2.0)}, reference=True)])
+    fig = lb.table_figure(paper)
+    assert "the paper's numbers only" in fig.axes[0].get_title()
+    plt.close(fig)
 
 
 def test_ablations_hold_only_the_students_and_latency_names_its_machines():
