@@ -352,6 +352,23 @@ def sizes_line(cfg: dict) -> str:
             f"{overrides}); {cfg['eval_trials']} evaluation trials per task.")
 
 
+def fastwam_baselines(stats: dict, part: str, tags: set[str]) -> list[tuple[str, int, int]]:
+    """``(legend name, successes, episodes)`` of the Fast-WAM runs a ladder figure's series are compared with:
+    for each student tag among the series (``[text tokens,2000 steps]``, seed aside), Fast-WAM with that tag,
+    its seeds pooled, so a 2000-step Vid2WAM is drawn against a 2000-step Fast-WAM, not the 300-step one."""
+    out = []
+    for tag in sorted(tags):
+        labels = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY and parse_label(lab)[1] is None
+                  and split_seed(parse_label(lab)[2])[0] == tag and part in stats[lab]]
+        if not labels:
+            continue
+        k, n = (sum(stats[lab][part][i] for lab in labels) for i in (0, 1))
+        name = REFERENCE_POLICY + (f"[{tag}]" if tag else "") + (f", {len(labels)} seeds pooled" if len(labels) > 1
+                                                                 else "")
+        out.append((name, k, n))
+    return out
+
+
 def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, command: str | None = None) -> None:
     """Table and figure of success against teacher quality (moving-pixel MSE of the
     teacher's rollouts against the expert's from the same initial states), into the board ``out``'s
@@ -409,6 +426,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, comm
     references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
     # runs that differ only in the training seed are pooled into one point
     points: dict[tuple[str, str], dict[str, list]] = {}
+    series_tags: dict[str, set[str]] = {}  # per part: the student overrides ([tag], seed aside) the points have
     for label in sorted(stats):
         variant, spec, tag = parse_label(label)
         q = teacher_quality(base, spec) if spec else None
@@ -422,6 +440,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, comm
                 base_tag, seed = split_seed(tag)
                 series = (variant + (" + true actions" if spec.startswith("oracle-idm") else "")
                           + (f", {frames} rollouts" if frames else "")) + (f"[{base_tag}]" if base_tag else "")
+                series_tags.setdefault(part, set()).add(base_tag)
                 pt = points.setdefault((series, part), {}).setdefault(spec, [q["teacher_mse"], 0, 0, set()])
                 pt[1] += k
                 pt[2] += n
@@ -450,13 +469,15 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, comm
     fig, axes = plt.subplots(1, len(parts), figsize=(5.2 * len(parts), 3.8), squeeze=False)
     for ax, part in zip(axes[0], parts):
         ax.set_prop_cycle(color=plt.cm.tab20.colors)  # more series than tab10 has colours
-        for key in ("fastwam", "expert"):
-            if part in stats.get(key, {}):
-                k, n = stats[key][part]
-                lo, hi = wilson_interval(k, n)
-                ax.axhline(k / n, ls="--", lw=1, color="k" if key == "fastwam" else "g", label=f"{key} (no teacher)")
-                if key == "fastwam":
-                    ax.axhspan(lo, hi, color="k", alpha=0.08)
+        if part in stats.get("expert", {}):
+            k, n = stats["expert"][part]
+            ax.axhline(k / n, ls="--", lw=1, color="g", label="expert (no teacher)")
+        # Each series against Fast-WAM trained the same way: one baseline per student tag the points have
+        for i, (ref_name, k, n) in enumerate(fastwam_baselines(stats, part, series_tags.get(part, set()))):
+            lo, hi = wilson_interval(k, n)
+            shade = ("k", "0.45", "0.65")[min(i, 2)]
+            ax.axhline(k / n, ls=("--", ":", "-.")[i % 3], lw=1, color=shade, label=f"{ref_name} (no teacher)")
+            ax.axhspan(lo, hi, color=shade, alpha=0.08)
         for (series, p), by_spec in sorted(points.items()):
             if p != part:
                 continue

@@ -68,6 +68,22 @@ def test_reproduce_trains_the_learned_teacher_only_for_its_rung():
         "data", "idm", "teacher"]
 
 
+def test_a_ladder_figure_draws_each_series_against_fastwam_trained_the_same_way():
+    # A 2000-step Vid2WAM series against the 2000-step Fast-WAM (its seeds pooled), not the 300-step one.
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import reproduce
+
+    stats = {"fastwam": {"withheld": (1, 20)}, "fastwam[text tokens,2000 steps]": {"withheld": (0, 20)},
+             "fastwam[text tokens,2000 steps,seed 1]": {"withheld": (2, 20)},
+             "fastwam[text tokens,2000 steps,video 256 wide]": {"withheld": (0, 20)},
+             "vid2wam@learned/120f[text tokens,2000 steps]": {"withheld": (5, 20)}}
+    assert reproduce.fastwam_baselines(stats, "withheld", {"text tokens,2000 steps"}) == [
+        ("fastwam[text tokens,2000 steps], 2 seeds pooled", 2, 40)]
+    assert reproduce.fastwam_baselines(stats, "withheld", {"", "text tokens,2000 steps,video 256 wide"}) == [
+        ("fastwam", 1, 20), ("fastwam[text tokens,2000 steps,video 256 wide]", 0, 20)]
+    assert reproduce.fastwam_baselines(stats, "seen", {""}) == []
+
+
 def test_write_ladder_kitchen_paired_table(tmp_path):
     # A hand-made kitchen study database: 2 seen and 2 withheld episodes a policy; the oracle rung solves
     # both withheld episodes Fast-WAM fails, and one seen one. The table states the call, sizes, load, date.
