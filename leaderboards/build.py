@@ -935,20 +935,38 @@ def _bar_value(c):
     return None
 
 
+def _protocol(t: Table, r: Row) -> str:
+    """A measured row's protocol (its suite: the ``Protocol`` label column, else the third, which
+    :func:`_series_name` brackets); empty for the paper's rows."""
+    if r.reference:
+        return ""
+    i = t.label_headers.index("Protocol") if "Protocol" in t.label_headers else 2 if len(t.label_headers) > 2 else -1
+    return r.labels[i] if 0 <= i < len(r.labels) else ""
+
+
 def figure_panels(t: Table) -> list[tuple[str, list[Row], list[tuple[str, str]]]]:
     """(title, rows, columns) of each panel of :func:`plot_table`: one section (the first label column)
-    split into chunks of at most :data:`MAX_SERIES` rows, the paper's first and the models grouped by
-    family, each with only the columns where one of its rows has a value."""
+    split by protocol (runs of different suites, with their own trials and sizes, never share a panel),
+    then into chunks of at most :data:`MAX_SERIES` rows; the paper's rows go first, in the section's first
+    panel, and the models are grouped by family; each panel has only the columns where one of its rows
+    has a value."""
     sections: dict[str, list[Row]] = {}
     for r in t.rows:
         if any(_bar_value(r.cells.get(k)) for k, _ in t.columns):
             sections.setdefault(r.labels[0] if len(t.label_headers) > 2 else "", []).append(r)
     panels = []
     for sec, rows in sections.items():
-        rows = [r for r in rows if r.reference] + sorted(
-            (r for r in rows if not r.reference), key=lambda r: (_family(_series_name(t, r)), _series_name(t, r)))
-        size = -(-len(rows) // -(-len(rows) // MAX_SERIES))  # balanced: 9 rows are 5 + 4, not 8 + 1
-        chunks = [rows[i:i + size] for i in range(0, len(rows), size)]
+        refs = [r for r in rows if r.reference]
+        by_protocol: dict[str, list[Row]] = {}
+        for r in sorted((r for r in rows if not r.reference),
+                        key=lambda r: (_protocol(t, r), _family(_series_name(t, r)), _series_name(t, r))):
+            by_protocol.setdefault(_protocol(t, r), []).append(r)
+        groups = list(by_protocol.values()) or [[]]
+        groups[0] = refs + groups[0]
+        chunks = []
+        for group in groups:
+            size = -(-len(group) // -(-len(group) // MAX_SERIES))  # balanced: 9 rows are 5 + 4, not 8 + 1
+            chunks += [group[i:i + size] for i in range(0, len(group), size)]
         for i, chunk in enumerate(chunks):
             cols = [(k, h) for k, h in t.columns if any(_bar_value(r.cells.get(k)) for r in chunk)]
             panels.append((sec + (f" ({i + 1}/{len(chunks)})" if len(chunks) > 1 else ""), chunk, cols))
@@ -967,7 +985,7 @@ def _legend_inches(labels: list[str]) -> float:
 def panel_protocol(t: Table, rows: list[Row]) -> str:
     """The protocol (suite) every measured row of a panel shares, named once in its title instead of in each
     legend entry; empty when they differ (each entry keeps its own)."""
-    suites = {r.labels[2] for r in rows if not r.reference and len(r.labels) > 2}
+    suites = {_protocol(t, r) for r in rows if not r.reference}
     return next(iter(suites)) if len(suites) == 1 and len(t.label_headers) > 2 else ""
 
 

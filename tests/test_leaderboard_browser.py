@@ -145,6 +145,14 @@ def test_figures_stay_readable_with_many_rows(tmp_path):
     other = lb.Table("libero", "LIBERO", "", ["Regime", "Model", "Suite"], columns, rows=t.rows[:3])
     assert lb.series_colours([t, other]) == colours  # the same in every figure
     assert lb.plot_table(t, tmp_path / "m.png", colours) and (tmp_path / "m.png").read_bytes()[:4] == b"\x89PNG"
+    # Two suites (the quickstart's 5 trials, a study's 10) never share a panel; the paper's rows lead the first
+    t.rows[5].labels[2] = t.rows[11].labels[2] = "quickstart"
+    t.rows.insert(0, lb.Row(["novel", "Vid2WAM (paper)", "paper"], {"easy": lb.Ref(50.0)}, reference=True))
+    panels = lb.figure_panels(t)
+    protocols = [{lb._protocol(t, r) for r in rows} - {""} for _, rows, _ in panels]
+    assert all(len(p) == 1 for p in protocols) and {"quickstart"} in protocols
+    assert panels[0][1][0].reference and sum(r.reference for _, rows, _ in panels for r in rows) == 1
+    assert sum(len(rows) for _, rows, _ in panels) == 21 and all(len(rows) <= lb.MAX_SERIES for _, rows, _ in panels)
 
 
 def test_a_figure_keeps_its_legend_beside_the_bars_and_shows_zero_bars():
