@@ -66,3 +66,31 @@ def test_distill_cli_relabel_refuses_a_teacher(tmp_path, capsys):
     rc = main(["distill", "--data", str(tmp_path), "--idm", str(tmp_path), "--relabel-from", str(tmp_path),
                "--teacher", "oracle", "--out", str(tmp_path / "o")])
     assert rc != 0 and "leave out --teacher" in capsys.readouterr().err
+
+
+def test_relabel_hands_each_relabelled_rollout_to_the_quality_gate(tmp_path):
+    """``--relabel-from`` runs distill's quality gate on the new labels: ``on_rollout`` gets each relabelled
+    rollout once, with its task, init state, instruction and withheld flag rebuilt from the record, the
+    stored frames and the new actions; true-label rollouts and resumed ones are not handed over."""
+    src = PseudoBuffer(str(tmp_path / "src"))
+    for i in range(3):
+        rec = _record(i, "true" if i == 2 else "idm")
+        rec["trial"] = 20 + i
+        src.write(i, rec)
+    torch.manual_seed(0)
+    act, state = IDMResNet(out_dim=4, **KW).eval(), IDMResNet(out_dim=5, target="state", **KW).eval()
+    seen = []
+    relabel(src.root, act, state, str(tmp_path / "new"), progress=False,
+            on_rollout=lambda ep, video, actions: seen.append((ep, video, actions)), withheld_task_ids=(1,))
+    assert [(ep.task_id, ep.trial, ep.meta["withheld"], ep.instruction) for ep, _, _ in seen] == [
+        (0, 20, False, "task 0"), (1, 21, True, "task 1")]
+    ep, video, actions = seen[1]
+    frames = _record(1, "idm")["frames"]
+    assert (ep.benchmark, ep.suite, ep.actions) == ("metaworld", "mt50", None)
+    np.testing.assert_array_equal(ep.agentview[0], frames[0, :, :16])
+    np.testing.assert_array_equal(ep.wrist[0], frames[0, :, 16:])
+    np.testing.assert_array_equal(video, frames)
+    np.testing.assert_allclose(actions, act.label_video(frames), rtol=1e-6)
+    seen.clear()
+    relabel(src.root, act, state, str(tmp_path / "new"), progress=False, on_rollout=lambda *a: seen.append(a))
+    assert seen == []  # resumed: nothing relabelled, nothing gated twice

@@ -99,3 +99,39 @@ def test_guidance_combines_three_calls_by_hand():
     assert sorted(calls) == [(False, False), (False, True), (True, False)]
     v = (1 + 2.0 + 0.5) * 1.0 - 2.0 * 10.0 - 0.5 * 100.0
     assert torch.allclose(out[:, :, 1:], x0[:, :, 1:] + (0.0 - 1.0) * v, atol=1e-5)
+
+
+class CleanLatentNet(torch.nn.Module):
+    """Stands in for the Wan transformer of a ``prediction: sample`` teacher: it outputs a fixed clean latent
+    ``z`` whatever its input (the network's answer when it has learned ``z`` exactly)."""
+
+    def __init__(self, z, config):
+        super().__init__()
+        self.z, self.config, self.dtype = z, config, torch.float32
+        self.anchor = torch.nn.Parameter(torch.zeros(1))  # a device to read
+
+    def forward(self, inp, timestep, text, return_dict=False, **kw):
+        return (self.z,)
+
+
+def test_sample_prediction_gives_the_flow_velocity_and_lands_on_the_clean_latent():
+    """``prediction: sample``: the denoiser names ``z``; ``velocity`` returns ``(x_t - z) / t``, which on the
+    path ``x_t = (1 - t) z + t eps`` is exactly the velocity target ``eps - z``, so training and the Euler
+    sampler are unchanged. Sampling from it lands on ``z`` (and the history is kept)."""
+    g = torch.Generator().manual_seed(0)
+    z = torch.randn(2, 12, 4, 8, 16, generator=g)
+    eps = torch.randn(2, 12, 4, 8, 16, generator=g)
+    t = micro_teacher(prediction="sample", sample_steps=4, cfg_language=0.0, cfg_history=0.0)
+    t.transformer = CleanLatentNet(z, t.transformer.config)
+    for level in (0.05, 0.3, 0.9):
+        tf = torch.full((2, 4), level)
+        x = (1 - level) * z + level * eps
+        v = t.velocity(x, tf, None, torch.zeros(2, 1, 16))
+        assert torch.allclose(v, eps - z, atol=1e-4), (level, (v - (eps - z)).abs().max())
+    out = t.sample_chunk(z[:, :, :1], 4, torch.zeros(2, 1, 16), generator=torch.Generator().manual_seed(1))
+    assert torch.allclose(out, z, atol=1e-4)
+    # The default stays the velocity parametrisation of Wan and LVP checkpoints.
+    assert micro_teacher().options["prediction"] == "velocity"
+    with pytest.raises(ValueError, match="valid choices are velocity, sample"):
+        micro_teacher(prediction="x0")
+

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from v2w_envs.benchmark import benchmark_names
 from v2w_policies.configs import BUNDLED
@@ -153,6 +154,14 @@ def cmd_train_student(args) -> int:
     return _report(env, res, {"model": f"{args.out}/model", "variant": args.variant})
 
 
+def _source_teacher(buffer: str) -> str:
+    """The teacher named by a buffer's own quality.json (distill writes it), else 'the teacher of BUFFER'."""
+    path = Path(buffer) / "quality.json"
+    if path.exists():
+        return str(json.loads(path.read_text()).get("teacher", f"the teacher of {buffer}"))
+    return f"the teacher of {buffer}"
+
+
 def cmd_distill(args) -> int:
     from v2w_policies.training.data import regime_dataset
     from v2w_policies.training.pipeline import distill, load_idm
@@ -169,10 +178,20 @@ def cmd_distill(args) -> int:
         if args.teacher or args.teacher_checkpoint:
             raise ValueError("--relabel-from reuses the buffer's teacher videos; leave out --teacher")
         cfg, env = _setup(args)
+        gate, withheld = None, ()
+        if args.quality_rollouts and env.is_main:  # the same gate as distill's, on the new labels
+            from v2w_policies.training.data import load_trajectories
+            from v2w_policies.training.quality import QualityGate
+
+            gate = QualityGate(load_trajectories("student", **_selection(args)), max_rollouts=args.quality_rollouts)
+            withheld = regime_dataset(**_selection(args)).withheld_task_ids
         res = relabel(args.relabel_from, load_idm(args.idm, "action", env.device),
-                      load_idm(args.idm, "state", env.device), args.out, progress=env.is_main)
+                      load_idm(args.idm, "state", env.device), args.out, progress=env.is_main,
+                      on_rollout=gate, withheld_task_ids=withheld)
         if env.is_main:
             print(json.dumps(res, indent=2))
+            if gate is not None and gate.rows:
+                print(gate.report(args.out, f"{_source_teacher(args.relabel_from)}, relabelled by {args.idm}"))
         return 0
     for mod in args.plugin or []:  # modules that register more teachers (oracle, degraded, ...)
         importlib.import_module(mod)
@@ -307,7 +326,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--num-frames", type=int, default=None, help="frames per rollout (default: config; 8 s cutoff)")
     p.add_argument("--limit", type=int, default=None, help="only the first N first frames")
     p.add_argument("--quality-rollouts", type=int, default=12,
-                   help="compare this many new rollouts with the expert's from the same initial state (0: off)")
+                   help="compare this many new rollouts (or, with --relabel-from, newly relabelled ones) with the "
+                        "expert's from the same initial state (0: off); writes OUT/quality.json")
     p.add_argument("--first-frame-trials", type=int, default=None,
                    help="withheld tasks: roll out from N official init states (default: all)")
     p.add_argument("--first-frame-trial-start", type=int, default=0,

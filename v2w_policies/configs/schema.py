@@ -435,6 +435,9 @@ class TeacherConfig:
     frame_stride: int = setting(1, "recorded steps between teacher frames", ge=1)
     chunk_latent_frames: int = setting(8, "latent frames generated per chunk", ge=1)
     sampling_history_frames: int = setting(1, "latent history frames kept when sampling", ge=1)
+    prediction: Literal["velocity", "sample"] = setting("velocity", "what the denoiser outputs: velocity (Wan, "
+                                                                  "LVP) or sample (the clean latent; the velocity "
+                                                                  "is derived from it)")
     time_shift: float = setting(3.0, "flow-time shift", gt=0)
     history_probs: list[float] = setting([0.9, 0.1], "probabilities of 1, 2, ... history frames in training",
                                          ge=0, le=1)

@@ -40,6 +40,7 @@ TEACHER_DEFAULTS = {
     "history_dropout": 0.05,
     "chunk_latent_frames": 8,
     "sampling_history_frames": 1,
+    "prediction": "velocity",  # what the denoiser outputs: "velocity" (Wan, LVP) or "sample" (the clean latent)
     "sample_steps": 10,
     "cfg_language": 3.0,
     "cfg_history": 1.0,
@@ -49,6 +50,8 @@ TEACHER_DEFAULTS = {
     "view_size": [32, 32],
     "image_encoder_path": None,  # CLIP vision tower (Wan I2V `image_encoder/`), needed when image_dim is set
 }
+PREDICTIONS = ("velocity", "sample")
+SAMPLE_PREDICTION_MIN_T = 0.05  # keeps (x_t - x_0) / t finite near clean frames
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)
 CLIP_STD = (0.26862954, 0.26130258, 0.27577711)
 WAN_TEXT_LEN = 512  # diffusers' Wan attention splits image tokens off assuming 512 text tokens
@@ -189,6 +192,9 @@ class VideoTeacher(nn.Module):
         unknown = set(self.options) - set(TEACHER_DEFAULTS)
         if unknown:
             raise ValueError(f"unknown teacher options {sorted(unknown)}; valid: {sorted(TEACHER_DEFAULTS)}")
+        if self.options["prediction"] not in PREDICTIONS:
+            raise ValueError(f"teacher prediction {self.options['prediction']!r}: valid choices are "
+                             f"{', '.join(PREDICTIONS)}")
         self.image_encoder = image_encoder
         self.uses_image = bool(getattr(transformer.config, "image_dim", None))
         if self.uses_image and self.image_encoder is None:
@@ -265,8 +271,14 @@ class VideoTeacher(nn.Module):
                 )
             text = torch.nn.functional.pad(text, (0, 0, 0, WAN_TEXT_LEN - text.shape[1]))
             kw["encoder_hidden_states_image"] = image.to(dt)
-        out = self.transformer(inp.to(dt), tt.to(dt), text.to(dt), return_dict=False, **kw)[0]
-        return out.float()
+        out = self.transformer(inp.to(dt), tt.to(dt), text.to(dt), return_dict=False, **kw)[0].float()
+        if self.options["prediction"] == "sample":
+            # The network names the clean latent; the velocity follows from x_t = (1 - t) x_0 + t eps as
+            # (x_t - x_0) / t. Clean latents lie near a low-dimensional set, noise does not, so a stream
+            # barely wider than a token's values can output the first but not pass the second through.
+            t = t_frames.view(b, 1, f, 1, 1).clamp_min(SAMPLE_PREDICTION_MIN_T)
+            return (x.float() - out) / t
+        return out
 
     # ------------------------------------------------------------------ training
     def training_loss(self, z: torch.Tensor, text: torch.Tensor, valid: torch.Tensor | None = None, generator=None,

@@ -18,6 +18,7 @@ import json
 import math
 import os
 
+from v2w_envs.data.episode import Episode
 from v2w_policies.extras import require_models
 
 require_models(__name__)  # torch and the model libraries come with vid2wam[models]
@@ -364,11 +365,16 @@ def idm_labels(idm_action: IDMResNet, idm_state: IDMResNet, video: np.ndarray) -
     return idm_action.label_video(video), idm_state.label_video(video), (np.arange(n) + d < n).astype(np.uint8)
 
 
-def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, progress: bool = True) -> dict:
+def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, progress: bool = True,
+            on_rollout=None, withheld_task_ids=()) -> dict:
     """A copy of the distillation buffer ``source`` with every IDM-labelled rollout labelled again by these
     IDMs: the same teacher videos (and latents), new pseudo-actions and states. Lets one compare IDMs on the
     very rollouts a student learns from without generating them again. Rollouts with the oracle's true labels
-    (``labels == "true"``) are copied unchanged. Resumable: rollouts already in ``out`` are kept."""
+    (``labels == "true"``) are copied unchanged. Resumable: rollouts already in ``out`` are kept.
+
+    ``on_rollout(ep, video, actions)`` is called for every newly relabelled rollout, as :func:`distill` calls
+    it (the quality gate), with ``ep`` rebuilt from the record (``withheld_task_ids`` marks
+    ``ep.meta["withheld"]``) and ``video`` the stored frames at the student's size."""
     from tqdm.auto import tqdm
 
     if os.path.abspath(source) == os.path.abspath(out):
@@ -390,9 +396,21 @@ def relabel(source: str, idm_action: IDMResNet, idm_state: IDMResNet, out: str, 
             vi = resize_uint8(np.asarray(rec["frames"]), idm_size)
             rec["actions"], rec["states"], rec["action_mask"] = idm_labels(idm_action, idm_state, vi)
             rec["relabelled_from"] = os.path.abspath(source)
+            if on_rollout is not None:
+                on_rollout(record_episode(rec, withheld_task_ids), np.asarray(rec["frames"]), rec["actions"])
         buf.write(idx, rec)
         written += 1
     return {"written": written, "skipped": skipped, "total": len(buf)}
+
+
+def record_episode(rec: dict, withheld_task_ids=()) -> Episode:
+    """The first-frame episode a buffer record was generated from (task, init state, instruction, frame 0)."""
+    first = np.asarray(rec["frames"])[:1]
+    half = first.shape[2] // 2
+    return Episode(benchmark=str(rec["benchmark"]), suite=str(rec["suite"]), task_id=int(rec["task_id"]),
+                   instruction=str(rec["instruction"]), agentview=first[:, :, :half], wrist=first[:, :, half:],
+                   states=np.zeros((1, 0), np.float32), actions=None, trial=int(rec["trial"]),
+                   meta={"withheld": int(rec["task_id"]) in set(withheld_task_ids), "first_frame_source": "buffer"})
 
 
 def _takes_generator(teacher) -> bool:
