@@ -61,3 +61,15 @@ def test_the_verdict_says_loudly_when_a_teacher_loses_to_copying_the_first_frame
     assert not any("mean" in line for line in lines)
     assert beats_copy_first({"seen": {"n": 0}, "withheld": {}, "all": {}}) == {"seen": None, "withheld": None,
                                                                               "all": None}
+
+
+def test_sign_agreement_counts_the_expert_clear_moves_a_label_gets_the_direction_of():
+    expert = np.array([[0.5, 0.05], [-0.4, 0.0], [0.3, -0.2], [0.02, 0.9]])  # clear moves: 0.5, -0.4, 0.3, -0.2, 0.9
+    labels = np.array([[0.1, -0.9], [0.2, 0.0], [0.9, -0.1], [-1.0, 0.4]])
+    assert quality.sign_agreement(labels, expert) == pytest.approx(4 / 5)  # only -0.4 labelled +0.2
+    assert quality.sign_agreement(-labels, expert) == pytest.approx(1 / 5)
+    assert quality.sign_agreement(labels, np.zeros((3, 2))) is None  # no clear move: nothing to agree on
+    # A labeller blind to the frames agrees on about half of a symmetric set of moves.
+    rng = np.random.default_rng(0)
+    moves = rng.choice([-0.6, 0.6], size=(4000, 3))
+    assert abs(quality.sign_agreement(rng.normal(size=(4000, 3)), moves) - 0.5) < 0.03

@@ -145,3 +145,39 @@ def test_both_stages_resume_to_the_uninterrupted_weights(corpus, config_file, tm
     assert r2["finished"] and r2["history"][0]["step"] == 3
     sa, sb = r2["models"]["transformer"].state_dict(), r3["models"]["transformer"].state_dict()
     assert all(torch.allclose(sa[k], sb[k], atol=1e-6) for k in sa)
+
+
+def test_snapshots_save_the_weights_of_each_named_step_and_survive_a_resume(corpus, config_file, tmp_path):
+    """``--snapshots``: the model after update 2 of a 4-update run is saved as ``snapshots/step-000002`` (what
+    the final model would be after 2 updates of the same schedule), kept across an interruption, and the last
+    snapshot equals the final model. Steps outside the run are refused."""
+    from safetensors.torch import load_file
+
+    from v2w_policies.models.teacher import VideoTeacher
+    from v2w_policies.training.data import load_trajectories
+
+    cfg = yaml.safe_load(open(config_file))
+    sel = dict(data=corpus, benchmark="metaworld", suite="mt50", regime="novel", split="siblings")
+    eps = load_trajectories("teacher", tasks=[4, 18], **sel)
+    out = tmp_path / "t"
+    r1 = P.train_teacher(eps, cfg, str(out), stop_after=3, snapshot_steps=(2, 4))
+    assert not r1["finished"] and (out / "snapshots" / "step-000002").is_dir()
+    assert not (out / "snapshots" / "step-000004").exists()
+    r2 = P.train_teacher(eps, cfg, str(out), snapshot_steps=(2, 4))
+    assert r2["finished"]
+
+    def weights(folder):
+        return {k: v for f in sorted(folder.rglob("*.safetensors")) for k, v in load_file(f).items()}
+
+    two, four, final = (weights(out / "snapshots" / "step-000002"), weights(out / "snapshots" / "step-000004"),
+                        weights(out / "model"))
+    assert all(torch.equal(four[k], final[k]) for k in final)
+    assert any(not torch.equal(two[k], final[k]) for k in final)  # two more updates moved the weights
+    snap = VideoTeacher.from_pretrained(str(out / "snapshots" / "step-000002"))
+    assert json.loads((out / "snapshots" / "step-000002" / "teacher_config.json").read_text())["step"] == 2
+    assert snap.options == VideoTeacher.from_pretrained(str(out / "model")).options
+    # The step-2 weights are those of a run stopped after 2 updates of the same schedule.
+    ref = P.train_teacher(eps, cfg, str(tmp_path / "ref"), stop_after=2)
+    assert all(torch.allclose(two[k], ref["models"]["transformer"].state_dict()[k], atol=1e-6) for k in two)
+    with pytest.raises(ValueError, match=r"snapshot steps \[5\] must lie in 1..teacher.train.steps \(4\)"):
+        P.train_teacher(eps, cfg, str(tmp_path / "bad"), snapshot_steps=(5,))

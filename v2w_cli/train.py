@@ -131,7 +131,8 @@ def cmd_train_teacher(args) -> int:
                   f"{','.join(map(str, tasks))}", flush=True)
     withheld = (args.benchmark, dataset.suite, dataset.regime.novel_task_ids)
     res = train_teacher(load_trajectories("teacher", **selection), cfg, args.out, env, resume=args.resume,
-                        stop_after=args.stop_after, init_from=args.init_from, withheld=withheld)
+                        stop_after=args.stop_after, init_from=args.init_from, withheld=withheld,
+                        snapshot_steps=args.snapshots)
     return _report(env, res, {"model": f"{args.out}/model"})
 
 
@@ -152,6 +153,16 @@ def cmd_train_student(args) -> int:
     res.pop("model", None)
     res.pop("history", None)
     return _report(env, res, {"model": f"{args.out}/model", "variant": args.variant})
+
+
+def _step_list(text: str) -> tuple[int, ...]:
+    try:
+        steps = tuple(int(k) for k in text.split(",") if k.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated step counts such as 100,300,1000, got {text!r}")
+    if not steps or min(steps) < 1:
+        raise argparse.ArgumentTypeError(f"step counts must be positive integers, got {text!r}")
+    return steps
 
 
 def _source_teacher(buffer: str) -> str:
@@ -293,6 +304,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--pretrain", action="store_true",
                    help="task-agnostic pretraining: train on every task with demos in --data that the regime does "
                         "not withhold (all their demos), not only --tasks")
+    p.add_argument("--snapshots", type=_step_list, default=(), metavar="STEPS",
+                   help="also save the model after these updates (comma-separated, e.g. 100,300,1000) as "
+                        "OUT/snapshots/step-NNNNNN: a learning curve from one run (benchmarks/teacher_curves.py)")
     p.set_defaults(func=cmd_train_teacher)
 
     p = tsub.add_parser("student", help="the student WAM (Vid2WAM, Fast-WAM and the ablations)")

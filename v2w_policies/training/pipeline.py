@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 
 from v2w_envs.data.episode import Episode
 from v2w_policies.extras import require_models
@@ -33,7 +34,7 @@ from v2w_policies.models.teacher import VideoTeacher
 from v2w_policies.models.text import TextEncoder
 from v2w_policies.models.vae import VideoVAE, build_model
 from v2w_policies.training.buffer import PseudoBuffer
-from v2w_policies.training.common import DistEnv, agree, save_model, seed_everything, train_loop
+from v2w_policies.training.common import DistEnv, agree, save_model, seed_everything, train_loop, wants_sharding
 from v2w_policies.training.data import (
     IDMSamples,
     dims_of,
@@ -215,13 +216,16 @@ def build_teacher(cfg: dict, device: str = "cpu") -> VideoTeacher:
 
 
 def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, resume: bool = True,
-                  stop_after: int | None = None, init_from: str | None = None, withheld: tuple | None = None) -> dict:
+                  stop_after: int | None = None, init_from: str | None = None, withheld: tuple | None = None,
+                  snapshot_steps=()) -> dict:
     """Fine-tune (or pretrain) the video teacher on ``episodes``.
 
     ``init_from``: a teacher checkpoint to start from (the pretrained teacher; its architecture must be
     ``cfg``'s). ``withheld``: ``(benchmark, suite, task_ids)`` of the regime; a start checkpoint trained on
     any of them raises :class:`LeakError`. The saved model records ``trained_on``: these episodes' tasks
-    plus the start checkpoint's.
+    plus the start checkpoint's. ``snapshot_steps``: also save the model as ``out/snapshots/step-NNNNNN``
+    after each of these updates (one run's learning curve: the learning-rate schedule is that of the whole
+    run); a resumed run keeps the snapshots already written.
     """
     from v2w_policies.training.lineage import merge, read_trained_on, refuse_leak, tasks_of
 
@@ -261,9 +265,26 @@ def train_teacher(episodes, cfg: dict, out: str, env: DistEnv | None = None, res
                                      image=image)
         return loss, {"loss": loss.detach()}
 
+    snapshots = sorted({int(k) for k in snapshot_steps})
+    if snapshots and (snapshots[0] < 1 or snapshots[-1] > int(tcfg["steps"])):
+        raise ValueError(f"snapshot steps {snapshots} must lie in 1..teacher.train.steps ({tcfg['steps']})")
+    if snapshots and (wants_sharding(tcfg, env) or tcfg.get("cpu_offload")):
+        raise ValueError("teacher snapshots are written from one process's weights; train unsharded for them")
+
+    def snapshot(step):
+        if step in snapshots and env.is_main:
+            path = os.path.join(out, "snapshots", f"step-{step:06d}")
+            teacher.save_pretrained(path + ".tmp", extra={"trained_on": trained_on, "step": step, **lineage})
+            if os.path.isdir(path):
+                shutil.rmtree(path)
+            os.replace(path + ".tmp", path)
+
+    if snapshots:
+        tcfg = {**tcfg, "eval_every": 1}  # the hook sees every step and saves only at the snapshot steps
     res = train_loop(step_fn=step_fn, models={"transformer": teacher.transformer}, tcfg=tcfg, out_dir=out, env=env,
                      seed=seed, desc="teacher", resume=resume, stop_after=stop_after,
-                     max_micro=auto_micro_batch(cfg, "teacher", env), sample_fn=sample_fn, workers=data_workers(cfg))
+                     max_micro=auto_micro_batch(cfg, "teacher", env), sample_fn=sample_fn, workers=data_workers(cfg),
+                     eval_fn=snapshot if snapshots else None)
     if env.is_main and res["finished"]:
         teacher.transformer = res["models"]["transformer"]  # unsharded
         teacher.save_pretrained(os.path.join(out, "model"), extra={"trained_on": trained_on, **lineage})

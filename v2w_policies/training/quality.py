@@ -13,7 +13,9 @@ teacher generated and what the IDM read from it:
 * **IDM L1 on generated frames**: mean absolute error between the IDM's actions
   and the expert's actions at the same step (also per action dimension), beside the *task-and-step average*
   action of the real demos (a labeller that ignores the frames); and the paper's ValAcc
-  (App. A: the share of steps whose every action dimension is within 0.05) of both.
+  (App. A: the share of steps whose every action dimension is within 0.05) of both, and the *sign
+  agreement*: the share of the expert's clear moves (|a| > 0.1 on a dimension) whose label has the same
+  sign, 0.5 for labels that carry no information about the frames' motion.
 
 A teacher is only useful to distil from if it beats the baselines; numbers that
 don't are printed as such rather than hidden.
@@ -31,6 +33,16 @@ from v2w_policies.models.frames import compose
 from v2w_policies.models.idm import val_accuracy
 
 MOVING_THRESHOLD = 0.1
+CLEAR_MOVE = 0.1  # an expert action component this large is a move whose direction a label must get
+
+
+def sign_agreement(labels: np.ndarray, expert: np.ndarray) -> float | None:
+    """Share of the expert's clear moves (``|expert| > CLEAR_MOVE``, per step and dimension) whose label has
+    the same sign; None when the expert makes none."""
+    clear = np.abs(expert) > CLEAR_MOVE
+    if not clear.any():
+        return None
+    return float((np.sign(labels) == np.sign(expert))[clear].mean())
 
 
 def moving_pixels(ref: np.ndarray) -> np.ndarray:
@@ -110,12 +122,15 @@ class QualityGate:
             "idm_val_acc": val_accuracy(actions[:k], expert_actions[:k]) if k > 0 else None,
             "task_step_mean_val_acc": (val_accuracy(mean_action[:k], expert_actions[:k])
                                        if mean_action is not None and k > 0 else None),
+            "idm_sign_agreement": sign_agreement(actions[:k], expert_actions[:k]) if k > 0 else None,
+            "task_step_mean_sign_agreement": (sign_agreement(mean_action[:k], expert_actions[:k])
+                                              if mean_action is not None and k > 0 else None),
         }
         self.rows.append(row)
 
     def summary(self) -> dict:
         keys = ("teacher_mse", "copy_first_mse", "mean_future_mse", "idm_l1", "task_step_mean_l1", "idm_val_acc",
-                "task_step_mean_val_acc")
+                "task_step_mean_val_acc", "idm_sign_agreement", "task_step_mean_sign_agreement")
         out = {"rollouts": len(self.rows)}
         for part, rows in (("all", self.rows), ("seen", [r for r in self.rows if not r["withheld"]]),
                            ("withheld", [r for r in self.rows if r["withheld"]])):
