@@ -219,101 +219,15 @@ def run_variant(name, overrides, cfg_study, base: Path, trials: int, num_frames:
     return row
 
 
-def variant_command(row: dict, config_path: str) -> str:
-    """The command that produced a row (older JSON files lack it: rebuilt from the overrides)."""
-    if row.get("command"):
-        return row["command"]
-    trials = row["withheld_rollouts"] // max(len(row["withheld_tasks"]), 1)
-    return (f'python benchmarks/idm_study.py --config {config_path} --variant "{row["name"]}:'
-            f'{",".join(row["overrides"])}" --withheld-trials {trials} --num-frames 120')
-
-
-def play_note(row: dict) -> str:
-    """`` (incl. N play)`` when the training samples include play steps."""
-    return f" (incl. {row['play_steps']} play)" if row.get("play_steps") else ""
-
-
-def when(row: dict) -> str:
-    """`` (finished <time>, 1-min load average <x> on the 2 cores)`` where the row recorded it."""
-    if not row.get("finished_utc"):
-        return ""
-    load = f", 1-min load average {row['load_avg_1min']} on the 2 cores" if row.get("load_avg_1min") else ""
-    return f" (finished {row['finished_utc']}{load})"
-
-
 def write_report(rows: list[dict], path: Path, cfg_study: dict, config_path: str, note: str = "") -> None:
-    lines = ["# Action IDM: validation and withheld-task oracle frames", "",
-             "Produced by `benchmarks/idm_study.py` (one command per row, listed below the table) on the "
-             "study's demonstrations (`v2w quickstart`'s or the study's data stage); machine: 2-core x86_64 CPU, "
-             "no GPU, shared with other jobs. Study: "
-             f"{cfg_study['benchmark']} {cfg_study['regime']} regime ({config_path}); seen tasks "
-             f"{', '.join(map(str, cfg_study['seen_tasks']))} ({cfg_study['demos_per_task']} demos each), withheld "
-             f"{', '.join(map(str, cfg_study['withheld_tasks'])) or 'none'}. The IDM trains on the seen tasks' "
-             "demonstrations only (the regime builder's `idm` consumer; the study re-checks that no withheld task is "
-             "among them).",
-             "",
-             "ValAcc is the paper's (App. A): the share of samples whose every action dimension is within 0.05 of the "
-             "truth; the validation split is the paper's (min(floor(0.05 N), 2000) random frame-level samples). "
-             "*Withheld oracle* = the simulator's frames of the scripted expert on the withheld tasks from their "
-             "first frames (what the `oracle` rung of the ladder labels), scored against the expert's actions; "
-             "baselines on the same frames: the seen demos' per-step average action, and the training mean. "
-             "Train time is wall clock, so it grows with the shared machine's load."
-             + (" *Play* rows add `idm.play` rollouts (v2w_policies/training/play.py: the scripted expert of a "
-                "seen task with noise on its motion and stretches of random motion, in that seen task's env; never "
-                "a withheld task) as training samples only: their validation split is the demos' own, the same as "
-                "the other rows'. Play generation time is not in the train time." if any(
-                    r.get("play_steps") for r in rows) else "")
-             + (" Rows with `idm.play.other_tasks` add play in the envs of the suite's tasks outside the study "
-                "(`all`: every one the regime's split does not withhold; the split's other withheld tasks are "
-                "excluded too, and naming one raises `LeakError`)." if any(
-                    "idm.play.other_tasks" in o for r in rows for o in r["overrides"]) else ""),
-             "",
-             "| variant | δ | view (px) | steps | train / val samples | val loss | ValAcc | val L1 | withheld oracle: "
-             "ValAcc | L1 | step-average L1 | train mean L1 | train time |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for r in rows:
-        w = r["withheld"]
-        lines.append(f"| {r['name']} | {r['frame_offset']} | {r['view_size'][0]} | {r['steps']} | "
-                     f"{r['n_train']}{play_note(r)} / {r['n_val']} | {r['val_loss']:.4f} | {100 * r['val_acc']:.1f}% | "
-                     f"{r['val_l1']:.4f} | {100 * w['val_acc']:.1f}% (n={w['n']}) | {w['l1']:.4f} | "
-                     f"{r['withheld_step_mean']['l1']:.4f} | {r['withheld_train_mean']['l1']:.4f} | "
-                     f"{r['seconds'] / 60:.1f} min |")
-    if any("reverse_prob" in o for r in rows for o in r["overrides"]):
-        lines += ["", "`reverse_prob` rows train on time-reversed windows too (`(t+d, t, t-d)` with the motion "
-                  "dimensions of the label negated, the gripper kept; `pipeline.reverse_sign`), seen tasks' "
-                  "demos only. On the siblings split every withheld task is the mirror of a seen one "
-                  "(faucet-close / faucet-open, window-close / window-open), so a reversed seen window resembles "
-                  "a withheld one: the gain on the withheld frames is that pairing's, and a split without "
-                  "mirror pairs would not get it from reversal."]
-    seen_seeds: dict = {}
-    for r in rows:  # one line per validation split (the seed draws it)
-        b = r.get("val_baselines")
-        if b and b["seed"] not in seen_seeds:
-            seen_seeds[b["seed"]] = (f"seed {b['seed']} (n={b['n']}): task-and-step average "
-                                     f"{100 * b['step_average']:.1f}%, previous step's action "
-                                     f"{100 * b['previous']:.1f}%, mean of the two neighbouring steps' actions "
-                                     f"{100 * b['neighbour_mean']:.1f}%")
-    if seen_seeds:
-        lines += ["", "Blind ValAcc on the same validation samples (no frames read; `val_baselines`): "
-                  + "; ".join(seen_seeds.values()) + ". The last is what recalling the neighbouring training "
-                  "frames gives: an IDM above it reads the motion."]
-    if any("idm.project=true" in o for r in rows for o in r["overrides"]):
-        lines += ["", "`idm.project=true` rows clamp every prediction to the range of the training actions and "
-                  "set each binary dimension (LIBERO's gripper command, -1 or +1) to the nearer of its two "
-                  "values (`IDMResNet.project`, `models.idm.target_space`); the ValAcc, L1 and withheld columns "
-                  "score those projected predictions, which is what `label_video` hands the pseudo buffer."]
-    beats = [r["name"] for r in rows if r["withheld"]["l1"] < r["withheld_step_mean"]["l1"]]
-    lines += ["", "On the withheld tasks' oracle frames, the IDM beats the seen demos' per-step average action in: "
-              + (", ".join(f"`{b}`" for b in beats) if beats else "no variant") + ". Validation frames are random "
-              "frames of the training episodes, so ValAcc rewards interpolating between neighbouring training "
-              "frames; the withheld columns measure what the pseudo buffer gets.",
-              ] + (["", note] if note else []) + [
-              "", "Commands:", ""] + [f"- `{r['name']}`: `{variant_command(r, config_path)}`{when(r)}"
-                                      for r in rows] + ["",
-              "Paper (tab:idm_results, LIBERO, ResNet-50 at 224x448, 200k steps): action ValAcc 85.8%, val L1 0.0112; "
-              "state ValAcc 100.0%, val L1 0.0020.", ""]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines))
+    """The study's table at ``path`` and, beside it, ``<stem>.meta.json``: what the table quotes of the
+    study's config and the note, so ``python -m leaderboards.rebuild`` rebuilds it from the committed files."""
+    from leaderboards.study_tables import idm_study_meta, idm_study_report
+    from leaderboards.tables_api import write_json, write_markdown
+
+    meta = idm_study_meta(cfg_study, config_path, note)
+    write_json(meta, Path(path).with_suffix(".meta.json"), indent=2)
+    write_markdown(idm_study_report(json.loads(json.dumps(rows, default=str)), meta), path)
 
 
 def report_path(cfg_study: dict) -> Path:
@@ -331,6 +245,7 @@ def merge_rows(earlier: list[dict], new: list[dict]) -> list[dict]:
 
 
 def main() -> int:
+    from leaderboards.tables_api import write_json
     from v2w_cli.quickstart import DEFAULT_CONFIG, load_config
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -343,7 +258,9 @@ def main() -> int:
     ap.add_argument("--out", default=None,
                     help="report path (default: leaderboards/tables/idm.md for a Meta-World study, "
                          "leaderboards/tables/idm_<benchmark>.md otherwise)")
-    ap.add_argument("--note", default="", help="a paragraph added to the report under the table")
+    ap.add_argument("--note", default=None,
+                    help="a paragraph added to the report under the table (default: the note of --out's "
+                         "<stem>.meta.json, kept from the earlier call)")
     ap.add_argument("--trained", default=None, metavar="IDM_DIR",
                     help="score this already trained IDM (e.g. a study's --base/idm, trained with the config's "
                          "overrides) instead of training one; one --variant names it")
@@ -390,8 +307,11 @@ def main() -> int:
             rows = merge_rows(kept, rows)
             print(f"{earlier}: kept its {len(kept)} earlier row(s) beside this run's (--fresh: this run's only)")
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=str))  # first: the numbers survive
-    write_report(rows, out, cfg_study, config_rel, args.note)
+    write_json(rows, out.with_suffix(".json"), indent=2, default=str)  # first: the numbers survive
+    earlier_meta = out.with_suffix(".meta.json")
+    note = args.note if args.note is not None else (
+        json.loads(earlier_meta.read_text()).get("note", "") if earlier_meta.exists() else "")
+    write_report(rows, out, cfg_study, config_rel, note)
     print(out.read_text())
     return 0
 

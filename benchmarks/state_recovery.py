@@ -135,33 +135,9 @@ def study(cfg: dict, base: Path, labelled: str, true: str) -> dict:
     return out
 
 
-def report(res: dict, config: str, base: str, labelled: str, true: str) -> str:
-    lines = [
-        "# Actions from states: the two halves of the state-IDM route",
-        "",
-        f"Produced by `python benchmarks/state_recovery.py --config {config} --base {base}` (its docstring says what "
-        f"each column is); buffers `{labelled}` (state and action IDM labels) and `{true}` (the simulator's states "
-        "and the expert's actions, same first frames); machine: 2-core x86_64 CPU, no GPU. Action L1 against the "
-        "expert's actions, the last (padding) step left out.",
-        "",
-        f"Seen-task demos the map is fitted on: {res['demos']} (tasks {', '.join(map(str, res['seen_task_ids']))}). "
-        "Leave-one-task-out L1 of the map on the demos (true states): "
-        + ", ".join(f"task {t} {v:.3f}" for t, v in res["held_out_task"].items()) + ". The demos' mean "
-        "state change per step, per state dimension (what the map differentiates): "
-        + ", ".join(f"{v:.4f}" for v in res["state_step"]) + ".",
-        "",
-        "| rollouts | n | map from true states | map from state-IDM states | action IDM | seen demos' per-step "
-        "average | state IDM error per state dimension |",
-        "|---|---:|---:|---:|---:|---:|---|",
-    ]
-    for part, r in res["buffers"].items():
-        lines.append(f"| {part} | {r['rollouts']} | {r['from_true_states']:.3f} | {r['from_state_idm']:.3f} | "
-                     f"{r['action_idm']:.3f} | {r['step_average']:.3f} | "
-                     + ", ".join(f"{v:.4f}" for v in r["state_idm_error"]) + " |")
-    return "\n".join(lines) + "\n"
-
-
 def main() -> int:
+    from leaderboards.study_tables import state_recovery_report
+    from leaderboards.tables_api import write_json, write_markdown
     from v2w_cli.quickstart import load_config
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -170,13 +146,17 @@ def main() -> int:
     ap.add_argument("--labelled", default="buffer-oracle-120f", help="buffer labelled by the IDMs (under study/)")
     ap.add_argument("--true", default="buffer-oracle-idm-120f", help="buffer with the true states and actions")
     ap.add_argument("--out", default=None, help="write the Markdown report here (default: print only)")
+    ap.add_argument("--note", default="", help="a paragraph added to the report under the table (a reading)")
     args = ap.parse_args()
     res = study(load_config(args.config), Path(args.base), args.labelled, args.true)
-    text = report(res, os.path.relpath(args.config, ROOT), args.base, args.labelled, args.true)
+    # The call's arguments the report quotes, kept in the JSON so the table rebuilds from it alone.
+    res["meta"] = {"config": os.path.relpath(args.config, ROOT), "base": args.base, "labelled": args.labelled,
+                   "true": args.true, "note": args.note}
+    report = state_recovery_report(res)
     if args.out:
-        Path(args.out).write_text(text)
-        Path(args.out).with_suffix(".json").write_text(json.dumps(res, indent=2))
-    print(text)
+        write_json(res, Path(args.out).with_suffix(".json"), indent=2)
+        write_markdown(report, args.out)
+    print(report.to_markdown())
     return 0
 
 

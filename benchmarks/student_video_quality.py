@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import platform
-import shlex
 import time
 from pathlib import Path
 
@@ -64,24 +63,6 @@ def summarise(rows: list[dict]) -> dict:
         mse, copy = (float(np.mean(v)) for v in zip(*vals))
         out[part] = {"mse": mse, "copy_first_mse": copy, "ratio": mse / copy if copy > 0 else None}
     return out
-
-
-def render(summary_rows: list[dict], header: str) -> str:
-    lines = [header, "", "| student | group | rollouts | frame MSE | copy-first | ratio | agentview ratio | "
-             "wrist ratio |", "|---|---|---:|---:|---:|---:|---:|---:|"]
-
-    def ratio(part):
-        return f"{part['ratio']:.2f}x" if part and part["ratio"] is not None else "-"
-
-    for r in summary_rows:
-        f = r["frame"]
-        lines.append(f"| {r['student']} | {r['group']} | {r['rollouts']} | "
-                     + (f"{f['mse']:.4f} | {f['copy_first_mse']:.4f} | " if f else "- | - | ")
-                     + f"{ratio(f)} | {ratio(r['agentview'])} | {ratio(r['wrist'])} |")
-    lines += ["", "ratio: the prediction's moving-pixel MSE over copy-first's (a video that never moves); below 1, "
-              "the video expert predicts where the scene moves. Per view: the same over the agentview (left) and "
-              "wrist (right) halves."]
-    return "\n".join(lines) + "\n"
 
 
 def sheet(sheets: list, path: Path) -> None:
@@ -156,22 +137,18 @@ def main(argv=None) -> int:
             f = summary_rows[-1]["frame"]
             print(f"[student video] {name}, {group}: " + (f"MSE {f['mse']:.4f} vs copy-first {f['copy_first_mse']:.4f}"
                                                         if f else "no moving pixels"), flush=True)
-    from leaderboards.build import board_layout, figure_link
+    from leaderboards.build import board_layout
+    from leaderboards.study_tables import student_video_report
+    from leaderboards.tables_api import write_json, write_markdown
 
     out, figures = board_layout(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    machine = f"{platform.machine()} CPU, {os.cpu_count()} cores, no GPU"
-    header = "\n".join([
-        "# The student's video expert: predicted futures against the simulator's, held-out init states", "",
-        "Command: `python benchmarks/student_video_quality.py --data " + args.data + " "
-        + " ".join(f"--student {shlex.quote(f'{n}={p}')}" for n, p in students)
-        + f" --rollouts {args.rollouts} --trial-start {args.trial_start}`; machine: {machine}, "
-          f"{time.strftime('%Y-%m-%d')}, {round((time.time() - started) / 60)} min with other jobs on the cores. "
-          f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}.", "",
-        f"![predicted vs real]({figure_link('student_video_sheet.png')})"])
-    (out / "student_video_quality.md").write_text(render(summary_rows, header))
-    (out / "student_video_quality.json").write_text(json.dumps({"summary": summary_rows, "rows": rows,
-                                                                "args": vars(args)}, indent=2))
+    # What the table needs of this run beyond its numbers (the command is rebuilt from args).
+    meta = {"machine": f"{platform.machine()} CPU, {os.cpu_count()} cores, no GPU", "date": time.strftime("%Y-%m-%d"),
+            "minutes": round((time.time() - started) / 60)}
+    results = {"summary": summary_rows, "rows": rows, "args": vars(args), "meta": meta}
+    write_json(results, out / "student_video_quality.json", indent=2)  # first: the numbers survive
+    write_markdown(student_video_report(json.loads(json.dumps(results))), out / "student_video_quality.md")
     sheet(sheets, figures / "student_video_sheet.png")
     print(f"wrote {out / 'student_video_quality.md'} and {figures / 'student_video_sheet.png'}")
     return 0

@@ -28,16 +28,15 @@ import argparse
 import json
 import os
 import platform
-import shlex
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from leaderboards.study_tables import named_spec, teacher_quality_report  # noqa: E402
+from leaderboards.tables_api import write_json, write_markdown  # noqa: E402
+
 QUICKSTART = dict(benchmark="metaworld", suite="mt50", regime="novel", split="siblings", tasks="4,18,20,21,48,49")
-
-
-SEEN_BAR = 0.5  # issue 30: seen teacher MSE at most half of copy-first
 
 
 def generated(teacher, checkpoint: str | None, ep, frames: int, cache: str | None):
@@ -62,77 +61,6 @@ def generated(teacher, checkpoint: str | None, ep, frames: int, cache: str | Non
     np.save(tmp, video)
     os.replace(tmp, path)
     return video
-
-
-def bars(rows: list[dict]) -> list[str]:
-    """Each learned teacher's verdict on the board's three bars, from its rows (``bar`` lines of the board).
-
-    Seen MSE at most half of copy-first; withheld MSE below copy-first; for every IDM, its L1 on the withheld
-    teacher frames below the blind label."""
-    out = []
-    for teacher in dict.fromkeys(r["teacher"] for r in rows if r["checkpoint"] is not None):
-        mine = [r for r in rows if r["teacher"] == teacher]
-        first_idm = mine[0]["idm"]
-        by_group = {r["group"]: r for r in mine if r["idm"] == first_idm}
-        checks = []
-        seen, withheld = by_group.get("seen"), by_group.get("withheld")
-        if seen and seen["teacher_mse"] is not None:
-            ratio = seen["teacher_mse"] / seen["copy_first_mse"]
-            checks.append(f"seen {ratio:.2f}x copy-first ({'met' if ratio <= SEEN_BAR else 'missed'}, "
-                          f"bar {SEEN_BAR:g}x)")
-        if withheld and withheld["teacher_mse"] is not None:
-            ratio = withheld["teacher_mse"] / withheld["copy_first_mse"]
-            checks.append(f"withheld {ratio:.2f}x copy-first ({'met' if ratio < 1 else 'missed'}, bar < 1x)")
-        for r in mine:
-            if r["group"] == "withheld" and r["idm_l1"] is not None and r["task_step_mean_l1"] is not None:
-                ok = r["idm_l1"] < r["task_step_mean_l1"]
-                checks.append(f"`{r['idm']}` L1 {r['idm_l1']:.3f} vs blind {r['task_step_mean_l1']:.3f} on the "
-                              f"withheld frames ({'met' if ok else 'missed'})")
-        out.append(f"- **{teacher}**: " + "; ".join(checks))
-    return out
-
-
-def render(rows: list[dict], header: str) -> str:
-    """The board's markdown: futures (one row per teacher and group), labels (one per IDM too), bars."""
-
-    def f(v, d=4):
-        return "–" if v is None else f"{v:.{d}f}"
-
-    idms = list(dict.fromkeys(r["idm"] for r in rows))
-    oracle_l1 = {(r["idm"], r["group"]): r["idm_l1"] for r in rows if r["checkpoint"] is None}
-    lines = [header, "", "## Futures", "",
-             "| teacher | tasks | rollouts | teacher MSE | copy-first MSE | teacher / copy-first | mean-future MSE |",
-             "|---|---|---:|---:|---:|---:|---:|"]
-    for r in rows:
-        if r["idm"] != idms[0]:
-            continue  # the frames, hence the MSEs, are the same whichever IDM labels them
-        ratio = (r["teacher_mse"] / r["copy_first_mse"]) if r["teacher_mse"] is not None else None
-        lines.append(f"| {r['teacher']} | {r['group']} | {r['n']} | {f(r['teacher_mse'])} | "
-                     f"{f(r['copy_first_mse'])} | {f(ratio, 2)} | {f(r['mean_future_mse'])} |")
-    lines += ["", "## Labels: each IDM's action L1 on the teacher's frames", "",
-              "| teacher | tasks | IDM | IDM L1 (teacher frames) | per action dim | IDM L1 (oracle frames) "
-              "| blind label L1 | blind, per action dim |",
-              "|---|---|---|---:|---|---:|---:|---|"]
-
-    def dims(v):
-        return "–" if not v else " / ".join(f"{x:.2f}" for x in v)
-
-    for r in sorted(rows, key=lambda r: idms.index(r["idm"])):
-        lines.append(f"| {r['teacher']} | {r['group']} | `{r['idm']}` | {f(r['idm_l1'], 3)} | "
-                     f"{dims(r.get('idm_l1_dims'))} | {f(oracle_l1.get((r['idm'], r['group'])), 3)} | "
-                     f"{f(r['task_step_mean_l1'], 3)} | {dims(r.get('task_step_mean_l1_dims'))} |")
-    lines += ["", "## Bars (issue 30)", "",
-              "Seen teacher MSE at most half of copy-first; withheld teacher MSE below copy-first; an IDM's L1 "
-              "on the withheld teacher frames below the blind label (shown beside its L1 on the oracle's own "
-              "frames, what a perfect teacher would get).", "", *bars(rows), "",
-              "![generated vs real](../figures/teacher_quality_sheet.png)", ""]
-    return "\n".join(lines)
-
-
-def named(spec: str) -> tuple[str, str]:
-    """``NAME=PATH`` or ``PATH`` (then named by the folder's name)."""
-    name, sep, path = spec.partition("=")
-    return (name, path) if sep else (Path(spec).name, spec)
 
 
 def main(argv=None) -> int:
@@ -167,7 +95,7 @@ def main(argv=None) -> int:
     for spec in args.teacher:
         if "=" not in spec:
             ap.error(f"--teacher {spec!r}: expected NAME=CHECKPOINT")
-    idm_specs = [named(s) for s in args.idm]
+    idm_specs = [named_spec(s) for s in args.idm]
     for name, path in idm_specs + [(n, c) for n, c in teachers]:
         if not Path(path).exists():
             ap.error(f"{name}: no such folder {path}")
@@ -216,22 +144,12 @@ def main(argv=None) -> int:
                               f" IDM L1 {s[g]['idm_l1']:.3f} (blind {s[g]['task_step_mean_l1']:.3f})"
                               for g in ("seen", "withheld")), flush=True)
 
-    machine = f"{platform.machine()} CPU, {os.cpu_count()} cores, no GPU"
-    header = "\n".join([
-        "# Teacher quality: generated futures against the simulator's, from held-out init states", "",
-        f"Command: `python benchmarks/teacher_quality.py --data {args.data} "
-        + " ".join(f"--idm {shlex.quote(f'{n}={p}')}" for n, p in idm_specs) + " "
-        + " ".join(f"--teacher {shlex.quote(f'{n}={c}')}" for n, c in teachers)
-        + f" --rollouts {args.rollouts} --frames {args.frames} --trial-start {args.trial_start}`; machine: {machine}, "
-          f"{time.strftime('%Y-%m-%d')}, {round((time.time() - started) / 60)} min with other jobs on the cores. "
-          f"Regime: {args.benchmark}/{args.suite} {args.regime} {args.split}, tasks {args.tasks}; first frames at "
-          f"init states {args.trial_start} on (no demo's). Moving-pixel MSE over the pixels that move in the "
-          "expert's future (pixels in [0, 1]). IDM L1: the action L1 of each IDM's labels against the expert's "
-          "actions; blind label: the task-and-step average action of the real demos (of all tasks for a withheld "
-          "one). The mean-future column is a reference, not a target: a sharp sample is not expected to beat a "
-          "blurred mean in MSE."])
-    (out / "teacher_quality.md").write_text(render(rows, header))
-    (out / "teacher_quality.json").write_text(json.dumps({"rows": rows, "args": vars(args)}, indent=2, default=str))
+    # What the table needs of this run beyond its numbers (the command is rebuilt from args).
+    meta = {"machine": f"{platform.machine()} CPU, {os.cpu_count()} cores, no GPU", "date": time.strftime("%Y-%m-%d"),
+            "minutes": round((time.time() - started) / 60)}
+    results = {"rows": rows, "args": vars(args), "meta": meta}
+    write_json(results, out / "teacher_quality.json", indent=2, default=str)  # first: the numbers survive
+    write_markdown(teacher_quality_report(json.loads(json.dumps(results, default=str))), out / "teacher_quality.md")
 
     from leaderboards.sheets import contact_sheet
 
