@@ -29,6 +29,11 @@ import sys
 import time
 from pathlib import Path
 
+from leaderboards.study_tables import (LIBERO_EXPERT_SUITE, libero_expert_cells, libero_expert_episodes,
+                                       libero_expert_raised, libero_expert_report, libero_expert_rows,
+                                       libero_expert_totals, read_causes)
+from leaderboards.tables_api import Report, Table, write_json, write_markdown
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -103,19 +108,18 @@ def metaworld_table(rows: list[dict], args, command: str, elapsed: float) -> str
         f"- Overall: **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {perfect}/{len(rows)} tasks at "
         f"100%, {at90}/{len(rows)} at >= 90%.",
         "",
-        "| id | task | difficulty | success | rate | mean steps (successes) |",
-        "|---:|---|---|---:|---:|---:|",
+        Table(["id", "task", "difficulty", "success", "rate", "mean steps (successes)"], align="rllrrr",
+              rows=[[r["task_id"], r["task"], r["difficulty"], f"{r['successes']}/{r['trials']}",
+                     f"{100 * r['successes'] / r['trials']:.0f}%",
+                     f"{r['mean_steps']:.0f}" if r["mean_steps"] is not None else "-"]
+                    for r in sorted(rows, key=lambda r: r["task_id"])]),
     ]
-    for r in sorted(rows, key=lambda r: r["task_id"]):
-        steps = f"{r['mean_steps']:.0f}" if r["mean_steps"] is not None else "-"
-        lines.append(f"| {r['task_id']} | {r['task']} | {r['difficulty']} | {r['successes']}/{r['trials']} "
-                     f"| {100 * r['successes'] / r['trials']:.0f}% | {steps} |")
     below = [r for r in rows if r["successes"] < r["trials"]]
     if below:
         lines += ["", "Tasks below 100%: " + ", ".join(
             f"{r['task']} ({r['successes']}/{r['trials']})" for r in sorted(below, key=lambda r: r["successes"]))
             + "."]
-    return "\n".join(lines) + "\n"
+    return Report(lines + [""]).to_markdown()
 
 
 # -------------------------------------------------------------------- LIBERO
@@ -137,33 +141,11 @@ def run_libero(args) -> list[dict]:
     def on_task(res):
         # Keep a partial table on disk so a long run that is cut short still leaves results.
         episodes.extend(res)
-        partial.write_text(libero_table(_libero_rows(episodes), args, "(partial run in progress) " + " ".join(sys.argv),
-                                        time.time() - t0))
+        write_markdown(libero_table(libero_expert_rows(episodes), args,
+                                    "(partial run in progress) " + " ".join(sys.argv), time.time() - t0), partial)
 
     evaluate(_libero_jobs(args), workers=2, on_task=on_task)
-    return _libero_rows(episodes)
-
-
-def _libero_rows(episodes: list[dict]) -> list[dict]:
-    from v2w_envs.protocol import LIBERO_TASKS
-
-    rows = []
-    keys = sorted({(e["suite"], e["task_id"]) for e in episodes},
-                  key=lambda k: (list(LIBERO_TASKS).index(k[0]), k[1]))
-    for suite, tid in keys:
-        eps = [e for e in episodes if (e["suite"], e["task_id"]) == (suite, tid)]
-        ok = [e["steps"] for e in eps if e["success"]]
-        rows.append(dict(suite=suite, task_id=tid, instruction=LIBERO_TASKS[suite][tid],
-                         successes=len(ok), trials=len(eps), mean_steps=(sum(ok) / len(ok)) if ok else None,
-                         failed_trials=sorted(e["trial"] for e in eps if not e["success"]),
-                         errors=sorted({e["error"] for e in eps if e.get("error")})))
-    return rows
-
-
-def _libero_totals(rows: list[dict]) -> tuple[int, int, int]:
-    """(successes, trials, tasks at >= 90%) over the table's rows."""
-    return (sum(r["successes"] for r in rows), sum(r["trials"] for r in rows),
-            sum(r["successes"] >= 0.9 * r["trials"] for r in rows))
+    return libero_expert_rows(episodes)
 
 
 def _libero_versions() -> str:
@@ -173,25 +155,10 @@ def _libero_versions() -> str:
             f"mujoco {version('mujoco')}, Python {platform.python_version()}.")
 
 
-def _libero_task_row(r: dict, *extra: str) -> str:
-    """``| suite | id | instruction | *extra | success | rate | mean steps | failed |``."""
-    mean = f"{r['mean_steps']:.0f}" if r["mean_steps"] is not None else "-"
-    fails = ", ".join(map(str, r["failed_trials"])) or "-"
-    return " | ".join(("", r["suite"], str(r["task_id"]), r["instruction"], *extra, f"{r['successes']}/{r['trials']}",
-                       f"{100 * r['successes'] / max(r['trials'], 1):.0f}%", mean, fails, "")).strip()
-
-
-def _libero_raised(rows: list[dict], limit: int | None = None) -> list[str]:
-    errs = [(r, e) for r in rows for e in r["errors"]]
-    if not errs:
-        return []
-    return ["", "Episodes that raised: " + "; ".join(f"{r['suite']} {r['task_id']}: {e[:limit]}" for r, e in errs)]
-
-
 def libero_table(rows, args, command, elapsed) -> str:
     from v2w_envs.protocol import STEP_LIMITS
 
-    total, n, at90 = _libero_totals(rows)
+    total, n, at90 = libero_expert_totals(rows)
     lines = [
         "# LIBERO scripted experts: success per task",
         "",
@@ -207,16 +174,15 @@ def libero_table(rows, args, command, elapsed) -> str:
         _libero_versions(),
         f"- Overall: **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {at90}/{len(rows)} tasks at >= 90%.",
         "",
-        "| suite | id | instruction | success | rate | mean steps (successes) | failed trials |",
-        "|---|---:|---|---:|---:|---:|---|",
+        Table(["suite", "id", "instruction", "success", "rate", "mean steps (successes)", "failed trials"],
+              align="lrlrrrl", rows=[libero_expert_cells(r) for r in rows]),
     ]
-    lines += [_libero_task_row(r) for r in rows]
-    lines += _libero_raised(rows)
-    return "\n".join(lines) + "\n"
+    lines += libero_expert_raised(rows)
+    return Report(lines + [""]).to_markdown()
 
 
 # ------------------------------------------------------------- LIBERO via the DB
-EXPERT_SUITE = "experts-libero"
+EXPERT_SUITE = LIBERO_EXPERT_SUITE
 
 
 def chosen_tasks(tasks) -> dict[str, list[int]]:
@@ -246,23 +212,6 @@ def libero_subset_suite(tasks, first_trial: int, trials: int):
     return parse_suite(data, default_name=EXPERT_SUITE)
 
 
-def db_episodes(db_path: str, label: str = "expert") -> list[dict]:
-    """Every expert episode of the experts suite recorded in ``db_path`` (the newest row per key)."""
-    from suites import db as results_db
-
-    conn = results_db.open_readonly(db_path)  # a mistyped path is an error, not a new empty database
-    rows = conn.execute(
-        "SELECT task_suite, task_id, trial, success, steps, error, wall_time_s, started_at FROM episodes "
-        "WHERE suite = ? AND policy = ? ORDER BY id", (EXPERT_SUITE, label)).fetchall()
-    conn.close()
-    latest = {}
-    for r in rows:
-        latest[(r["task_suite"], r["task_id"], r["trial"])] = dict(
-            suite=r["task_suite"], task_id=r["task_id"], trial=r["trial"], success=bool(r["success"]),
-            steps=r["steps"], error=r["error"], seconds=r["wall_time_s"], started=r["started_at"])
-    return list(latest.values())
-
-
 def delete_episodes(db_path: str, tasks, trials, label: str = "expert") -> int:
     """Delete the recorded expert episodes of ``tasks`` (``suite`` or ``suite:id``; None: all)
     on init states ``trials``, so a changed expert is measured again (the harness skips recorded keys)."""
@@ -280,86 +229,7 @@ def delete_episodes(db_path: str, tasks, trials, label: str = "expert") -> int:
     return n
 
 
-def _ranges(ids) -> str:
-    """[0, 1, 2, 5, 7, 8] -> '0-2, 5, 7-8'."""
-    ids = sorted(set(ids))
-    out, start = [], None
-    for i, k in enumerate(ids):
-        if start is None:
-            start = k
-        if i + 1 == len(ids) or ids[i + 1] != k + 1:
-            out.append(f"{start}" if start == k else f"{start}-{k}")
-            start = None
-    return ", ".join(out) or "-"
-
-
-def libero_db_table(episodes: list[dict], command: str, causes: dict | None = None) -> str:
-    from v2w_envs.protocol import LIBERO_TASKS, STEP_LIMITS
-
-    rows = _libero_rows(episodes)
-    for r in rows:
-        eps = [e for e in episodes if (e["suite"], e["task_id"]) == (r["suite"], r["task_id"])]
-        r["covered"] = _ranges(e["trial"] for e in eps)
-        days = sorted({time.strftime("%Y-%m-%d", time.gmtime(e["started"])) for e in eps if e.get("started")})
-        r["recorded"] = days[0] if len(days) == 1 else (f"{days[0]} to {days[-1]}" if days else "-")
-    total, n, at90 = _libero_totals(rows)
-    wall = sum(e["seconds"] or 0.0 for e in episodes)
-    steps = sum(max(e["steps"], 0) for e in episodes)
-    lines = [
-        "# LIBERO scripted experts: success per task",
-        "",
-        "`v2w_envs.experts.libero.LiberoExpert` (closed loop on privileged simulator state: object, "
-        "fixture and BDDL region poses; no recorded actions) through the evaluation harness "
-        f"(`--policy expert`, suite `suites/{EXPERT_SUITE}.yaml`, env `Vid2WAM/LiberoLowData-v0`), "
-        f"step limits {STEP_LIMITS['openvla']} (after 10 settle steps). Success = LIBERO's BDDL goal "
-        "(`info['is_success']`, the episode terminates). Built from every expert episode in the results "
-        "database; the *init states* column says exactly which official init states each row covers, and "
-        "*recorded* the UTC day its episodes ran (the expert code of that day: `git log` on "
-        "`v2w_envs/experts/libero`; a row is re-measured after a change with `--rerun`).",
-        "",
-        f"- Command: `{command}`; episodes recorded by `python benchmarks/expert_success.py --benchmark libero "
-        "--db leaderboards/databases/experts_libero.db --tasks SUITE:ID --trials 50` (or "
-        "`v2w eval experts-libero --policy expert --db leaderboards/databases/experts_libero.db` for all of them).",
-        f"- Machine: {machine_description()}, niced and shared with other jobs; {len(episodes)} episodes, {steps} env "
-        f"steps, {wall:.0f} s of episode wall time ({60 * len(episodes) / max(wall, 1e-9):.1f} episodes/min, "
-        f"{steps / max(wall, 1e-9):.0f} steps/s in one process). The episodes render no image: observations "
-        "render lazily and the expert reads only simulator state, so a run is physics bound.",
-        _libero_versions(),
-        f"- Overall (measured rows only): **{total}/{n} = {100 * total / max(n, 1):.1f}%**; {at90}/{len(rows)} "
-        f"measured tasks at >= 90%; {len(rows)}/{sum(map(len, LIBERO_TASKS.values()))} tasks measured.",
-        "",
-        "| suite | id | instruction | init states | success | rate | mean steps (successes) | failed init states "
-        "| recorded |",
-        "|---|---:|---|---|---:|---:|---:|---|---|",
-    ]
-    lines += [_libero_task_row(r, r["covered"]) + f" {r['recorded']} |" for r in rows]
-    measured = {(r["suite"], r["task_id"]) for r in rows}
-    missing = [f"{s} {i}" for s in LIBERO_TASKS for i in range(len(LIBERO_TASKS[s])) if (s, i) not in measured]
-    if missing:
-        lines += ["", f"Not in the database yet: {', '.join(missing)}."]
-    lines += _libero_raised(rows, limit=200)
-    if causes:
-        lines += ["", "## Failure causes", ""]
-        lines += [f"- **{k}**: {v}" for k, v in causes.items()]
-    return "\n".join(lines) + "\n"
-
-
 CAUSES_FILE = ROOT / "leaderboards/experts_libero_causes.md"
-
-
-def read_causes(path: Path) -> dict[str, str]:
-    """The hand-written notes kept under the table: one ``- **task**: cause`` line each, in file order.
-
-    A ``- **`` line whose key is not closed by ``**:`` is an error (it would render as a stray ``**:``)."""
-    causes = {}
-    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
-        if line.startswith("- **"):
-            key, sep, text = line[4:].partition("**:")
-            if not sep or "**" in key:
-                raise ValueError(f"{path}:{n}: a note line must read '- **task**: cause' (the key closed by "
-                                 f"'**:'), got {line[:80]!r}")
-            causes[key] = text.strip()
-    return causes
 
 
 def run_libero_db(args) -> int:
@@ -372,10 +242,13 @@ def run_libero_db(args) -> int:
             n = delete_episodes(args.db, args.tasks, range(args.first_trial, args.first_trial + args.trials))
             print(f"--rerun: deleted {n} recorded episodes of {' '.join(args.tasks or ['all tasks'])}")
         run_suite(suite, "expert", db_path=args.db, workers=args.workers, progress=False)
-    episodes = db_episodes(args.db)
+    episodes = libero_expert_episodes(args.db)
     causes = read_causes(CAUSES_FILE) if CAUSES_FILE.exists() else None
     out = Path(args.out or ROOT / "leaderboards/tables/experts_libero.md")
-    out.write_text(libero_db_table(episodes, command, causes))
+    # The call's stamp beside the table, so `python -m leaderboards.rebuild` rebuilds it from the database.
+    meta = {"command": command, "machine": machine_description(), "versions": _libero_versions()}
+    write_json(meta, out.with_suffix(".meta.json"), indent=2)
+    write_markdown(libero_expert_report(episodes, meta, causes), out)
     print(f"wrote {out} from {len(episodes)} episodes in {args.db}")
     return 0
 
@@ -411,8 +284,7 @@ def main(argv=None) -> int:
     t0 = time.time()
     rows = run(args)
     out = Path(args.out or ROOT / default_out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(table(rows, args, command, time.time() - t0))
+    write_markdown(table(rows, args, command, time.time() - t0), out)
     print(f"wrote {out}")
     return 0
 

@@ -21,44 +21,15 @@ import sys
 import time
 from pathlib import Path
 
-GROUPS = {"task": "task_name", "task_suite": "task_suite", "factor": "factor", "variant": "variant"}
+from leaderboards.study_tables import EXPERT_GROUPS, expert_table_report
+from leaderboards.tables_api import write_json, write_markdown
+
+GROUPS = EXPERT_GROUPS
 
 
 def _machine() -> str:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return f"{cores}-core CPU ({platform.machine()}), load average {os.getloadavg()[0]:.1f} when the table was built"
-
-
-def table(episodes: list[dict], by: list[str], command: str, notes: list[str] = ()) -> str:
-    from leaderboards.build import wilson_interval
-
-    keys = [GROUPS[b] for b in by]
-    groups: dict[tuple, list[dict]] = {}
-    for e in episodes:
-        groups.setdefault(tuple(e[k] for k in keys), []).append(e)
-    bench = sorted({e["benchmark"] for e in episodes})
-    header = [b.replace("_", " ") for b in by] + ["success", "95% CI", "episodes", "mean steps (successes)",
-                                                     "raised", "trials"]
-    lines = [f"# Scripted expert: {', '.join(bench)}", "",
-             f"- Command: `{command}`", f"- Episodes: {len(episodes)} from `{sorted({e['suite'] for e in episodes})}`",
-             f"- Machine: {_machine()}; built {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}", *notes, "",
-             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    total_k = total_n = 0
-    for key in sorted(groups, key=lambda k: tuple(str(x) for x in k)):
-        eps = groups[key]
-        k, n = sum(int(e["success"]) for e in eps), len(eps)
-        total_k, total_n = total_k + k, total_n + n
-        lo, hi = wilson_interval(k, n)
-        steps = [e["steps"] for e in eps if e["success"]]
-        raised = sum(1 for e in eps if e["error"])
-        trials = sorted({e["trial"] for e in eps})
-        span = f"{trials[0]}-{trials[-1]}" if len(trials) > 1 else str(trials[0])
-        cells = [*map(str, key), f"{k}/{n} ({100 * k / n:.0f}%)", f"{100 * lo:.0f}-{100 * hi:.0f}%", str(n),
-                 f"{sum(steps) / len(steps):.0f}" if steps else "-", str(raised), span]
-        lines.append("| " + " | ".join(cells) + " |")
-    lines.append("| **all** |" + " |" * (len(by) - 1) + f" {total_k}/{total_n} ({100 * total_k / max(total_n, 1):.0f}%)"
-                 + " | | | | | |")
-    return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
@@ -79,10 +50,15 @@ def main(argv=None) -> int:
     if not episodes:
         parser.error(f"{args.db} holds no episodes of policy {args.policy!r}")
     command = "python benchmarks/expert_table.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
-    text = table(episodes, by, command, [f"- {n}" for n in args.note])
+    # The call's stamp; with --out it is kept beside the table (<stem>.meta.json) with the grouping, so
+    # `python -m leaderboards.rebuild` rebuilds the table from the database.
+    meta = {"db": args.db, "by": by, "policy": args.policy, "command": command, "machine": _machine(),
+            "built": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "notes": args.note}
+    report = expert_table_report(episodes, by, meta)
     if args.out:
-        Path(args.out).write_text(text)
-    print(text, end="")
+        write_json(meta, Path(args.out).with_suffix(".meta.json"), indent=2)
+        write_markdown(report, args.out)
+    print(report.to_markdown(), end="")
     return 0
 
 

@@ -37,6 +37,7 @@ from typing import Iterable
 import yaml
 
 from leaderboards import paired
+from leaderboards.tables_api import Table as PipeTable
 from suites import db as results_db
 from v2w_envs.benchmark import Benchmark, LeaderboardTable, benchmark_names, get_benchmark
 
@@ -659,10 +660,6 @@ def _tex_escape(s: str) -> str:
     return "".join(_TEX_SPECIAL.get(c, c) for c in str(s))
 
 
-def _md_escape(s: str) -> str:
-    return str(s).replace("|", "\\|")
-
-
 def _legend(t: Table) -> str:
     if t.legend:
         return t.legend
@@ -673,18 +670,12 @@ def _legend(t: Table) -> str:
 
 
 def to_markdown(t: Table) -> str:
-    lines = [f"### {t.title}", "", t.caption + (f" (paper: `{t.source}`)" if t.source else ""), "",
-             "| " + " | ".join(_md_escape(h) for h in t.headers()) + " |",
-             "|" + "|".join(["---"] * len(t.label_headers) + ["---:"] * len(t.columns)) + "|"]
-    for r in t.rows:
-        labels = [f"*{_md_escape(x)}*" if r.reference else _md_escape(x) for x in r.labels]
-        lines.append(
-            "| " + " | ".join(labels + [_md_escape(cell_text(r.cells.get(k), "md")) for k, _ in t.columns]) + " |"
-        )
-    if not t.rows:
-        lines.append("| " + " | ".join(["(no rows)"] + [""] * (len(t.headers()) - 1)) + " |")
-    lines += ["", _legend(t), ""]
-    return "\n".join(lines)
+    # The pipe table is the shared writer's (tables_api escapes the cells); reference labels in italics.
+    rows = [[f"*{x}*" if r.reference else x for x in r.labels] + [cell_text(r.cells.get(k), "md") for k, _ in t.columns]
+            for r in t.rows] or [["(no rows)"] + [""] * (len(t.headers()) - 1)]
+    pipe = PipeTable(t.headers(), rows=rows, align="l" * len(t.label_headers) + "r" * len(t.columns))
+    return "\n".join([f"### {t.title}", "", t.caption + (f" (paper: `{t.source}`)" if t.source else ""), "",
+                      *pipe.pipe_lines(), "", _legend(t), ""])
 
 
 def to_latex(t: Table) -> str:

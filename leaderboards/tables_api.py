@@ -12,8 +12,8 @@ Markdown from the same two pieces:
 crash or a concurrent reader never sees half a table, and :func:`write_json` does the same for the result
 files the tables are rebuilt from (``python -m leaderboards.rebuild``).
 
-The rendering reproduces the committed tables byte for byte: ``| a | b |`` rows, ``|---|---:|`` alignment
-rows, an empty cell written as ``| |``, and ``|`` inside a cell escaped as ``\\|``.
+The rendering is the one every committed table uses: ``| a | b |`` rows (an empty cell is ``|  |``),
+``|---|---:|`` alignment rows, and ``|`` inside a cell escaped as ``\\|``.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ class Table:
 
 
 def _pipe_row(cells: Sequence[object]) -> str:
-    return "|" + "|".join(f" {escape_cell(c)} " if str(c) != "" else " " for c in cells) + "|"
+    return "| " + " | ".join(escape_cell(c) for c in cells) + " |"
 
 
 Block = Union[str, Table]

@@ -33,24 +33,31 @@ def test_a_subset_run_records_the_full_suites_episodes():
 
 
 def test_init_state_ranges_are_written_compactly():
-    mod = _module()
-    assert mod._ranges([5, 0, 1, 2, 7, 8]) == "0-2, 5, 7-8"
-    assert mod._ranges([]) == "-"
+    from leaderboards.study_tables import id_ranges
+
+    assert id_ranges([5, 0, 1, 2, 7, 8]) == "0-2, 5, 7-8"
+    assert id_ranges([]) == "-"
 
 
 def test_both_libero_tables_share_one_row_format(tmp_path):
     import pytest
 
-    mod = _module()
+    from leaderboards import study_tables as st
+    from leaderboards.tables_api import Table
+
     row = dict(suite="goal", task_id=3, instruction="open the drawer", successes=9, trials=10, mean_steps=101.4,
                failed_trials=[4], errors=["boom " * 100])
-    assert mod._libero_task_row(row) == "| goal | 3 | open the drawer | 9/10 | 90% | 101 | 4 |"
-    assert mod._libero_task_row(dict(row, mean_steps=None, failed_trials=[]), "0-9") == (
+
+    def line(*cells):
+        return Table([str(i) for i in range(len(cells))], rows=[cells]).pipe_lines()[2]
+
+    assert line(*st.libero_expert_cells(row)) == "| goal | 3 | open the drawer | 9/10 | 90% | 101 | 4 |"
+    assert line(*st.libero_expert_cells(dict(row, mean_steps=None, failed_trials=[]), "0-9")) == (
         "| goal | 3 | open the drawer | 0-9 | 9/10 | 90% | - | - |")
-    assert mod._libero_totals([row, dict(row, successes=8)]) == (17, 20, 1)
-    assert mod._libero_raised([row], limit=9) == ["", "Episodes that raised: goal 3: boom boom"]
+    assert st.libero_expert_totals([row, dict(row, successes=8)]) == (17, 20, 1)
+    assert st.libero_expert_raised([row], limit=9) == ["", "Episodes that raised: goal 3: boom boom"]
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        mod.db_episodes(str(tmp_path / "typo.db"))
+        st.libero_expert_episodes(str(tmp_path / "typo.db"))
     assert not (tmp_path / "typo.db").exists()
 
 

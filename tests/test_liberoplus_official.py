@@ -560,7 +560,9 @@ def test_expert_table_counts_its_database_and_explains_every_failure():
     assert {f for f, _, _ in rows} == set(RUNNABLE)
     for factor, k, n in rows:
         assert f"| {factor} | official | {n} " in text and f"| {k}/{n} = {100 * k / n:.0f}% " in text, factor
-    causes = mod._causes()
+    from leaderboards.study_tables import liberoplus_causes
+
+    causes = liberoplus_causes(mod.CAUSES_FILE)
     assert failed and all(f"{s} {v}" in causes for s, v in failed)
     assert "not yet looked at" not in text
     # The committed tables are the ones the script writes from the committed database (the header before

@@ -1,4 +1,5 @@
-"""The teacher quality board's bars and tables, from rows with known values (benchmarks/teacher_quality.py)."""
+"""The teacher quality board's bars and tables, from rows with known values (benchmarks/teacher_quality.py,
+rendered by leaderboards/study_tables.py)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,16 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
 import teacher_quality as board  # noqa: E402
+
+from leaderboards.study_tables import named_spec, teacher_quality_bars, teacher_quality_report  # noqa: E402
+
+ARGS = {"data": "d", "idm": ["tiny=i"], "teacher": ["A=a"], "rollouts": 20, "frames": 48, "trial_start": 20,
+        "benchmark": "metaworld", "suite": "mt50", "regime": "novel", "split": "siblings", "tasks": "4,18"}
+META = {"machine": "x86_64 CPU, 2 cores, no GPU", "date": "2026-01-01", "minutes": 3}
+
+
+def render(rows):
+    return teacher_quality_report({"rows": rows, "args": ARGS, "meta": META}).to_markdown()
 
 
 def row(teacher, group, idm, mse, copy, l1, blind, checkpoint="ckpt"):
@@ -35,7 +46,7 @@ ORACLE = [row("oracle (simulator)", g, i, 0.0, 0.08, l1, 0.34, checkpoint=None)
     (0.16, 0.079, 0.34, 0.339, ["missed", "met", "missed", "met"]),  # L1 equal to blind is not below it
 ])
 def test_bars_judge_each_teacher_on_each_bar_and_each_idm(seen_mse, withheld_mse, l1_tiny, l1_broad, verdicts):
-    lines = board.bars(ORACLE + rows_for("T", seen_mse, withheld_mse, l1_tiny, l1_broad))
+    lines = teacher_quality_bars(ORACLE + rows_for("T", seen_mse, withheld_mse, l1_tiny, l1_broad))
     assert len(lines) == 1 and lines[0].startswith("- **T**")  # the oracle is not judged
     found = [part.split("(")[-1].split(",")[0].split(")")[0] for part in lines[0].split("; ")]
     assert found == verdicts
@@ -45,7 +56,7 @@ def test_bars_judge_each_teacher_on_each_bar_and_each_idm(seen_mse, withheld_mse
 
 def test_render_has_one_future_row_per_teacher_and_one_label_row_per_idm():
     rows = ORACLE + rows_for("A", 0.04, 0.03, 0.41, 0.30) + rows_for("B", 0.1, 0.1, 0.5, 0.5)
-    md = board.render(rows, "# Board")
+    md = render(rows)
     futures = md.split("## Futures")[1].split("## Labels")[0]
     labels = md.split("## Labels")[1].split("## Bars")[0]
     assert futures.count("| A | seen |") == 1 and futures.count("| B | withheld |") == 1
@@ -56,13 +67,13 @@ def test_render_has_one_future_row_per_teacher_and_one_label_row_per_idm():
     assert "| A | withheld | `tiny` | 0.410 | – | 0.330 | 0.340 | – |" in labels
     rows[-1]["idm_l1_dims"], rows[-1]["task_step_mean_l1_dims"] = [0.1, 0.2, 0.05, 1.5], [0.1, 0.1, 0.1, 0.9]
     want = "| B | withheld | `broad` | 0.500 | 0.10 / 0.20 / 0.05 / 1.50 | 0.170 | 0.340 | 0.10 / 0.10 / 0.10 / 0.90 |"
-    assert want in board.render(rows, "# Board")
+    assert want in render(rows)
     assert md.count("- **") == 2
 
 
 def test_named_specs():
-    assert board.named("broad=runs/x/idm") == ("broad", "runs/x/idm")
-    assert board.named("runs/x/idm-broad") == ("idm-broad", "runs/x/idm-broad")
+    assert named_spec("broad=runs/x/idm") == ("broad", "runs/x/idm")
+    assert named_spec("runs/x/idm-broad") == ("idm-broad", "runs/x/idm-broad")
 
 
 def test_missing_folder_is_a_clear_error(tmp_path, capsys):

@@ -282,6 +282,11 @@ class Benchmark(abc.ABC):
         catalog files may also sit. None: the benchmark has no variants."""
         return None
 
+    def describe_variant(self, suite: str, variant) -> str:
+        """A perturbation variant of ``suite`` in words, for tables that list variants (the scripted expert's
+        on the official LIBERO-Plus ids); ``""`` for a benchmark without variants."""
+        return ""
+
     def __repr__(self) -> str:
         return f"<Benchmark {self.name}>"
 

@@ -42,6 +42,11 @@ class LiberoPlusBenchmark(LiberoBenchmark):
     def variant_records(self, variants: dict, search_dirs=()) -> list[dict]:
         return catalogs.load_catalog(variants.get("catalog", catalogs.DEFAULT_CATALOG), search_dirs)
 
+    def describe_variant(self, suite: str, variant) -> str:
+        from v2w_envs.liberoplus import official
+
+        return official.describe(official.lookup(suite, variant))
+
     def check_variants(self, where: str, variants) -> None:
         if not isinstance(variants, dict):
             raise ValueError(f"{where}: variants must be a mapping with keys {sorted(VARIANT_KEYS)}")

@@ -277,6 +277,25 @@ def lookup(suite: str, variant) -> dict:
     return dict(recs[variant])
 
 
+def describe(record: dict) -> str:
+    """An official record's perturbation in words (the expert table's *perturbation* column)."""
+    p = dict(record["params"])
+    cat = record["category"]
+    if cat == "camera":
+        return (f"orbit {p['orbit_deg']}°, elevation {p['elevation_deg']}°, distance x{p['distance_scale']:g}"
+                + (f", roll {p['roll_deg']}°" if p["roll_deg"] else "") + (f", pitch {p['pitch_deg']}°"
+                                                                           if p["pitch_deg"] else ""))
+    if cat == "robot":
+        return f"robot init {p['robot_init']} ({p['robot']})"
+    if cat == "language":
+        return f"rewrite {p['rewrite']}"
+    if cat == "noise":
+        return f"{p['kind'].replace('_', ' ')}, severity {p['severity']}"
+    if cat == "layout":
+        return f"objects moved, level {p.get('level')} sample {p.get('sample')}"
+    return record["problem"]
+
+
 def missing_files(record: dict, assets: Path) -> list[str]:
     """The files a variant needs that are not there: package files by absolute path, assets relative to ``assets``."""
     missing = [p for p in (record["bddl"], record["init_states"]) if not Path(p).is_file()]
