@@ -14,7 +14,9 @@ pseudo data (``v2w train student``) and evaluates it on the seen and withheld ta
 expert come from the quickstart's database. Everything lands in one results
 database; ``v2w leaderboard`` then renders the tables, and this script also
 writes ``leaderboards/tables/teacher_ladder.md, leaderboards/figures/teacher_ladder.png``: success vs teacher with 95%
-Wilson intervals.
+Wilson intervals. The table (:mod:`leaderboards.ladder`) keeps a ``.meta.json`` sidecar (the config values it
+quotes, the rungs' quality gates, the call's stamp): with a copy of the study's ``results.db`` in
+``leaderboards/databases/studies/``, ``v2w leaderboard --rebuild-studies`` rebuilds it.
 
 Usage::
 
@@ -33,23 +35,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sqlite3
 import sys
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from leaderboards.paired import (REFERENCE_POLICY, PairedCounts, pair_outcomes, parse_label,  # noqa: E402
-                                 pooled_over_seeds, reference_label, split_seed)
+from leaderboards.ladder import baseline_quality, teacher_slug  # noqa: E402
+from leaderboards.paired import parse_label  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def teacher_slug(spec: str) -> str:
-    return (
-        spec.replace(":", "-").replace("=", "").replace(",", "+").replace(".", "").replace("/", "-").replace(" ", "-")
-    )
 
 
 def main() -> int:
@@ -155,186 +150,6 @@ def shared_stages(stages: dict, teachers: list[str]) -> list[str]:
     return [name for name in wanted if name in stages]
 
 
-def teacher_quality(base: Path, spec: str, part: str = "all") -> dict | None:
-    """The distill quality gate of a teacher's buffer (``part``: all, seen or withheld rollouts), or None."""
-    q = base / "study" / f"buffer-{teacher_slug(spec)}" / "quality.json"
-    if not q.exists():
-        return None
-    s = json.loads(q.read_text())["summary"].get(part)
-    return s if s and s.get("n") else None
-
-
-def baseline_quality(labels, base: Path) -> dict | None:
-    """The quality gate the ladder takes its video baselines from: the first rung (in ``labels``' order) whose
-    buffer has one; a buffer relabelled by another IDM (``v2w distill --relabel-from``) has none of its own."""
-    for label in labels:
-        spec = parse_label(label)[1]
-        q = teacher_quality(base, spec) if spec else None
-        if q:
-            return q
-    return None
-
-
-def idm_cell(q: dict | None) -> str:
-    """The IDM's L1 on a quality gate's rollouts, its ValAcc there in brackets."""
-    if not q or q.get("idm_l1") is None:
-        return "–"
-    return f"{q['idm_l1']:.3f}" + (f" ({100 * q['idm_val_acc']:.1f}%)" if q.get("idm_val_acc") is not None else "")
-
-
-def withheld_idm_cell(q: dict | None) -> str:
-    """:func:`idm_cell` on the withheld tasks' rollouts beside the seen demos' per-step average
-    action on the same frames: the labels the withheld part of the buffer gets, against a blind prior."""
-    blind = q.get("task_step_mean_l1") if q else None
-    return idm_cell(q) + (f" vs {blind:.3f}" if blind is not None and q.get("idm_l1") is not None else "")
-
-
-def paired_cell(c: PairedCounts | None) -> str:
-    if c is None or not c.n:
-        return "–"
-    return f"{100 * c.difference:+.1f} ({c.only_policy}/{c.only_reference} of {c.n}), p = {c.p_value:.4f}"
-
-
-def table_head(lead: tuple[str, ...], align: str, parts: tuple, part_header: str, paired_header: str) -> list[str]:
-    """A Markdown header: the ``lead`` columns (``align``: their ``|---|`` row), one column a part, and the
-    last part's paired comparison with Fast-WAM."""
-    return ["| " + " | ".join((*lead, *(f"{p}: {part_header}" for p in parts),
-                               f"{parts[-1]} vs Fast-WAM, paired{paired_header}")) + " |",
-            align + "---|" * len(parts) + "---|"]
-
-
-def seed_groups(stats: dict) -> dict[tuple, dict[int, str]]:
-    """``{(variant, teacher, tag without the seed): {seed: label}}``: the runs that differ only in the seed."""
-    groups: dict[tuple, dict[int, str]] = {}
-    for label in stats:
-        variant, spec, tag = parse_label(label)
-        base_tag, seed = split_seed(tag)
-        groups.setdefault((variant, spec, base_tag), {})[seed] = label
-    return groups
-
-
-def seed_table(stats: dict, parts: tuple, outcome_maps: dict) -> list[str]:
-    """Runs that differ only in the training seed, pooled, each paired episode by episode
-    with Fast-WAM trained with the same seed and text (exact McNemar test on the pooled
-    matched table; the last part: withheld in the novel regime). ``outcome_maps`` is
-    ``{(label, part): {episode key: success}}``."""
-    from leaderboards.build import wilson_interval
-
-    groups = seed_groups(stats)
-
-    def true_action_rung(variant: str, spec: str | None, base_tag: str) -> dict[int, str]:
-        """The same frames with the expert's true actions: an IDM-labelled rung's upper bound."""
-        if variant == REFERENCE_POLICY or not spec or spec.startswith("oracle-idm") or "/" not in spec:
-            return {}
-        return groups.get((variant, f"oracle-idm/{spec.rsplit('/', 1)[1]}", base_tag), {})
-
-    with_bound = any(len(b) >= 2 and true_action_rung(*k) for k, b in groups.items())
-    rows = []
-    for (variant, spec, base_tag), by_seed in sorted(
-        groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or "", kv[0][2])
-    ):
-        if len(by_seed) < 2:
-            continue
-        seeds = sorted(by_seed)
-        ref = groups.get((REFERENCE_POLICY, None, base_tag), {})
-
-        def pooled(labels: dict[int, str], part: str) -> tuple[int, int]:
-            counts = [stats[labels[s]].get(part, (0, 0)) for s in seeds]
-            return sum(k for k, _ in counts), sum(n for _, n in counts)
-
-        cells = []
-        for part in parts:
-            k, n = pooled(by_seed, part)
-            lo, hi = wilson_interval(k, n)
-            cells.append(f"{k}/{n} = {100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}]" if n else "–")
-        p_cell = "–"
-        if variant != REFERENCE_POLICY:
-            maps = {lab: outcome_maps.get((lab, parts[-1]), {}) for lab in (*by_seed.values(), *ref.values())}
-            p_cell = paired_cell(pooled_over_seeds(by_seed, ref, maps))
-        bound_cell = ""
-        if with_bound:
-            bound = true_action_rung(variant, spec, base_tag)
-            maps = {lab: outcome_maps.get((lab, parts[-1]), {}) for lab in (*by_seed.values(), *bound.values())}
-            bound_cell = f" {paired_cell(pooled_over_seeds(by_seed, bound, maps)) if bound else '–'} |"
-        name = f"{variant}@{spec}" if spec else variant
-        rows.append(f"| {name}" + (f"[{base_tag}]" if base_tag else "") + f" | {', '.join(map(str, seeds))} | "
-                    + " | ".join(cells) + f" | {p_cell} |" + bound_cell)
-    if not rows:
-        return []
-    head = table_head(("policy", "seeds"), "|---|---|", parts, "k/n [95% CI]", "")
-    if with_bound:
-        head = [head[0] + f" {parts[-1]} vs the same frames with true actions (oracle-idm), paired |", head[1] + "---|"]
-    return [
-        "",
-        f"Pooled over training seeds, paired with Fast-WAM trained with the same text and seed on the same "
-        f"{parts[-1]}-task episodes (task, init state, seed): Δ points (episodes only the policy / only Fast-WAM "
-        "solved, of the matched ones), two-sided exact McNemar p"
-        + ("; an IDM-labelled rung is also paired, the same way, with the rung of the same frames labelled with "
-           "the expert's true actions (`oracle-idm`), its upper bound" if with_bound else "") + ":",
-        "",
-        *head,
-        *rows,
-    ]
-
-
-def per_seed_table(stats: dict, parts: tuple, outcome_maps: dict, task_names: dict | None = None) -> list[str]:
-    """One row per training seed of every run :func:`seed_table` pools: the parts' counts, the
-    last part (withheld in the novel regime) per task, and that part paired episode by episode
-    with Fast-WAM trained with the same text and seed (exact McNemar). What the pooled row is made of.
-    ``task_names`` maps task keys to the names the header shows."""
-    groups = seed_groups(stats)
-    last = parts[-1]
-    tasks = sorted({key[0] for (lab, part), m in outcome_maps.items() if part == last and lab in stats for key in m})
-
-    def count(label: str, part: str, task: str | None = None) -> str:
-        m = outcome_maps.get((label, part), {})
-        oks = [ok for key, ok in m.items() if task is None or key[0] == task]
-        return f"{sum(oks)}/{len(oks)}" if oks else "–"
-
-    rows = []
-    for (variant, spec, base_tag), by_seed in sorted(
-        groups.items(), key=lambda kv: (kv[0][0] != REFERENCE_POLICY, kv[0][0], kv[0][1] or "", kv[0][2])
-    ):
-        if len(by_seed) < 2:
-            continue
-        ref = groups.get((REFERENCE_POLICY, None, base_tag), {})
-        name = (f"{variant}@{spec}" if spec else variant) + (f"[{base_tag}]" if base_tag else "")
-        for seed in sorted(by_seed):
-            label = by_seed[seed]
-            p_cell = "–"
-            if variant != REFERENCE_POLICY and seed in ref:
-                c = pair_outcomes(outcome_maps.get((label, last), {}), outcome_maps.get((ref[seed], last), {}))
-                p_cell = f"{c.only_policy} / {c.only_reference} of {c.n}, p = {c.p_value:.4f}" if c.n else "–"
-            rows.append(f"| {name} | {seed} | " + " | ".join(count(label, p) for p in parts) + " | "
-                        + "".join(f"{count(label, last, t)} | " for t in tasks) + f"{p_cell} |")
-    if not rows:
-        return []
-    return [
-        "",
-        f"Per training seed (the rows pooled above; {last} episodes also per task), paired with Fast-WAM of the "
-        f"same text and seed on the same {last}-task episodes (only policy / only Fast-WAM of the matched ones, "
-        "two-sided exact McNemar p):",
-        "",
-        "| " + " | ".join(("policy", "seed", *parts, *(f"{last} {(task_names or {}).get(t, t)}" for t in tasks),
-                          f"{last} vs Fast-WAM (same seed), paired")) + " |",
-        "|---|---:|" + "---:|" * (len(parts) + len(tasks)) + "---|",
-        *rows,
-    ]
-
-
-def load_outcomes(con: sqlite3.Connection) -> dict:
-    """``{(label, part): {episode key: success}}`` of the counted episodes, part in
-    all/seen/withheld (a label evaluated twice keeps its latest episode per key)."""
-    maps: dict = {}
-    for label, task, trial, factor, variant, seed, novel, ok in con.execute(
-            "SELECT policy, task_key, trial, factor, variant, seed, is_novel, success FROM episodes "
-            "WHERE error_type IS NULL OR error_type IN ('policy', 'chunk') ORDER BY finished_at"):
-        key = (task, trial, factor, variant, seed)
-        for part in ("all", "withheld" if novel else "seen"):
-            maps.setdefault((label, part), {})[key] = bool(ok)
-    return maps
-
-
 def call_command() -> str:
     """This call's command line, as the table's header quotes it."""
     import shlex
@@ -342,110 +157,30 @@ def call_command() -> str:
     return "python benchmarks/reproduce.py " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
-def sizes_line(cfg: dict) -> str:
-    """The study's sizes, from its config: what a reader needs to weigh the counts."""
-    overrides = ", ".join(cfg.get("student_overrides") or []) or "none"
-    return (f"Sizes: {cfg['demos_per_task']} demos per seen task, {cfg['image_size']} px images; teacher "
-            f"rollouts from {cfg['first_frame_trials']} init states per "
-            + ("withheld task" if cfg.get("seen_first_frames") == "none" else "task")
-            + f" (from {cfg.get('first_frame_trial_start', 0)}); `{cfg['model_config']}` models (student overrides: "
-            f"{overrides}); {cfg['eval_trials']} evaluation trials per task.")
-
-
 def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, command: str | None = None) -> None:
     """Table and figure of success against teacher quality (moving-pixel MSE of the
     teacher's rollouts against the expert's from the same initial states), into the board ``out``'s
     tables/ and figures/. ``command``: the call that wrote it, quoted in the header with the study's sizes,
-    the machine's load and the date."""
+    the machine's load and the date. The table (:mod:`leaderboards.ladder`) keeps a sidecar
+    ``<name>.meta.json`` (config values, quality gates, stamp) from which ``python -m leaderboards.rebuild``
+    rebuilds it with a copy of ``db``."""
     import matplotlib
 
     from leaderboards.build import board_layout, wilson_interval
+    from leaderboards.ladder import ladder_meta, load_runs, read_gates, table_name, write_ladder_table
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    con = sqlite3.connect(db)
-    rows = con.execute("SELECT policy, is_novel, SUM(success), COUNT(*) FROM episodes "
-                       "WHERE error_type IS NULL OR error_type IN ('policy', 'chunk') "
-                       "GROUP BY policy, is_novel").fetchall()
-    stats: dict[str, dict[str, tuple[int, int]]] = {}
-    for label, novel, k, n in rows:
-        stats.setdefault(label, {})["withheld" if novel else "seen"] = (int(k), int(n))
-    outcome_maps = load_outcomes(con)
-    task_names = dict(con.execute("SELECT DISTINCT task_key, task_name FROM episodes"))
-    con.close()
-    novel = cfg["regime"] == "novel"
-    parts = ("seen", "withheld") if novel else ("seen",)
-    name = "teacher_ladder" if cfg["name"] == "quickstart" else f"teacher_ladder-{cfg['name']}"
-    where = (f"{cfg['benchmark']} {cfg['regime']} regime" + (f", {cfg['split']} split" if novel else ""))
-    lines = [
-        f"# Teacher ladder ({where}, tiny models, CPU)",
-        "",
-        f"Produced by `python benchmarks/reproduce.py --config {Path(cfg.get('_path', 'v2w_cli/quickstart.yaml'))}` "
-        "runs (commands in leaderboards/REPRODUCTION.md); machine: 2-core x86_64 CPU, no GPU; "
-        + (f"last study call {seconds / 60:.1f} min." if seconds == seconds else "table rebuilt from the database."),
-        "",
-        *([f"This table: `{command}`; load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())} "
-           f"(1 / 5 / 15 min) when it was written, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.", ""]
-          if command else []),
-        sizes_line(cfg),
-        "",
-        f"Tasks: {', '.join(map(str, cfg['seen_tasks']))}"
-        + (f"; withheld: {', '.join(map(str, cfg['withheld_tasks']))}" if novel else "")
-        + f"; evaluation init states {cfg['eval_trial_start']}-{cfg['eval_trial_start'] + cfg['eval_trials'] - 1}. "
-        "`oracle` is an upper bound (simulator frames, IDM labels), never a source of real trajectories for "
-        "Fast-WAM; `oracle-idm` adds the expert's true actions (an upper bound on the IDM). Teacher MSE: "
-        "moving-pixel MSE of the teacher's rollouts against the expert's from the same initial states "
-        "(distill's quality gate); IDM L1: the IDM's action error on those frames (in brackets its ValAcc there: "
-        "the share of steps with every action dimension within 0.05)"
-        + ("; IDM L1 withheld: the same on the withheld tasks' rollouts only, beside (vs) the seen demos' per-step "
-           "average action on those frames, a blind label" if novel else "")
-        + ". `[...]` marks runs with student overrides.",
-        "",
-        *table_head(("policy", "teacher MSE", "IDM L1", *(("IDM L1 withheld",) if novel else ())),
-                    "|---|---:|---:|" + ("---:|" if novel else ""), parts, "success [95% CI] (n)",
-                    ": Δ pts (only policy/only Fast-WAM of matched), McNemar p"),
-    ]
-    references = [lab for lab in stats if parse_label(lab)[0] == REFERENCE_POLICY]
-    # runs that differ only in the training seed are pooled into one point
-    points: dict[tuple[str, str], dict[str, list]] = {}
-    for label in sorted(stats):
-        variant, spec, tag = parse_label(label)
-        q = teacher_quality(base, spec) if spec else None
-        cells = []
-        for part in parts:
-            k, n = stats[label].get(part, (0, 0))
-            lo, hi = wilson_interval(k, n)
-            cells.append(f"{100 * k / n:.1f}% [{100 * lo:.0f}, {100 * hi:.0f}] ({n})" if n else "–")
-            if q is not None and n:
-                frames = spec.split("/")[1] if "/" in spec else ""
-                base_tag, seed = split_seed(tag)
-                series = (variant + (" + true actions" if spec.startswith("oracle-idm") else "")
-                          + (f", {frames} rollouts" if frames else "")) + (f"[{base_tag}]" if base_tag else "")
-                pt = points.setdefault((series, part), {}).setdefault(spec, [q["teacher_mse"], 0, 0, set()])
-                pt[1] += k
-                pt[2] += n
-                pt[3].add(seed)
-        qcells = [f"{q['teacher_mse']:.4f}" if q and q.get("teacher_mse") is not None else "–", idm_cell(q)]
-        if novel:
-            qcells.append(withheld_idm_cell(teacher_quality(base, spec, "withheld") if spec else None))
-        ref = reference_label(label, references) if variant != REFERENCE_POLICY else None
-        pcell = paired_cell(pair_outcomes(outcome_maps.get((label, parts[-1]), {}),
-                                          outcome_maps.get((ref, parts[-1]), {}))) if ref else "–"
-        lines.append(f"| {label} | {' | '.join(qcells)} | {' | '.join(cells)} | {pcell} |")
-    lines += seed_table(stats, parts, outcome_maps)
-    lines += per_seed_table(stats, parts, outcome_maps, task_names)
-    any_q = baseline_quality(stats, base)
-    if any_q:
-        lines += ["", f"Video baselines from the same gates: copy-first-frame MSE {any_q['copy_first_mse']:.4f}, "
-                      f"mean training future {any_q['mean_future_mse']:.4f}; task-and-step average action L1 "
-                      f"{any_q['task_step_mean_l1']:.3f}"
-                      + (f" (ValAcc {100 * any_q['task_step_mean_val_acc']:.1f}%)"
-                         if any_q.get("task_step_mean_val_acc") is not None else "") + "."]
-    out, figures = board_layout(out)
-    out.mkdir(parents=True, exist_ok=True)
+    stats = load_runs(db).stats
+    gates = read_gates(base, dict.fromkeys(spec for lab in stats if (spec := parse_label(lab)[1])))
+    tables, figures = board_layout(out)
     figures.mkdir(parents=True, exist_ok=True)
-    (out / f"{name}.md").write_text("\n".join(lines) + "\n")
+    table, points = write_ladder_table(db, ladder_meta(cfg, gates, seconds, command), tables)
+    name = table_name(cfg)
+    parts = ("seen", "withheld") if cfg["regime"] == "novel" else ("seen",)
+    where = (f"{cfg['benchmark']} {cfg['regime']} regime" + (f", {cfg['split']} split" if len(parts) == 2 else ""))
+    any_q = baseline_quality(stats, gates)
 
     fig, axes = plt.subplots(1, len(parts), figsize=(5.2 * len(parts), 3.8), squeeze=False)
     for ax, part in zip(axes[0], parts):
@@ -479,7 +214,7 @@ def write_ladder(db: str, out: Path, cfg: dict, base: Path, seconds: float, comm
     fig.suptitle(f"Student success vs teacher quality: {where}", fontsize=10)
     fig.tight_layout()
     fig.savefig(figures / f"{name}.png", dpi=120)
-    print((out / f"{name}.md").read_text())
+    print(table.read_text())
 
 
 if __name__ == "__main__":

@@ -107,11 +107,24 @@ def test_write_ladder_kitchen_paired_table(tmp_path):
     assert rows["vid2wam@oracle"].endswith(
         "| 100.0% [34, 100] (2) | 100.0% [34, 100] (2) | +100.0 (2/0 of 2), p = 0.5000 |")
     assert rows["expert"].endswith("+100.0 (2/0 of 2), p = 0.5000 |")
+    # the sidecar keeps what the database lacks: the same table comes back from the database and it alone
+    from leaderboards import ladder
+
+    meta = json.loads((tmp_path / "out" / "tables" / "teacher_ladder-kitchen-novel.meta.json").read_text())
+    assert meta["config"]["seen_tasks"] == ["microwave"] and meta["seconds"] == 90.0
+    assert ladder.ladder_report(ladder.load_runs(db), meta)[0].to_markdown() == text
+
+
+def _pipe_lines(blocks) -> list[str]:
+    """The table lines of a list of report blocks (leaderboards.ladder's seed tables)."""
+    from leaderboards.tables_api import Report
+
+    return [r for r in Report(blocks).lines() if r.startswith("|")]
 
 
 def test_seed_table_pools_runs_that_differ_only_in_seed():
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import reproduce
+    from leaderboards import ladder
+    from leaderboards.paired import split_seed
 
     stats = {"fastwam[tt]": {"seen": (29, 40), "withheld": (0, 20)},
              "fastwam[tt,seed 1]": {"seen": (21, 40), "withheld": (0, 20)},
@@ -122,7 +135,7 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
     wins = {"fastwam[tt]": 0, "fastwam[tt,seed 1]": 0, "vid2wam@oracle-idm/120f[tt]": 5,
             "vid2wam@oracle-idm/120f[tt,seed 1]": 1, "no-adapter@oracle[tt]": 0}
     maps = {(lab, "withheld"): {k: i < w for i, k in enumerate(keys)} for lab, w in wins.items()}
-    table = [r for r in reproduce.seed_table(stats, ("seen", "withheld"), maps) if r.startswith("|")]
+    table = _pipe_lines(ladder.seed_table(stats, ("seen", "withheld"), maps))
     assert table[:2] == ["| policy | seeds | seen: k/n [95% CI] | withheld: k/n [95% CI] | withheld vs Fast-WAM, "
                          "paired |", "|---|---|---|---|---|"]
     assert {r.count(" | ") for r in table[2:]} == {table[0].count(" | ")}  # as many cells as the header
@@ -131,13 +144,12 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
     v = next(r for r in rows if r.startswith("| vid2wam"))
     # paired: 6 episodes only Vid2WAM solved, none only Fast-WAM, of 40 matched -> exact McNemar 2 / 2^6
     assert "| 0, 1 |" in v and "51/80" in v and "6/40 = 15.0%" in v and "+15.0 (6/0 of 40), p = 0.0312" in v
-    assert reproduce.split_seed("tt,seed 12") == ("tt", 12) and reproduce.split_seed("tt") == ("tt", 0)
+    assert split_seed("tt,seed 12") == ("tt", 12) and split_seed("tt") == ("tt", 0)
 
     # the pooled row's parts, one row per seed: 5 and 1 of 20 withheld, each paired with its own seed's Fast-WAM
     maps.update({(lab, "seen"): {k: i < stats[lab]["seen"][0] for i, k in enumerate(
         [("drawer-close-v3", i, "", -1, 2000 + i) for i in range(40)])} for lab in wins})
-    per = [r for r in reproduce.per_seed_table(stats, ("seen", "withheld"), maps, {"bin-picking-v3": "bin picking"})
-           if r.startswith("|")]
+    per = _pipe_lines(ladder.per_seed_table(stats, ("seen", "withheld"), maps, {"bin-picking-v3": "bin picking"}))
     assert per[0] == ("| policy | seed | seen | withheld | withheld bin picking | withheld vs Fast-WAM "
                       "(same seed), paired |")
     assert {r.count(" | ") for r in per[2:]} == {per[0].count(" | ")}
@@ -152,8 +164,7 @@ def test_seed_table_pools_runs_that_differ_only_in_seed():
 def test_seed_table_pairs_an_idm_rung_with_its_true_action_rung():
     """An IDM-labelled rung (oracle frames, IDM labels) is paired with Fast-WAM and with the same frames'
     true-action rung (oracle-idm), seed by seed on matched episodes."""
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import reproduce
+    from leaderboards import ladder
 
     keys = [("bin-picking-v3", i, "", -1, 1000 + i) for i in range(20)]
     wins = {"fastwam[tt]": [], "fastwam[tt,seed 1]": [],
@@ -161,7 +172,7 @@ def test_seed_table_pairs_an_idm_rung_with_its_true_action_rung():
             "vid2wam@oracle/120f[tt]": [0, 9], "vid2wam@oracle/120f[tt,seed 1]": [1]}
     stats = {lab: {"withheld": (len(w), 20)} for lab, w in wins.items()}
     maps = {(lab, "withheld"): {k: i in w for i, k in enumerate(keys)} for lab, w in wins.items()}
-    table = [r for r in reproduce.seed_table(stats, ("withheld",), maps) if r.startswith("|")]
+    table = _pipe_lines(ladder.seed_table(stats, ("withheld",), maps))
     assert table[0].endswith("| withheld vs the same frames with true actions (oracle-idm), paired |")
     assert {r.count(" | ") for r in table[2:]} == {table[0].count(" | ")} and table[1].count("---|") == 5
     idm = next(r for r in table if r.startswith("| vid2wam@oracle/120f"))
@@ -523,24 +534,27 @@ def test_reading_commands_leave_nothing_beside_the_database(tmp_path, capsys):
 def test_ladder_idm_cell_reads_the_withheld_rollouts_of_the_quality_gate(tmp_path):
     """The ladder's "IDM L1 withheld" column reads the withheld part of distill's quality gate,
     not the pooled one, and sets the blind per-step average beside it."""
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    import reproduce
+    from leaderboards import ladder
 
-    gate = tmp_path / "study" / f"buffer-{reproduce.teacher_slug('oracle/120f')}"
+    def gate_of(spec, part="all"):
+        return ladder.gate(ladder.read_gates(tmp_path, [spec]), spec, part)
+
+    gate = tmp_path / "study" / f"buffer-{ladder.teacher_slug('oracle/120f')}"
     gate.mkdir(parents=True)
     summary = {"all": {"n": 30, "idm_l1": 0.207, "idm_val_acc": 0.478, "task_step_mean_l1": 0.239},
                "seen": {"n": 20, "idm_l1": 0.108, "idm_val_acc": 0.717, "task_step_mean_l1": 0.161},
                "withheld": {"n": 10, "idm_l1": 0.404, "idm_val_acc": 0.0, "task_step_mean_l1": 0.395}}
     (gate / "quality.json").write_text(json.dumps({"teacher": "oracle", "summary": summary, "rollouts": []}))
-    assert reproduce.teacher_quality(tmp_path, "oracle/120f")["idm_l1"] == 0.207
-    withheld = reproduce.teacher_quality(tmp_path, "oracle/120f", "withheld")
-    assert reproduce.withheld_idm_cell(withheld) == "0.404 (0.0%) vs 0.395"
+    assert gate_of("oracle/120f")["idm_l1"] == 0.207
+    withheld = gate_of("oracle/120f", "withheld")
+    assert ladder.withheld_idm_cell(withheld) == "0.404 (0.0%) vs 0.395"
     summary["withheld"] = {"n": 0, "idm_l1": None}  # a low-data study has no withheld rollouts
     (gate / "quality.json").write_text(json.dumps({"teacher": "oracle", "summary": summary, "rollouts": []}))
-    assert reproduce.teacher_quality(tmp_path, "oracle/120f", "withheld") is None
-    assert reproduce.withheld_idm_cell(None) == "–"
-    assert reproduce.teacher_quality(tmp_path, "learned") is None  # no gate for that teacher
+    assert gate_of("oracle/120f", "withheld") is None
+    assert ladder.withheld_idm_cell(None) == "–"
+    assert gate_of("learned") is None  # no gate for that teacher
     # the video baselines come from the first rung that has a gate, whatever sorts before it
     labels = ["fastwam", "vid2wam@learned/120f+agentview-idm[2000 steps]", "vid2wam@oracle/120f[2000 steps]"]
-    assert reproduce.baseline_quality(labels, tmp_path)["idm_l1"] == 0.207
-    assert reproduce.baseline_quality(labels[:2], tmp_path) is None
+    gates = ladder.read_gates(tmp_path, ["learned/120f+agentview-idm", "oracle/120f"])
+    assert ladder.baseline_quality(labels, gates)["idm_l1"] == 0.207
+    assert ladder.baseline_quality(labels[:2], gates) is None
