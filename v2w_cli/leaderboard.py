@@ -48,10 +48,21 @@ def add_commands(subparsers) -> None:
     p.add_argument("--replace-tables", default="", metavar="TABLES",
                    help="with --splice: tables whose measured rows all come from the spliced (or dropped) "
                         "suites, replaced whole with their figures")
+    p.add_argument("--rebuild-studies", action="store_true",
+                   help="rebuild the study tables (teacher ladders, IDM boards, scripted experts, teacher and "
+                        "student video quality) from the committed result files and databases into OUT/tables/ "
+                        "(no --db); lists the committed tables whose source is gone (leaderboards/rebuild.py)")
+    p.add_argument("--check", action="store_true",
+                   help="with --rebuild-studies: rebuild into a temporary folder and compare each table byte for "
+                        "byte with the committed one (exit 1 naming those that differ); --out is not written")
     p.set_defaults(func=_cmd_leaderboard)
 
 
 def _cmd_leaderboard(args) -> int:
+    if args.check and not args.rebuild_studies:
+        raise ValueError("--check compares rebuilt study tables: use it with --rebuild-studies")
+    if args.rebuild_studies:
+        return _rebuild_studies(args)
     # Every argument is checked before anything is written under --out.
     names = [] if args.print_table.strip() == "none" else _print_names(args.print_table)
     if Path(args.out).exists() and not Path(args.out).is_dir():
@@ -88,6 +99,29 @@ def _cmd_leaderboard(args) -> int:
     print(f"wrote {len(result['files'])} files under {args.out}/ from {result['episodes']} episodes "
           f"(open {lb.board_layout(args.out)[0] / 'index.html'})")
     return 0
+
+
+def _rebuild_studies(args) -> int:
+    import tempfile
+
+    from leaderboards import rebuild
+
+    if args.check:
+        with tempfile.TemporaryDirectory(prefix="v2w-rebuild-") as tmp:
+            result = rebuild.rebuild(Path(tmp) / "tables")
+            changed = rebuild.differences(result.written)
+            print("\n".join(rebuild.report_lines(result)))
+    else:
+        check_not_shipped_board(args.out, force=args.force)
+        result = rebuild.rebuild(lb.board_layout(args.out)[0])
+        changed = []
+        print("\n".join(rebuild.report_lines(result)))
+    for name in changed:
+        print(f"DIFFERS from the committed table: {name}")
+    if args.check:
+        print(f"{len(result.written) - len(changed)} of {len(result.written)} rebuilt tables are byte-identical to "
+              f"the committed ones; {len(result.frozen)} frozen (source gone)")
+    return 1 if changed or result.unlisted else 0
 
 
 def shipped_board() -> Path:
