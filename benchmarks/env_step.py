@@ -143,8 +143,8 @@ def _our_render_profile(env, steps: int) -> dict:
     u = env.unwrapped
     _patch_mujoco(timer, {"scene update (mjv_updateScene)": ("mjv_updateScene",), "mjr_render": ("mjr_render",),
                           "read-back (mjr_readPixels)": ("mjr_readPixels",)})
-    timer.patch("flips, copies, snapshot copy-in", u, "_render_camera")
-    timer.patch("snapshot at the camera substep", u, "_capture_render_state")
+    for piece, owner, method in u.render_sections():  # our env names its own render path's pieces
+        timer.patch(piece, owner, method)
     for a in actions(steps, seed=1):
         obs, *_ = env.step(a)
         obs["agentview"], obs["wrist"]
@@ -183,6 +183,7 @@ def physics_profile(suite, task_id, steps, trial=0, blocks=4) -> dict:
     import mujoco
 
     import v2w_envs  # noqa: F401
+    from v2w_envs.libero import stepping
 
     env = gym.make("Vid2WAM/LiberoLowData-v0", suite=suite, task_id=task_id, image_size=16,
                    max_steps=100 * steps, disable_env_checker=True)
@@ -211,11 +212,8 @@ def physics_profile(suite, task_id, steps, trial=0, blocks=4) -> dict:
     timer = PieceTimer()
     _patch_mujoco(timer, {"MuJoCo forward passes": ("mj_forward", "mj_forwardSkip"),
                           "MuJoCo mj_step / mj_step2": ("mj_step", "mj_step2")})
-    timer.patch("controller (OSC + gripper, Python)", domain, "_pre_action")
-    timer.patch("observables (robosuite, Python)", domain, "_update_observables")
-    timer.patch("observables (robosuite, Python)", domain, "_get_observations")
-    timer.patch("object states + success (LIBERO)", domain, "_post_action")
-    timer.patch("object states + success (LIBERO)", domain, "_check_success")
+    for piece, owner, method in stepping.step_sections(domain):  # the step's own sections, named by stepping
+        timer.patch(piece, owner, method)
     for name in rates:
         u.fast_step = name == "ours"
         env.reset(options={"trial": trial})

@@ -208,6 +208,10 @@ def test_the_study_scripts_import_the_installed_packages():
 
 
 SYS_PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear", "__setitem__", "__iadd__"}
+# Calls that reach an attribute by a string: ``getattr(obj, "_x")``, ``timer.patch(name, obj, "_x")``,
+# ``monkeypatch.setattr(obj, "_x", f)``, ``mock.patch.object(obj, "_x")``, ``mock.patch("m._x")``.
+BY_NAME_BUILTINS = {"getattr", "setattr", "delattr", "hasattr"}
+BY_NAME_METHODS = {"patch", "setattr", "delattr", "object", "wrap_method"}
 
 
 def _private(name: str) -> bool:
@@ -216,8 +220,9 @@ def _private(name: str) -> bool:
 
 def script_violations(source: str, where: str = "<script>") -> list[str]:
     """What a ``benchmarks/`` script must not do: edit ``sys.path`` (call a mutating method, assign, or
-    ``site.addsitedir``), import a private name (``from m import _x``, ``import m._x``), or read a private
-    attribute of anything but its own ``self`` / ``cls`` (``module._x``, ``sibling(...)._x``, ``obj._x``)."""
+    ``site.addsitedir``), import a private name (``from m import _x``, ``import m._x``), read a private
+    attribute of anything but its own ``self`` / ``cls`` (``module._x``, ``sibling(...)._x``, ``obj._x``), or
+    name one in a string to ``getattr``/``setattr``-style and patch-style calls (``patch(obj, "_x")``)."""
     tree = ast.parse(source, where)
     sys_names, path_names = {"sys"}, set()
     for node in ast.walk(tree):  # what `sys` and `sys.path` are called in this file
@@ -237,6 +242,13 @@ def script_violations(source: str, where: str = "<script>") -> list[str]:
         line = f"{where}:{getattr(node, 'lineno', 0)}"
         if isinstance(node, ast.Assign) and isinstance(node.value, ast.Attribute) and is_sys_path(node.value):
             path_names |= {t.id for t in node.targets if isinstance(t, ast.Name)}  # p = sys.path; p.insert(...)
+        if isinstance(node, ast.Call) and (
+                (isinstance(node.func, ast.Name) and node.func.id in BY_NAME_BUILTINS)
+                or (isinstance(node.func, ast.Attribute) and node.func.attr in BY_NAME_METHODS)):
+            args = node.args[1:2] if isinstance(node.func, ast.Name) else node.args  # getattr(obj, NAME, ...)
+            named = [a.value for a in args if isinstance(a, ast.Constant) and isinstance(a.value, str)]
+            found += [f"{line} names a private attribute in a string: {ast.unparse(node)}" for text in named
+                      if any(_private(part) for part in text.split("."))]
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
             if node.func.attr in SYS_PATH_EDITS and is_sys_path(node.func.value):
                 found.append(f"{line} edits sys.path: {ast.unparse(node)}")
@@ -281,11 +293,17 @@ def test_the_study_scripts_use_only_public_names():
         "import latency\nlatency._fresh_checkpoints()": "private name of another object",
         "sibling('latency')._fresh_checkpoints": "private name of another object",
         "sim = Teacher()\nsim._env(0)": "private name of another object",
+        "timer.patch('controller', domain, '_pre_action')": "private attribute in a string",
+        "getattr(env, '_render_camera')": "private attribute in a string",
+        "setattr(env, '_x', 1)": "private attribute in a string",
+        "monkeypatch.setattr(env, '_x', f)": "private attribute in a string",
+        "mock.patch('v2w_envs.libero.env._helper')": "private attribute in a string",
     }
     for source, kind in bad.items():
         assert any(kind in v for v in script_violations(source)), source
     ok = ("import sys\nprint(sys.path[0], mujoco.__version__)\n"
-          "class T:\n    def f(self):\n        return self._x, self.__class__")
+          "class T:\n    def f(self):\n        return self._x, self.__class__\n"
+          "getattr(mujoco, 'mj_step')\ntimer.patch(piece, owner, method)\nsetattr(o, 'label', '_a value')")
     assert script_violations(ok) == []
 
 

@@ -268,6 +268,14 @@ class LiberoEnv(gym.Env):
         equal_to = "LIBERO OffScreenRenderEnv" if self.render_quality == "libero" else None
         return {"render_quality": self.render_quality, "image_size": self.image_size, "equal_to": equal_to}
 
+    def render_sections(self) -> list[tuple[str, object, str]]:
+        """``(piece, owner, method name)`` of this env's own render path, for a profiler to time by wrapping
+        ``getattr(owner, method)`` (benchmarks/env_step.py): the per-camera copy-out and the render-state
+        snapshot taken at the camera's substep. MuJoCo's own calls (scene update, ``mjr_render``,
+        read-back) are public functions of ``mujoco`` and are timed there."""
+        return [("flips, copies, snapshot copy-in", self, "_render_camera"),
+                ("snapshot at the camera substep", self, "_capture_render_state")]
+
     def _capture_render_state(self) -> int:
         """Observable sensor: copy what the renderer reads from the live MjData, now."""
         data = self.raw_env.sim.data._data

@@ -53,6 +53,24 @@ def applies_to(domain) -> bool:
             and type(domain.sim).forward is MjSim.forward and type(domain.sim).step is MjSim.step)
 
 
+# The sections of a LIBERO env step, as (piece, the domain env's method that runs it): robosuite's and LIBERO's
+# own methods, which :func:`step` calls in this order. Named here, beside the code that calls them, so a
+# profiler (benchmarks/env_step.py) times them through :func:`step_sections` without naming private methods.
+STEP_SECTIONS = (
+    ("controller (OSC + gripper, Python)", "_pre_action"),
+    ("observables (robosuite, Python)", "_update_observables"),
+    ("observables (robosuite, Python)", "_get_observations"),
+    ("object states + success (LIBERO)", "_post_action"),
+    ("object states + success (LIBERO)", "_check_success"),
+)
+
+
+def step_sections(domain) -> list[tuple[str, object, str]]:
+    """``(piece, owner, method name)`` of each section of ``domain``'s step (``LiberoEnv.raw_env``): a
+    profiler wraps ``getattr(owner, method)`` under ``piece`` to time it, in robosuite's step and in ours."""
+    return [(piece, domain, method) for piece, method in STEP_SECTIONS]
+
+
 def step(domain, action) -> tuple[dict, float, bool, dict]:
     """``domain.step(action)`` for a LIBERO ``BDDLBaseDomain`` (robosuite ``MujocoEnv``), same results.
 
