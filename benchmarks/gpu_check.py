@@ -356,38 +356,36 @@ def run(tiny: bool, device: str, layers: tuple[int, int], batch: int, log=print,
 
 
 def to_markdown(r: dict) -> str:
+    from leaderboards.tables_api import Report, Table
+
+    train = Table(["training step", "params", "peak GiB", "plan GiB", "step s"])
+    for k, v in r["train"].items():
+        train.add(k, f"{v['params'] / 1e9:.3f}B", "n/a" if v["peak_gib"] is None else f"{v['peak_gib']:.2f}",
+                  f"{v['plan_gib']:.3g}", v["step_s"])
+    a, b = r["layers"]
+    latency = Table(["policy", f"{a} layers", f"{b} layers", "paper depth", "extrapolated", "paper (RTX 4090)"],
+                    rows=[[k, *v.values()] for k, v in r["latency_ms"].items()])
+    batched = Table(["policy", "N", "ms per call", "ms per env", "x one at a time"],
+                    rows=[[k, n, v["ms_per_call"], v["ms_per_env"], v["x_vs_one_at_a_time"]]
+                          for k, per in r.get("batched_ms", {}).items() for n, v in per.items()])
     lines = [f"# GPU check ({r['device']}, {r['dtype']}, torch {r['torch']})", "",
              f"Command: `python benchmarks/gpu_check.py --out leaderboards/tables/gpu_check.md` (config {r['config']}, "
              f"{r['layers'][0]} and {r['layers'][1]} transformer layers at "
              f"{'narrow widths' if r['config'] != 'paper' else 'the paper widths'}, random weights, micro-batch "
              f"{r['batch']}). Plan: `v2w plan` for the same reduced model on one GPU, frozen modules left out.", "",
-             "| training step | params | peak GiB | plan GiB | step s |", "|---|---|---|---|---|"]
-    for k, v in r["train"].items():
-        peak = "n/a" if v["peak_gib"] is None else f"{v['peak_gib']:.2f}"
-        lines.append(f"| {k} | {v['params'] / 1e9:.3f}B | {peak} | {v['plan_gib']:.3g} | {v['step_s']} |")
-    a, b = r["layers"]
-    lines += [
-        "",
-        f"Chunk latency (ms): measured at {a} and {b} layers, extrapolated linearly to the paper's depth.",
-        "",
-        f"| policy | {a} layers | {b} layers | paper depth | extrapolated | paper (RTX 4090) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for k, v in r["latency_ms"].items():
-        lines.append(f"| {k} | " + " | ".join(str(x) for x in v.values()) + " |")
-    lines += ["", f"Batched action chunks at {a} layers (one call for N environments; `act_batch`):", "",
-              "| policy | N | ms per call | ms per env | x one at a time |", "|---|---|---|---|---|"]
-    for k, per in r.get("batched_ms", {}).items():
-        for n, v in per.items():
-            lines.append(f"| {k} | {n} | {v['ms_per_call']} | {v['ms_per_env']} | {v['x_vs_one_at_a_time']} |")
+             train, "",
+             f"Chunk latency (ms): measured at {a} and {b} layers, extrapolated linearly to the paper's depth.", "",
+             latency, "", f"Batched action chunks at {a} layers (one call for N environments; `act_batch`):", "",
+             batched]
     g = r.get("rendering")
     if g is not None:
         lines += ["", f"Rendering: our LIBERO-equal frames, goal task 9, two {g['image_size']} px cameras read "
-                  f"every step, {g['steps']} steps:", "", "| GL | renderer | steps/s |", "|---|---|---|",
-                  f"| EGL | {g['egl']['renderer']} | {g['egl']['steps_per_s']} |",
-                  f"| CPU (Mesa EGL) | {g['cpu']['renderer']} | {g['cpu']['steps_per_s']} |", "",
+                  f"every step, {g['steps']} steps:", "",
+                  Table(["GL", "renderer", "steps/s"], rows=[
+                      ["EGL", g["egl"]["renderer"], g["egl"]["steps_per_s"]],
+                      ["CPU (Mesa EGL)", g["cpu"]["renderer"], g["cpu"]["steps_per_s"]]]), "",
                   f"Frame MAE, EGL vs CPU (of 255): {g['mae_vs_cpu']}"]
-    return "\n".join(lines) + "\n"
+    return Report(lines + [""]).to_markdown()
 
 
 def main() -> int:

@@ -56,12 +56,12 @@ def fmt(c: dict) -> str:
 
 
 def table(d: dict, names: list[str]) -> list[str]:
-    lines = ["| rows | n | " + " | ".join(names) + " |", "|---|---:|" + "---|" * len(names)]
-    lines.append(f"| all | {d['n']} | " + " | ".join(fmt(c) for c in d["dims"]) + " |")
-    for t, cs in d["by_task"].items():
-        lines.append(f"| task {t} | {cs[0]['n']} | " + " | ".join(fmt(c) for c in cs) + " |")
-    for k, cs in d["by_phase"].items():
-        lines.append(f"| phase {k + 1}/3 | {cs[0]['n']} | " + " | ".join(fmt(c) for c in cs) + " |")
+    from leaderboards.tables_api import Table
+
+    rows = [["all", d["n"], *map(fmt, d["dims"])]]
+    rows += [[f"task {t}", cs[0]["n"], *map(fmt, cs)] for t, cs in d["by_task"].items()]
+    rows += [[f"phase {k + 1}/3", cs[0]["n"], *map(fmt, cs)] for k, cs in d["by_phase"].items()]
+    lines = Table(["rows", "n", *names], align="lr" + "l" * len(names), rows=rows).pipe_lines()
     s = d["saturated"]
     lines += ["", f"Every dimension within 0.05: {100 * d['all_within']:.1f}%. Motion-dimension truth saturated "
               f"(|a| >= {SAT}): {100 * s['share']:.0f}% of values; L1 / within 0.05 / right sign there "

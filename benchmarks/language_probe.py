@@ -37,6 +37,7 @@ def main() -> int:
     import v2w_policies
     from v2w_envs.factory import make_task_env
     from v2w_envs.metaworld.tasks import INSTRUCTIONS, TASK_IDS
+    from leaderboards.tables_api import Report, Table, write_markdown
     from v2w_policies.vid2wam import WAMPolicy
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -47,7 +48,7 @@ def main() -> int:
     ap.add_argument("--image-size", type=int, default=64)
     ap.add_argument("--out", default=None, help="also write the table as Markdown to this file")
     args = ap.parse_args()
-    table = []
+    table = Table(["checkpoint", "task", "lang", "noise", "expert", "cos(text)"], align="llrrrr")
 
     pairs = [p.split(":") for p in args.pairs.split(",")]
     for task, other in pairs:
@@ -87,17 +88,16 @@ def main() -> int:
                 err.append(np.abs(own[:n] - expert_chunk[:n]).mean())
             print(f"{os.path.relpath(ckpt):<48}{task:<18}{np.mean(lang):8.3f}{np.mean(noise):8.3f}"
                   f"{np.mean(err):8.3f}{cos:10.3f}")
-            table.append(f"| `{os.path.relpath(ckpt)}` | {task} | {np.mean(lang):.3f} | {np.mean(noise):.3f} | "
-                        f"{np.mean(err):.3f} | {cos:.3f} |")
+            table.add(f"`{os.path.relpath(ckpt)}`", task, f"{np.mean(lang):.3f}", f"{np.mean(noise):.3f}",
+                      f"{np.mean(err):.3f}", f"{cos:.3f}")
     if args.out:
         head = ["# Language probe: does the student's action depend on the instruction?", "",
                 f"Command: `python benchmarks/language_probe.py --trials {args.trials} --pairs {args.pairs} "
                 f"--checkpoints ...`; machine: 2-core x86_64 CPU, no GPU. Mean |action difference| of the first "
                 "chunk (action units in [-1, 1]) over the task's first init states: `lang` = own vs the other "
                 "task's instruction (same noise seed), `noise` = own instruction, another noise seed, `expert` = "
-                "vs the scripted expert's first chunk; `cos` = cosine of the two instruction embeddings.", "",
-                "| checkpoint | task | lang | noise | expert | cos(text) |", "|---|---|---:|---:|---:|---:|"]
-        Path(args.out).write_text("\n".join(head + table) + "\n")
+                "vs the scripted expert's first chunk; `cos` = cosine of the two instruction embeddings.", ""]
+        write_markdown(Report(head + [table, ""]), args.out)
     return 0
 
 
