@@ -76,8 +76,14 @@ def test_future_errors_measure_prediction_copy_first_and_each_view():
     assert worse["frame_mse"] > 0 and worse["frame_copy_first_mse"] == pytest.approx(copy["frame_copy_first_mse"])
     s = mod.summarise([exact, copy])
     assert s["rollouts"] == 2 and s["frame"]["ratio"] == pytest.approx(0.5) and s["wrist"] is None
-    table = mod.render([{"student": "x", "group": "seen", **s}], "# t")
-    assert "| x | seen | 2 |" in table and "0.50x" in table
+    from leaderboards.study_tables import student_video_report
+
+    args = {"data": "d", "student": ["x=ckpt"], "rollouts": 2, "trial_start": 20, "benchmark": "metaworld",
+            "suite": "mt50", "regime": "novel", "split": "siblings", "tasks": "4"}
+    meta = {"machine": "x86_64 CPU, 2 cores, no GPU", "date": "2026-01-01", "minutes": 1}
+    table = student_video_report({"summary": [{"student": "x", "group": "seen", **s}], "args": args,
+                                  "meta": meta}).to_markdown()
+    assert "| x | seen | 2 |" in table and table.count("| 0.50x | 0.50x | - |") == 1
 
 
 def test_a_trained_students_imagined_future_has_its_recorded_shape_and_first_frame(tmp_path):
