@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from v2w_envs.benchmark import benchmark_names
 from v2w_policies.configs import BUNDLED
@@ -130,7 +131,8 @@ def cmd_train_teacher(args) -> int:
                   f"{','.join(map(str, tasks))}", flush=True)
     withheld = (args.benchmark, dataset.suite, dataset.regime.novel_task_ids)
     res = train_teacher(load_trajectories("teacher", **selection), cfg, args.out, env, resume=args.resume,
-                        stop_after=args.stop_after, init_from=args.init_from, withheld=withheld)
+                        stop_after=args.stop_after, init_from=args.init_from, withheld=withheld,
+                        snapshot_steps=args.snapshots)
     return _report(env, res, {"model": f"{args.out}/model"})
 
 
@@ -153,6 +155,24 @@ def cmd_train_student(args) -> int:
     return _report(env, res, {"model": f"{args.out}/model", "variant": args.variant})
 
 
+def _step_list(text: str) -> tuple[int, ...]:
+    try:
+        steps = tuple(int(k) for k in text.split(",") if k.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated step counts such as 100,300,1000, got {text!r}")
+    if not steps or min(steps) < 1:
+        raise argparse.ArgumentTypeError(f"step counts must be positive integers, got {text!r}")
+    return steps
+
+
+def _source_teacher(buffer: str) -> str:
+    """The teacher named by a buffer's own quality.json (distill writes it), else 'the teacher of BUFFER'."""
+    path = Path(buffer) / "quality.json"
+    if path.exists():
+        return str(json.loads(path.read_text()).get("teacher", f"the teacher of {buffer}"))
+    return f"the teacher of {buffer}"
+
+
 def cmd_distill(args) -> int:
     from v2w_policies.training.data import regime_dataset
     from v2w_policies.training.pipeline import distill, load_idm
@@ -169,10 +189,20 @@ def cmd_distill(args) -> int:
         if args.teacher or args.teacher_checkpoint:
             raise ValueError("--relabel-from reuses the buffer's teacher videos; leave out --teacher")
         cfg, env = _setup(args)
+        gate, withheld = None, ()
+        if args.quality_rollouts and env.is_main:  # the same gate as distill's, on the new labels
+            from v2w_policies.training.data import load_trajectories
+            from v2w_policies.training.quality import QualityGate
+
+            gate = QualityGate(load_trajectories("student", **_selection(args)), max_rollouts=args.quality_rollouts)
+            withheld = regime_dataset(**_selection(args)).withheld_task_ids
         res = relabel(args.relabel_from, load_idm(args.idm, "action", env.device),
-                      load_idm(args.idm, "state", env.device), args.out, progress=env.is_main)
+                      load_idm(args.idm, "state", env.device), args.out, progress=env.is_main,
+                      on_rollout=gate, withheld_task_ids=withheld)
         if env.is_main:
             print(json.dumps(res, indent=2))
+            if gate is not None and gate.rows:
+                print(gate.report(args.out, f"{_source_teacher(args.relabel_from)}, relabelled by {args.idm}"))
         return 0
     for mod in args.plugin or []:  # modules that register more teachers (oracle, degraded, ...)
         importlib.import_module(mod)
@@ -274,6 +304,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--pretrain", action="store_true",
                    help="task-agnostic pretraining: train on every task with demos in --data that the regime does "
                         "not withhold (all their demos), not only --tasks")
+    p.add_argument("--snapshots", type=_step_list, default=(), metavar="STEPS",
+                   help="also save the model after these updates (comma-separated, e.g. 100,300,1000) as "
+                        "OUT/snapshots/step-NNNNNN: a learning curve from one run (benchmarks/teacher_curves.py)")
     p.set_defaults(func=cmd_train_teacher)
 
     p = tsub.add_parser("student", help="the student WAM (Vid2WAM, Fast-WAM and the ablations)")
@@ -307,7 +340,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--num-frames", type=int, default=None, help="frames per rollout (default: config; 8 s cutoff)")
     p.add_argument("--limit", type=int, default=None, help="only the first N first frames")
     p.add_argument("--quality-rollouts", type=int, default=12,
-                   help="compare this many new rollouts with the expert's from the same initial state (0: off)")
+                   help="compare this many new rollouts (or, with --relabel-from, newly relabelled ones) with the "
+                        "expert's from the same initial state (0: off); writes OUT/quality.json")
     p.add_argument("--first-frame-trials", type=int, default=None,
                    help="withheld tasks: roll out from N official init states (default: all)")
     p.add_argument("--first-frame-trial-start", type=int, default=0,
