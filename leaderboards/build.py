@@ -1078,6 +1078,29 @@ def _videos(episodes: list[dict], out: Path) -> list[dict]:
     return sorted(found, key=lambda v: (v["model"], v["suite"], v["task"], v["trial"]))
 
 
+def board_episodes(db_path: str | os.PathLike, shipped: bool = False, allow_mixed_provenance: bool = False,
+                   label: str | None = None) -> tuple[list[dict], str]:
+    """A build's episodes (``db_path``'s, and the shipped databases' when ``shipped``) and the source as its
+    pages name it (``label``, default ``db_path``, then the shipped databases and their episode count)."""
+    episodes = load_episodes(db_path)
+    if not allow_mixed_provenance:
+        check_provenance(episodes)
+    source = str(label or db_path)
+    if shipped:
+        extra = load_shipped(exclude=db_path)
+        if not allow_mixed_provenance:
+            check_provenance(extra)
+        episodes += extra
+        names = sorted({p.name for p in shipped_databases() if p.resolve() != Path(db_path).resolve()})
+        source += f" + the shipped {', '.join(names)} ({len(extra)} episodes, marked{SHIPPED_MARK})"
+    return episodes, source
+
+
+def table_file_text(t: Table, source: str, command: str) -> str:
+    """A table's Markdown file as :func:`build` writes it: the table, then its :func:`source_line`."""
+    return to_markdown(t) + "\n" + source_line({"db": source, "command": command}) + "\n"
+
+
 def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike = "leaderboards",
           min_episodes: int = DEFAULT_MIN_EPISODES, latency_path: str | os.PathLike | None = DEFAULT_LATENCY_JSON,
           figures: bool = True, reference_path: str | os.PathLike = REFERENCE_PATH, shipped: bool = False,
@@ -1095,17 +1118,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
     """
     if isinstance(min_episodes, bool) or not isinstance(min_episodes, int) or min_episodes < 1:
         raise ValueError(f"min_episodes must be a positive integer, got {min_episodes!r}")
-    episodes = load_episodes(db_path)
-    if not allow_mixed_provenance:
-        check_provenance(episodes)
-    source = str(db_path)
-    if shipped:
-        extra = load_shipped(exclude=db_path)
-        if not allow_mixed_provenance:
-            check_provenance(extra)
-        episodes += extra
-        names = sorted({p.name for p in shipped_databases() if p.resolve() != Path(db_path).resolve()})
-        source += f" + the shipped {', '.join(names)} ({len(extra)} episodes, marked{SHIPPED_MARK})"
+    episodes, source = board_episodes(db_path, shipped, allow_mixed_provenance)
     tables = build_tables(episodes, load_reference(reference_path), load_latency(latency_path), min_episodes)
     note_paras = load_notes(notes)
     command = command or (f"v2w leaderboard --db {db_path} --out {out_dir}" + (" --with-shipped" if shipped else "")
@@ -1117,7 +1130,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
     figs: dict[str, str] = {}
     colours = series_colours(tables) if figures else {}
     for t in tables:
-        for ext, text in (("md", to_markdown(t) + "\n" + src + "\n"), ("tex", to_latex(t, src))):
+        for ext, text in (("md", table_file_text(t, source, command)), ("tex", to_latex(t, src))):
             p = out / f"{t.id}.{ext}"
             p.write_text(text)
             files.append(p)

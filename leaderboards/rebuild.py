@@ -106,8 +106,34 @@ def _ladder(study: str) -> Callable[[], Report]:
     return build
 
 
+# The shipped board (`leaderboards/board_notes.md` has its two commands): built from the merged study database
+BOARD_DB = "leaderboards/databases/studies/board.db"
+BOARD_COMMAND = (f"v2w leaderboard --db {BOARD_DB} --with-shipped --notes leaderboards/board_notes.md "
+                 "--out leaderboards --force")
+BOARD_TABLES = ("summary", "libero", "libero_plus", "libero_pro", "libero_split_sensitivity", "libero_withheld",
+                "libero_plus_split_sensitivity", "libero_plus_withheld", "ablation", "latency", "metaworld", "kitchen",
+                "paired", "provenance")
+
+
+def _board_texts() -> dict[str, str]:
+    from leaderboards import build as lb
+
+    if not hasattr(_board_texts, "cache"):
+        episodes, source = lb.board_episodes(HERE.parent / BOARD_DB, shipped=True, label=BOARD_DB)
+        tables = lb.build_tables(episodes, lb.load_reference(), None)
+        _board_texts.cache = {t.id: lb.table_file_text(t, source, BOARD_COMMAND) for t in tables}
+    return _board_texts.cache
+
+
+def _board(table_id: str) -> Callable[[], str]:
+    """One table of the shipped board (``v2w leaderboard``'s own rendering), from ``BOARD_DB`` and the shipped
+    databases; the board's LEADERBOARD.md and pages carry their build time and are not compared."""
+    return lambda: _board_texts()[table_id]
+
+
 # table file -> the function that renders it from the committed sources
-REBUILT: dict[str, Callable[[], Report]] = {
+REBUILT: dict[str, Callable[[], Report | str]] = {
+    **{f"{tid}.md": _board(tid) for tid in BOARD_TABLES},
     "teacher_quality.md": _teacher_quality,
     "student_video_quality.md": _student_video,
     "idm_state_recovery.md": _state_recovery,
@@ -121,8 +147,6 @@ REBUILT: dict[str, Callable[[], Report]] = {
     "teacher_ladder-kitchen-novel.md": _ladder("kitchen-novel"),
 }
 
-_ALL_DB = ("the leaderboard `v2w leaderboard` built from `runs/all.db` (2640 episodes on 2026-12-12, later "
-           "spliced), a database that exists nowhere any more")
 _LADDER_GONE = ("its study folder (results.db and the buffers' quality gates) is not under /work/runs any more; "
                 "the ladder was run before the study databases were copied into the repository")
 
@@ -137,13 +161,9 @@ class Frozen:
 
 # table file -> why it cannot be rebuilt. Kept, never regenerated; the rebuild names each one.
 FROZEN: dict[str, Frozen] = {
-    **{name: Frozen(_ALL_DB, made_by) for name, made_by in (
-        ("LEADERBOARD.md", "79b0093, 2026-12-17"), ("summary.md", "79b0093, 2026-12-17"),
-        ("ablation.md", "79b0093, 2026-12-17"), ("libero.md", "79b0093, 2026-12-17"),
-        ("libero_split_sensitivity.md", "0bc8aa3, 2026-12-17"), ("libero_withheld.md", "0bc8aa3, 2026-12-17"),
-        ("libero_plus.md", "b6559ed, 2026-12-16"), ("libero_plus_split_sensitivity.md", "8a70c39, 2026-12-12"),
-        ("libero_plus_withheld.md", "8a70c39, 2026-12-12"), ("metaworld.md", "c1e4885, 2026-12-12"),
-        ("latency.md", "c1e4885, 2026-12-12"))},
+    "LEADERBOARD.md": Frozen("not compared byte for byte: its first line carries the time it was generated "
+                             "(every table in it is rebuilt from BOARD_DB as its own file)",
+                             "board branch, 2026-12-25"),
     "experts_metaworld.md": Frozen("`benchmarks/expert_success.py --benchmark metaworld` ran its episodes in "
                                    "process and kept no database or result file", "61cf36e, 2026-12-12"),
     "experts_libero_init0-9.md": Frozen("the earlier in-process run over init states 0-9, before the results "
