@@ -33,6 +33,9 @@ stage teacher-old-tiny "$V2W" train teacher "${R[@]}" --set teacher.transformer.
   --set teacher.train.steps=300 --set teacher.cfg_language=3.0 --set teacher.cfg_history=1.0 \
   --out "$BASE/teacher-old-tiny"
 stage teacher-scratch "$V2W" train teacher "${R[@]}" --out "$BASE/teacher-scratch"
+# The same run with the denoiser naming the clean latent instead of the velocity (teacher.prediction: sample).
+stage teacher-scratch-sample "$V2W" train teacher "${R[@]}" --set teacher.prediction=sample \
+  --out "$BASE/teacher-scratch-sample"
 # The quickstart's teacher stage: fine-tuned on the seen demos from the shipped pretrained teacher.
 stage teacher-pretrained-ft "$V2W" train teacher "${R[@]}" --init-from "$SHIPPED" --set teacher.train.steps=300 \
   --set teacher.train.lr=3.0e-4 --set teacher.train.warmup_steps=10 --out "$BASE/teacher-pretrained-ft"
@@ -41,5 +44,6 @@ stage teacher-pretrained-ft "$V2W" train teacher "${R[@]}" --init-from "$SHIPPED
   --idm "broad-play-idm=$BASE/idm-broad" \
   --teacher "old tiny (64 wide, 300 steps)=$BASE/teacher-old-tiny" \
   --teacher "fine-tuned only (256 wide, 1000 steps)=$BASE/teacher-scratch" \
+  --teacher "fine-tuned only, clean-latent prediction (256 wide, 1000 steps)=$BASE/teacher-scratch-sample" \
   --teacher "pretrained + fine-tuned (6000 + 300 steps)=$BASE/teacher-pretrained-ft" \
   --rollouts 20 --frames 48 --trial-start 20 --out "$OUT"

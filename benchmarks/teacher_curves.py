@@ -13,7 +13,8 @@ every snapshot on the same held-out init states (no demo's) with the distill qua
 
 The learning-rate schedule is the whole run's (warm-up, then cosine to ``min_lr_ratio`` at the last step), so
 the point at step 300 of a 3000-step run is not a 300-step run's end. Writes ``OUT/tables/teacher_curves.json``
-(the table is rendered from it by ``leaderboards/study_tables.py``) and ``OUT/figures/teacher_curves.png``.
+and ``teacher_curves.md`` (rendered from the JSON by ``leaderboards/study_tables.py``, so
+``v2w leaderboard --rebuild-studies`` rebuilds it) and ``OUT/figures/teacher_curves.png``.
 
 Usage::
 
@@ -25,7 +26,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -79,7 +79,8 @@ def main(argv=None) -> int:
     import torch
 
     from leaderboards.build import board_layout
-    from leaderboards.tables_api import write_json
+    from leaderboards.study_tables import teacher_curves_report
+    from leaderboards.tables_api import write_json, write_markdown
     from v2w_policies.models.frames import resize_uint8
     from v2w_policies.models.teacher import VideoTeacher, checkpoint_dir
     from v2w_policies.training.data import load_trajectories, regime_dataset
@@ -158,8 +159,9 @@ def main(argv=None) -> int:
             "command": "python benchmarks/teacher_curves.py " + " ".join(argv if argv is not None else sys.argv[1:])}
     result = {"meta": meta, "args": vars(args), "clips": len(clips), "points": points}
     write_json(result, tables / "teacher_curves.json", indent=2)
+    write_markdown(teacher_curves_report(result), tables / "teacher_curves.md")
     plot(points, figures / "teacher_curves.png")
-    print(f"wrote {tables / 'teacher_curves.json'} and {figures / 'teacher_curves.png'}")
+    print(f"wrote {tables / 'teacher_curves.md'}, its .json and {figures / 'teacher_curves.png'}")
     return 0
 
 

@@ -44,6 +44,12 @@ def _teacher_quality() -> Report:
     return teacher_quality_report(_json("teacher_quality.json"))
 
 
+def _teacher_curves() -> Report:
+    from leaderboards.study_tables import teacher_curves_report
+
+    return teacher_curves_report(_json("teacher_curves.json"))
+
+
 def _student_video() -> Report:
     from leaderboards.study_tables import student_video_report
 
@@ -110,6 +116,7 @@ def _ladder(study: str) -> Callable[[], Report]:
 REBUILT: dict[str, Callable[[], Report]] = {
     "teacher_quality.md": _teacher_quality,
     "student_video_quality.md": _student_video,
+    "teacher_curves.md": _teacher_curves,
     "idm_state_recovery.md": _state_recovery,
     "idm.md": _idm_study("idm"),
     "idm_libero.md": _idm_study("idm_libero"),

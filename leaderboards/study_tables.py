@@ -91,19 +91,29 @@ def teacher_quality_report(results: dict) -> Report:
         ratio = (r["teacher_mse"] / r["copy_first_mse"]) if r["teacher_mse"] is not None else None
         futures.add(r["teacher"], r["group"], r["n"], f(r["teacher_mse"]), f(r["copy_first_mse"]), f(ratio, 2),
                     f(r["mean_future_mse"]))
+    # Boards measured before the gate had sign agreement keep their columns as they were.
+    signs = any(r.get("idm_sign_agreement") is not None for r in rows)
     labels = Table(["teacher", "tasks", "IDM", "IDM L1 (teacher frames)", "per action dim", "IDM L1 (oracle frames)",
-                    "blind label L1", "blind, per action dim"], align="lllrlrrl",
+                    "blind label L1", "blind, per action dim"]
+                   + (["sign agreement (teacher frames)", "sign agreement (oracle frames)", "blind sign agreement"]
+                      if signs else []), align="lllrlrrl" + ("rrr" if signs else ""),
                    title="Labels: each IDM's action L1 on the teacher's frames", level=2)
+    oracle_sign = {(r["idm"], r["group"]): r.get("idm_sign_agreement") for r in rows if r["checkpoint"] is None}
     for r in sorted(rows, key=lambda r: idms.index(r["idm"])):
         labels.add(r["teacher"], r["group"], f"`{r['idm']}`", f(r["idm_l1"], 3), dims(r.get("idm_l1_dims")),
                    f(oracle_l1.get((r["idm"], r["group"])), 3), f(r["task_step_mean_l1"], 3),
-                   dims(r.get("task_step_mean_l1_dims")))
+                   dims(r.get("task_step_mean_l1_dims")),
+                   *((f(r.get("idm_sign_agreement"), 2), f(oracle_sign.get((r["idm"], r["group"])), 2),
+                      f(r.get("task_step_mean_sign_agreement"), 2)) if signs else ()))
     return Report([
         "# Teacher quality: generated futures against the simulator's, from held-out init states", "", header, "",
         futures, "", labels, "", "## Bars (issue 30)", "",
         "Seen teacher MSE at most half of copy-first; withheld teacher MSE below copy-first; an IDM's L1 "
         "on the withheld teacher frames below the blind label (shown beside its L1 on the oracle's own "
-        "frames, what a perfect teacher would get).", "", *teacher_quality_bars(rows), "",
+        "frames, what a perfect teacher would get)."
+        + (" Sign agreement: the share of the expert's clear moves (|a| > 0.1) whose label points the same way; "
+           "0.5 is a label that carries nothing about the frames." if signs else ""),
+        "", *teacher_quality_bars(rows), "",
         f"![generated vs real]({figure_link('teacher_quality_sheet.png')})", ""])
 
 
@@ -138,6 +148,51 @@ def student_video_report(results: dict) -> Report:
         "ratio: the prediction's moving-pixel MSE over copy-first's (a video that never moves); below 1, "
         "the video expert predicts where the scene moves. Per view: the same over the agentview (left) and "
         "wrist (right) halves.", ""])
+
+
+# --------------------------------------------------------------------------- teacher learning curves
+def teacher_curves_report(results: dict) -> Report:
+    """``teacher_curves.md`` from ``teacher_curves.json`` (``benchmarks/teacher_curves.py``): ``points`` (one per
+    scored checkpoint: ``step``, ``heldout_loss``, per group the gate's means), ``args``, ``clips`` and ``meta``."""
+    from leaderboards.build import figure_link
+
+    args, meta = results["args"], results["meta"]
+
+    def ratio(g):
+        return f"{g['teacher_mse'] / g['copy_first_mse']:.2f}x" if g["teacher_mse"] is not None else "-"
+
+    def versus(g, key, blind, digits):
+        if g[key] is None:
+            return "-"
+        return f"{g[key]:.{digits}f} vs {g[blind]:.{digits}f}" if g[blind] is not None else f"{g[key]:.{digits}f}"
+
+    table = Table(["updates", "held-out loss", "seen: future / copy-first", "withheld: future / copy-first",
+                   "seen: label L1 vs blind", "withheld: label L1 vs blind", "seen: sign agreement vs blind",
+                   "withheld: sign agreement vs blind"], align="rrrrrrrr")
+    for p in results["points"]:
+        s, w = p["seen"], p["withheld"]
+        table.add(p["step"], f"{p['heldout_loss']:.4f}", ratio(s), ratio(w),
+                  versus(s, "idm_l1", "task_step_mean_l1", 3), versus(w, "idm_l1", "task_step_mean_l1", 3),
+                  versus(s, "idm_sign_agreement", "task_step_mean_sign_agreement", 2),
+                  versus(w, "idm_sign_agreement", "task_step_mean_sign_agreement", 2))
+    n = results["points"][0]["seen"]["n"], results["points"][0]["withheld"]["n"]
+    return Report([
+        "# Teacher learning curves: one fine-tuning run scored after each snapshot, held-out init states", "",
+        f"Command: `{meta['command']}`; machine: {meta['machine']}, {meta['date']}, {meta['minutes']} min with "
+        f"other jobs on the cores (load average {' / '.join(str(x) for x in meta['load_average'])} at the end). "
+        f"Regime: {args['benchmark']}/{args['suite']} {args['regime']} {args['split']}, tasks {args['tasks']}; "
+        f"start checkpoint {args['init_from'] or 'random weights'}, {args['steps']} updates in all (the "
+        f"learning-rate schedule is the whole run's: warm-up, then cosine); {n[0]} seen and {n[1]} withheld "
+        f"rollouts of {args['frames']} frames from init states {args['trial_start']} on (no demo's), against the "
+        f"scripted expert from the same states; labels by `{args['idm']}`.", "",
+        table, "",
+        "Held-out loss: the teacher's flow-matching loss on the expert's own clips from those init states "
+        f"({results['clips']} clips, the same noise draws for every row). Future / copy-first: moving-pixel "
+        "MSE of the generated futures over that of a video that never moves (below 1: it shows where the "
+        "scene moves). Sign agreement: the share of the expert's clear moves (|a| > 0.1) whose label points "
+        "the same way; 0.5 is a label that carries nothing about the frames; blind: the seen demos' "
+        "task-and-step average action.", "",
+        f"![teacher learning curves]({figure_link('teacher_curves.png')})", ""])
 
 
 # --------------------------------------------------------------------------- state recovery

@@ -43,3 +43,25 @@ def test_the_last_snapshot_must_be_the_last_step(tmp_path, capsys):
         curves.main(["--data", str(tmp_path), "--idm", str(tmp_path), "--work", str(tmp_path), "--steps", "3000",
                      "--snapshots", "100,300"])
     assert "the last snapshot must be the run's last step (3000)" in capsys.readouterr().err
+
+
+def test_report_and_figure_show_each_checkpoint_against_its_baselines(tmp_path):
+    from leaderboards.study_tables import teacher_curves_report
+
+    def group(mse, sign, n=10):
+        return {"n": n, "teacher_mse": mse, "copy_first_mse": 0.08, "idm_l1": 0.6, "task_step_mean_l1": 0.3,
+                "idm_sign_agreement": sign, "task_step_mean_sign_agreement": 0.7}
+
+    results = {"meta": {"command": "python benchmarks/teacher_curves.py --x", "machine": "m", "date": "d",
+                        "minutes": 3, "load_average": [1.0, 2.0, 3.0]},
+               "args": {"benchmark": "metaworld", "suite": "mt50", "regime": "novel", "split": "siblings",
+                        "tasks": "4,18", "init_from": "ckpt", "steps": 300, "frames": 48, "trial_start": 20,
+                        "idm": "idm"}, "clips": 19,
+               "points": [{"step": 0, "heldout_loss": 0.05, "seen": group(0.04, 0.5), "withheld": group(0.02, 0.45)},
+                          {"step": 300, "heldout_loss": 0.04, "seen": group(0.06, 0.62), "withheld": group(0.1, 0.5)}]}
+    md = teacher_curves_report(results).to_markdown()
+    assert "| 0 | 0.0500 | 0.50x | 0.25x | 0.600 vs 0.300 | 0.600 vs 0.300 | 0.50 vs 0.70 | 0.45 vs 0.70 |" in md
+    assert "| 300 | 0.0400 | 0.75x | 1.25x |" in md
+    assert "10 seen and 10 withheld rollouts" in md and "(19 clips" in md
+    curves.plot(results["points"], tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").stat().st_size > 10_000

@@ -108,6 +108,7 @@ def cmd_train_idm(args) -> int:
 
 
 def cmd_train_teacher(args) -> int:
+    snapshots = _step_list(args.snapshots) if args.snapshots else ()  # a bad list fails before any work
     from v2w_policies.training.data import load_trajectories
     from v2w_policies.training.pipeline import train_teacher
 
@@ -132,7 +133,7 @@ def cmd_train_teacher(args) -> int:
     withheld = (args.benchmark, dataset.suite, dataset.regime.novel_task_ids)
     res = train_teacher(load_trajectories("teacher", **selection), cfg, args.out, env, resume=args.resume,
                         stop_after=args.stop_after, init_from=args.init_from, withheld=withheld,
-                        snapshot_steps=args.snapshots)
+                        snapshot_steps=snapshots)
     return _report(env, res, {"model": f"{args.out}/model"})
 
 
@@ -156,12 +157,13 @@ def cmd_train_student(args) -> int:
 
 
 def _step_list(text: str) -> tuple[int, ...]:
+    """``--snapshots 100,300,1000`` -> (100, 300, 1000)."""
     try:
         steps = tuple(int(k) for k in text.split(",") if k.strip())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated step counts such as 100,300,1000, got {text!r}")
+        raise ValueError(f"--snapshots: expected comma-separated step counts such as 100,300,1000, got {text!r}")
     if not steps or min(steps) < 1:
-        raise argparse.ArgumentTypeError(f"step counts must be positive integers, got {text!r}")
+        raise ValueError(f"--snapshots: step counts must be positive integers, got {text!r}")
     return steps
 
 
@@ -304,7 +306,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--pretrain", action="store_true",
                    help="task-agnostic pretraining: train on every task with demos in --data that the regime does "
                         "not withhold (all their demos), not only --tasks")
-    p.add_argument("--snapshots", type=_step_list, default=(), metavar="STEPS",
+    p.add_argument("--snapshots", default="", metavar="STEPS",
                    help="also save the model after these updates (comma-separated, e.g. 100,300,1000) as "
                         "OUT/snapshots/step-NNNNNN: a learning curve from one run (benchmarks/teacher_curves.py)")
     p.set_defaults(func=cmd_train_teacher)
