@@ -750,6 +750,15 @@ CSS = ("body{font-family:system-ui,sans-serif;margin:2em;max-width:1400px}table{
        "video{width:160px;margin:2px}")
 # Tables on their own page (run-by-run dumps, not the paper's tables).
 DUMP_TABLES = ("summary",)
+
+
+def board_order(tables):
+    """The board's reading order: the paper's tables and comparisons first, the run-by-run dumps last
+    (``tables``: Table objects or table ids)."""
+    def tid(t):
+        return t if isinstance(t, str) else t.id
+
+    return [t for t in tables if tid(t) not in DUMP_TABLES] + [t for t in tables if tid(t) in DUMP_TABLES]
 # Figures of the board written by other commands (in figures/), shown with a caption when present.
 EXTRA_FIGURES = {
     "teacher_quality_sheet.png": (
@@ -1164,7 +1173,7 @@ def build(db_path: str | os.PathLike = "results.db", out_dir: str | os.PathLike 
     p = out / "LEADERBOARD.md"
     p.write_text(f"# Vid2WAM leaderboard\n\nGenerated {meta['generated']} from `{source}` ({len(episodes)} episodes) "
                  f"by `{command}`.\n\n" + "".join(n + "\n\n" for n in note_paras)
-                 + "\n".join(to_markdown(t) + "\n" + src + "\n" for t in tables))
+                 + "\n".join(to_markdown(t) + "\n" + src + "\n" for t in board_order(tables)))
     files.append(p)
     p = out / "index.html"
     p.write_text(to_html(tables, figs, meta))

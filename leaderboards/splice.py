@@ -131,7 +131,7 @@ def splice(db: str, out: str | Path, suites: list[str], tables: list[str], drop:
         board = out / "LEADERBOARD.md"
         head = board.read_text().split("\n### ", 1)[0].rstrip().split("\n")
         head = [line for line in head if not line.startswith("Rows of ")] + ["", note]
-        body = [(out / f"{tid}.md").read_text() for tid in ids if (out / f"{tid}.md").exists()]
+        body = [(out / f"{tid}.md").read_text() for tid in lb.board_order(ids) if (out / f"{tid}.md").exists()]
         board.write_text("\n".join(head) + "\n\n" + "\n".join(body))
         page_path = out / "index.html"
         if page_path.exists():

@@ -506,6 +506,9 @@ def test_every_table_names_its_source_and_the_notes_say_what_the_tables_do_not(t
         assert (tables / f"{tid}.tex").read_text().split("\n", 1)[0].endswith(f" {src}"), tid
     board = (tables / "LEADERBOARD.md").read_text()
     assert board.count(src) == len(lb.table_ids()) and f"by `{command}`" in board
+    # The paper's tables first, the run-by-run dump last (as the HTML board puts it on its own page).
+    headings = [line for line in board.splitlines() if line.startswith("### ")]
+    assert headings[-1] == "### All recorded runs" and len(headings) == len(lb.table_ids())
     assert "dropped: `bash study.sh` re-measures them.\n\nSecond paragraph." in board and "not shown" not in board
     for page in ("index.html", "runs.html"):
         text = (tables / page).read_text()
