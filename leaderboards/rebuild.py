@@ -116,9 +116,14 @@ def _ladder(study: str) -> Callable[[], Report]:
 BOARD_DB = "leaderboards/databases/studies/board.db"
 BOARD_COMMAND = (f"v2w leaderboard --db {BOARD_DB} --with-shipped --notes leaderboards/board_notes.md "
                  "--out leaderboards --force")
-BOARD_TABLES = ("summary", "libero", "libero_plus", "libero_pro", "libero_split_sensitivity", "libero_withheld",
-                "libero_plus_split_sensitivity", "libero_plus_withheld", "ablation", "latency", "metaworld", "kitchen",
-                "paired", "provenance")
+
+
+def board_table_ids() -> tuple[str, ...]:
+    """Every table of the shipped board: the engine's generic tables and each registered benchmark's, as
+    ``v2w leaderboard`` writes them (no benchmark is named here)."""
+    from leaderboards import build as lb
+
+    return tuple(lb.table_ids())
 
 
 def _board_texts() -> dict[str, str]:
@@ -139,7 +144,7 @@ def _board(table_id: str) -> Callable[[], str]:
 
 # table file -> the function that renders it from the committed sources
 REBUILT: dict[str, Callable[[], Report | str]] = {
-    **{f"{tid}.md": _board(tid) for tid in BOARD_TABLES},
+    **{f"{tid}.md": _board(tid) for tid in board_table_ids()},
     "teacher_quality.md": _teacher_quality,
     "student_video_quality.md": _student_video,
     "teacher_curves.md": _teacher_curves,
