@@ -82,6 +82,7 @@ def main(argv=None) -> int:
     import torch
 
     from v2w_policies.training.data import regime_dataset
+    from v2w_policies.training.quality import heldout_first_frames
     from v2w_policies.training.sim_teachers import OracleTeacher
     from v2w_policies.vid2wam import WAMPolicy
 
@@ -107,11 +108,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     ds = regime_dataset(data=args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime,
                         split=args.split, tasks=args.tasks)
-    groups = {}
-    for group, which, ids in (("seen", "seen", ds.seen_task_ids), ("withheld", "withheld", ds.withheld_task_ids)):
-        per = -(-args.rollouts // max(1, len(ids)))
-        groups[group] = ds.first_frames(trials=range(args.trial_start, args.trial_start + per), which=which,
-                                        source="env", seen_source="env")[: args.rollouts]
+    groups = heldout_first_frames(ds, args.rollouts, args.trial_start)
     started, summary_rows, rows, sheets = time.time(), [], [], []
     for name, path in students:
         policy = WAMPolicy(path)

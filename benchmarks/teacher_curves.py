@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     from v2w_policies.models.teacher import VideoTeacher, checkpoint_dir
     from v2w_policies.training.data import load_trajectories, regime_dataset
     from v2w_policies.training.pipeline import load_idm
-    from v2w_policies.training.quality import QualityGate
+    from v2w_policies.training.quality import QualityGate, heldout_first_frames
     from v2w_policies.training.sim_teachers import OracleTeacher
     from v2w_policies.training.teachers import make_teacher
 
@@ -118,11 +118,8 @@ def main(argv=None) -> int:
     sel = dict(data=args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
                tasks=args.tasks)
     ds = regime_dataset(**sel)
-    per = {g: -(-args.rollouts // max(1, n)) for g, n in (("seen", len(ds.seen_task_ids)),
-                                                        ("withheld", len(ds.withheld_task_ids)))}
-    trials = {g: range(args.trial_start, args.trial_start + k) for g, k in per.items()}
-    eps = (ds.first_frames(trials=trials["seen"], which="seen", seen_source="env")[: args.rollouts]
-           + ds.first_frames(source="env", trials=trials["withheld"], which="withheld")[: args.rollouts])
+    starts = heldout_first_frames(ds, args.rollouts, args.trial_start)
+    eps = starts["seen"] + starts["withheld"]
     real = load_trajectories("student", **sel)
     idm = load_idm(args.idm, "action")
     first = VideoTeacher.from_pretrained(checkpoints[0][1])

@@ -70,7 +70,7 @@ def main(argv=None) -> int:
     from v2w_policies.models.frames import resize_uint8
     from v2w_policies.training.data import load_trajectories, regime_dataset
     from v2w_policies.training.pipeline import load_idm
-    from v2w_policies.training.quality import QualityGate
+    from v2w_policies.training.quality import QualityGate, heldout_first_frames
     from v2w_policies.training.sim_teachers import OracleTeacher
     from v2w_policies.training.teachers import make_teacher
 
@@ -108,13 +108,8 @@ def main(argv=None) -> int:
     sel = dict(data=args.data, benchmark=args.benchmark, suite=args.suite, regime=args.regime, split=args.split,
                tasks=args.tasks)
     ds = regime_dataset(**sel)
-    n_seen, n_withheld = len(ds.seen_task_ids), len(ds.withheld_task_ids)
-    per_seen = -(-args.rollouts // max(1, n_seen))
-    per_withheld = -(-args.rollouts // max(1, n_withheld))
-    seen = ds.first_frames(trials=range(args.trial_start, args.trial_start + per_seen), which="seen",
-                           seen_source="env")[: args.rollouts]
-    withheld = ds.first_frames(source="env", trials=range(args.trial_start, args.trial_start + per_withheld),
-                               which="withheld")[: args.rollouts]
+    starts = heldout_first_frames(ds, args.rollouts, args.trial_start)
+    seen, withheld = starts["seen"], starts["withheld"]
     real = load_trajectories("student", **sel)
     idms = [(name, load_idm(path, "action")) for name, path in idm_specs]
     rows, sheets, started = [], [], time.time()

@@ -73,3 +73,20 @@ def test_sign_agreement_counts_the_expert_clear_moves_a_label_gets_the_direction
     rng = np.random.default_rng(0)
     moves = rng.choice([-0.6, 0.6], size=(4000, 3))
     assert abs(quality.sign_agreement(rng.normal(size=(4000, 3)), moves) - 0.5) < 0.03
+
+
+def test_heldout_first_frames_spread_each_group_over_its_tasks_from_the_trial_start():
+    calls = []
+
+    class Dataset:
+        seen_task_ids, withheld_task_ids = (4, 18, 20), (21,)
+
+        def first_frames(self, source, seen_source, which, trials):
+            calls.append((source, seen_source, which, list(trials)))
+            ids = self.seen_task_ids if which == "seen" else self.withheld_task_ids
+            return [(t, k) for t in ids for k in trials]
+
+    starts = quality.heldout_first_frames(Dataset(), 5, 20)
+    assert calls == [("env", "env", "seen", [20, 21]), ("env", "env", "withheld", [20, 21, 22, 23, 24])]
+    assert starts["seen"] == [(4, 20), (4, 21), (18, 20), (18, 21), (20, 20)]  # cut at 5
+    assert starts["withheld"] == [(21, k) for k in range(20, 25)]

@@ -61,6 +61,17 @@ def moving_mse(ref: np.ndarray, video: np.ndarray, moving: np.ndarray | None = N
     return float(((np.broadcast_to(video, ref.shape) - ref) ** 2)[moving].mean())
 
 
+def heldout_first_frames(dataset, rollouts: int, trial_start: int) -> dict[str, list]:
+    """The boards' held-out start states: per group (``seen``, ``withheld``), ``rollouts`` first frames from
+    env resets at init states ``trial_start`` on (no demo's), as many states per task as the group needs."""
+    out = {}
+    for group, ids in (("seen", dataset.seen_task_ids), ("withheld", dataset.withheld_task_ids)):
+        per_task = -(-rollouts // max(1, len(ids)))
+        out[group] = dataset.first_frames(source="env", seen_source="env", which=group,
+                                          trials=range(trial_start, trial_start + per_task))[:rollouts]
+    return out
+
+
 def stack_mean(arrays: list[np.ndarray], length: int) -> np.ndarray | None:
     """Time-aligned mean of sequences (each padded with its last element to ``length``)."""
     if not arrays:
